@@ -1,0 +1,67 @@
+"""ftcontrol: a MuJoCo testbed for fault-tolerant adaptive control of redundant manipulators.
+
+Public API (see README.md):
+
+* :func:`load_arm`, :func:`available_models` — bundled models by name, or any MJCF by path;
+* :class:`AnalyticDynamics` — the paper's hand-derived M, Vm, G, F and regressor Y;
+* :class:`PinocchioDynamics` — the same from Pinocchio, for any serial arm;
+* :class:`MujocoDynamics` — MuJoCo's M, bias and inverse dynamics at a state;
+* :func:`verify` — every cross-check, as data.
+"""
+
+from ftcontrol.arm import (
+    Arm,
+    available_models,
+    engage_lock,
+    load_arm,
+    models_dir,
+    release_lock,
+)
+from ftcontrol.dynamics import (
+    AnalyticDynamics,
+    MujocoDynamics,
+    PinocchioDynamics,
+    build_pinocchio_model,
+)
+from ftcontrol.errors import (
+    ConfigError,
+    FtcontrolError,
+    ModelCompileError,
+    ModelStructureError,
+    NotPlanarChainError,
+    ShapeError,
+    SimulationDiverged,
+    UnknownModelError,
+)
+from ftcontrol.params import PlanarChainParams, planar_chain_params
+from ftcontrol.verify import CheckResult, VerifyReport, verify, verify_arm
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AnalyticDynamics",
+    "Arm",
+    "CheckResult",
+    "ConfigError",
+    "FtcontrolError",
+    "ModelCompileError",
+    "ModelStructureError",
+    "MujocoDynamics",
+    "NotPlanarChainError",
+    "PinocchioDynamics",
+    "PlanarChainParams",
+    "ShapeError",
+    "SimulationDiverged",
+    "UnknownModelError",
+    "VerifyReport",
+    "__version__",
+    "available_models",
+    "build_pinocchio_model",
+    "engage_lock",
+    "load_arm",
+    "models_dir",
+    "planar_chain_params",
+    "release_lock",
+    "verify",
+    "verify_arm",
+]

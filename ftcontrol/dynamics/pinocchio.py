@@ -1,0 +1,205 @@
+"""The same dynamic quantities from Pinocchio, built from the same MJCF file.
+
+This path knows nothing of planar arms: it works for any serial chain given as MJCF and is
+what the hand-derived equations are checked against. Two independent routes give the mass
+regressor:
+
+* the paper's own recipe (eq. 69-72, 106-114): column j is the Slotine–Li torque
+  M Q̇ + C Q + G of the arm with every other link's inertia (and the rotor armature) removed,
+  divided by m_j;
+* the standard regressor (10 parameters per body, ``computeJointTorqueRegressor``) turned into
+  the Slotine–Li form by polarization, times each body's parameters divided by its mass.
+
+Shapes: q, v, a and Q, Q̇ are (n,); matrices (n, n); the standard regressor (n, 10n).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from ftcontrol.errors import check_shape
+from ftcontrol.params import joint_armature
+
+
+def _inline_includes(path: Path) -> ET.Element:
+    """The MJCF tree of ``path`` with every ``<include>`` replaced by the included content.
+
+    Pinocchio's parser does not follow ``<include>``, and ``MjSpec.to_xml`` prints numbers to
+    6 significant digits (a rotated inertia then differs from MuJoCo's by 1e-7), so the
+    files are merged here, text for text. Repeated top-level ``<worldbody>`` sections are
+    merged into the first, which is the one Pinocchio reads.
+    """
+    root = ET.parse(path).getroot()
+
+    def expand(elem: ET.Element, base: Path) -> None:
+        for i, child in enumerate(list(elem)):
+            if child.tag == "include":
+                inc = (base / child.attrib["file"]).resolve()
+                inc_root = ET.parse(inc).getroot()
+                expand(inc_root, inc.parent)
+                elem.remove(child)
+                for k, grand in enumerate(list(inc_root)):
+                    elem.insert(i + k, grand)
+            else:
+                expand(child, base)
+
+    expand(root, path.parent)
+    worlds = root.findall("worldbody")
+    for extra in worlds[1:]:
+        worlds[0].extend(list(extra))
+        root.remove(extra)
+    return root
+
+
+def build_pinocchio_model(path: str | Path) -> pin.Model:
+    """Build a Pinocchio model from an MJCF file, includes resolved, armature included.
+
+    Pinocchio reads joint ``armature`` itself; an actuator's ``armature`` (rotor inertia on the
+    motor side) is added reflected through its gear, as MuJoCo does.
+    """
+    path = Path(path).resolve()
+    xml = ET.tostring(_inline_includes(path), encoding="unicode")
+    # beside the original, so that relative asset paths still resolve
+    where = path.parent if os.access(path.parent, os.W_OK) else None
+    fd, tmp = tempfile.mkstemp(suffix=".xml", prefix=".pinocchio_", dir=where)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(xml)
+        model = pin.buildModelFromMJCF(tmp)
+    finally:
+        os.unlink(tmp)
+    mj = mujoco.MjModel.from_xml_path(str(path))
+    model.armature = model.armature + (joint_armature(mj) - mj.dof_armature)
+    return model
+
+
+class PinocchioDynamics:
+    """M, C, G, bias and regressors of a serial arm, computed by Pinocchio.
+
+    Args:
+        model: A Pinocchio model (see :func:`build_pinocchio_model`).
+    """
+
+    def __init__(self, model: pin.Model) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.n = model.nv
+        # One model per link holding only that link's inertia and no armature: the paper's
+        # "m_k = 0 for k ≠ j" of eq. 69-72, applied to the whole inertia of link k.
+        self._single: list[tuple[pin.Model, pin.Data]] = []
+        for j in range(1, model.njoints):
+            mj = model.copy()
+            for k in range(1, model.njoints):
+                if k != j:
+                    mj.inertias[k] = pin.Inertia.Zero()
+            mj.armature = np.zeros(model.nv)
+            self._single.append((mj, mj.createData()))
+
+    @classmethod
+    def from_mjcf(cls, path: str | Path) -> PinocchioDynamics:
+        """Build from an MJCF file (the same file MuJoCo loads)."""
+        return cls(build_pinocchio_model(path))
+
+    def _vec(self, name: str, x: np.ndarray) -> np.ndarray:
+        x = np.ascontiguousarray(x, dtype=float)
+        check_shape(name, x, (self.n,))
+        return x
+
+    # -- the matrices --------------------------------------------------------------------
+
+    def link_masses(self) -> np.ndarray:
+        """Mass of each link [kg], shape (n,), fixed bodies merged into their parent link."""
+        return np.array([self.model.inertias[j].mass for j in range(1, self.model.njoints)])
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) [kg·m²] by CRBA, armature included, shape (n, n)."""
+        m = pin.crba(self.model, self.data, self._vec("q", q))
+        return np.triu(m) + np.triu(m, 1).T
+
+    def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, v) [kg·m²/s], the Christoffel-symbol form (the paper's Vm), shape (n, n)."""
+        return pin.computeCoriolisMatrix(
+            self.model, self.data, self._vec("q", q), self._vec("v", v)
+        ).copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G(q) [N·m], shape (n,)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, self._vec("q", q)).copy()
+
+    def bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, v) v + G(q) [N·m] by RNEA at zero acceleration, shape (n,)."""
+        return pin.rnea(
+            self.model, self.data, self._vec("q", q), self._vec("v", v), np.zeros(self.n)
+        ).copy()
+
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """M a + C v + G [N·m] by RNEA (armature included, friction not), shape (n,)."""
+        return pin.rnea(
+            self.model, self.data, self._vec("q", q), self._vec("v", v), self._vec("a", a)
+        ).copy()
+
+    # -- regressors ----------------------------------------------------------------------
+
+    def mass_regressor(
+        self, q: np.ndarray, qd: np.ndarray, Q: np.ndarray, Qd: np.ndarray
+    ) -> np.ndarray:
+        """Mass regressor by the paper's recipe (eq. 69-72 / 106-114) [N·m/kg], (n, n).
+
+        Column j = (M_j Q̇ + C_j(q, q̇) Q + G_j) / m_j, where the subscript j means the arm
+        with only link j's inertia.
+        """
+        q, qd, Q, Qd = (self._vec(k, x) for k, x in (("q", q), ("qd", qd), ("Q", Q), ("Qd", Qd)))
+        y = np.empty((self.n, self.n))
+        for j, (mj, dj) in enumerate(self._single):
+            mass = mj.inertias[j + 1].mass
+            m_mat = pin.crba(mj, dj, q)
+            m_mat = np.triu(m_mat) + np.triu(m_mat, 1).T
+            c_mat = pin.computeCoriolisMatrix(mj, dj, q, qd)
+            g = pin.computeGeneralizedGravity(mj, dj, q)
+            y[:, j] = (m_mat @ Qd + c_mat @ Q + g) / mass
+        return y
+
+    def standard_parameters(self) -> np.ndarray:
+        """The 10 standard parameters of each link, (10n,): m, m·c, I about the joint frame."""
+        return np.concatenate(
+            [self.model.inertias[j].toDynamicParameters() for j in range(1, self.model.njoints)]
+        )
+
+    def standard_regressor(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Pinocchio's joint torque regressor, (n, 10n): R π = M a + C(q, v) v + G."""
+        return pin.computeJointTorqueRegressor(
+            self.model, self.data, self._vec("q", q), self._vec("v", v), self._vec("a", a)
+        ).copy()
+
+    def slotine_li_standard_regressor(
+        self, q: np.ndarray, qd: np.ndarray, Q: np.ndarray, Qd: np.ndarray
+    ) -> np.ndarray:
+        """Standard-parameter regressor of M Q̇ + C(q, q̇) Q + G, (n, 10n), by polarization.
+
+        With h(v) = C(q, v) v bilinear and symmetric (Christoffel form),
+        C(q, q̇) Q = ½ [h(q̇ + Q) − h(q̇) − h(Q)]; each h comes from R(q, v, 0) − R(q, 0, 0).
+        """
+        z = np.zeros(self.n)
+        r_acc = self.standard_regressor(q, z, Qd)  # M Q̇ + G
+        r_0 = self.standard_regressor(q, z, z)  # G
+        h_sum = self.standard_regressor(q, self._vec("qd", qd) + self._vec("Q", Q), z)
+        h_qd = self.standard_regressor(q, qd, z)
+        h_Q = self.standard_regressor(q, Q, z)
+        return r_acc + 0.5 * (h_sum - h_qd - h_Q + r_0)
+
+    def mass_regressor_from_standard(
+        self, q: np.ndarray, qd: np.ndarray, Q: np.ndarray, Qd: np.ndarray
+    ) -> np.ndarray:
+        """Mass regressor through the standard one, (n, n): column j = R_j π_j / m_j."""
+        r = self.slotine_li_standard_regressor(q, qd, Q, Qd)
+        pi = self.standard_parameters().reshape(-1, 10)
+        return np.stack(
+            [r[:, 10 * j : 10 * j + 10] @ (pi[j] / pi[j, 0]) for j in range(self.n)], axis=1
+        )
