@@ -1,0 +1,208 @@
+"""The data a simulation returns: what the writers (metrics, plots, CSV, rerun) read.
+
+``simulate()`` computes a :class:`SimResult` and nothing else; displaying it is the writers'
+job. Time series share the first axis T (one row per physics step, at ``t``); n is the number of
+joints and p the number of adapted parameters.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Fields of :class:`SimResult` with one row per time step.
+TIME_SERIES_FIELDS = (
+    "t",
+    "q",
+    "qd",
+    "q_meas",
+    "qd_est",
+    "q_des",
+    "qd_des",
+    "qdd_des",
+    "x",
+    "x_des",
+    "tau_cmd",
+    "tau_applied",
+    "saturated",
+    "phi_hat",
+)
+#: Every array field of :class:`SimResult`, in the order they are saved.
+ARRAY_FIELDS = (*TIME_SERIES_FIELDS, "link_lengths", "tau_limit", "phi_true")
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened at one instant of a run.
+
+    Attributes:
+        t: Time [s].
+        kind: ``start``, ``end``, ``saturation``, ``fault``, ``detection``,
+            ``reconfiguration``, ``unreachable``, ``diverged``, ...
+        message: One line for a human.
+        joint: Joint index (0-based) the event concerns, if any.
+    """
+
+    t: float
+    kind: str
+    message: str
+    joint: int | None = None
+
+
+@dataclass
+class SimResult:
+    """Time series and outcome of one closed-loop run.
+
+    Attributes:
+        scenario: The validated scenario, as plain data (what was run).
+        arm_name: Model name.
+        joint_names: Joint names, (n,).
+        param_names: Names of the adapted parameters, (p,).
+        t: Time [s], (T,).
+        q, qd: True joint angles [rad] and speeds [rad/s], (T, n).
+        q_meas, qd_est: What the controller saw: encoder angles [rad] and estimated speeds
+            [rad/s], (T, n).
+        q_des, qd_des, qdd_des: The reference the controller tracked [rad, rad/s, rad/s²],
+            (T, n).
+        x, x_des: End-effector position and its desired value in the plane [m], (T, 2).
+        tau_cmd: Joint torque the controller commanded [N·m], (T, n).
+        tau_applied: Joint torque the drive delivered [N·m], (T, n).
+        saturated: Drive at its torque (current) limit or voltage limit, (T, n) bool.
+        phi_hat: Parameter estimates (link masses [kg]), (T, p).
+        link_lengths: l_i [m], (n,), for forward kinematics and drawing.
+        tau_limit: Joint torque limit of each drive [N·m], (n,).
+        phi_true: True value of the adapted parameters, (p,).
+        events: What happened, in time order.
+        complete: False when the run stopped early (divergence); the arrays then hold the rows
+            computed up to the stop.
+        message: Why the run stopped early, or "".
+        wall_time: Seconds the run took.
+        seed: The seed that drove every random choice of the run.
+    """
+
+    scenario: dict[str, Any]
+    arm_name: str
+    joint_names: tuple[str, ...]
+    param_names: tuple[str, ...]
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_meas: np.ndarray
+    qd_est: np.ndarray
+    q_des: np.ndarray
+    qd_des: np.ndarray
+    qdd_des: np.ndarray
+    x: np.ndarray
+    x_des: np.ndarray
+    tau_cmd: np.ndarray
+    tau_applied: np.ndarray
+    saturated: np.ndarray
+    phi_hat: np.ndarray
+    link_lengths: np.ndarray
+    tau_limit: np.ndarray
+    phi_true: np.ndarray
+    events: list[Event] = field(default_factory=list)
+    complete: bool = True
+    message: str = ""
+    wall_time: float = 0.0
+    seed: int = 0
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.joint_names)
+
+    @property
+    def dt(self) -> float:
+        """Time between rows [s]."""
+        return float(self.t[1] - self.t[0]) if len(self.t) > 1 else 0.0
+
+    def events_of(self, kind: str) -> list[Event]:
+        """The events of one kind."""
+        return [e for e in self.events if e.kind == kind]
+
+    def save(self, path: str | Path) -> None:
+        """Write the result to one ``.npz`` file (arrays, and the rest as JSON inside)."""
+        meta = {
+            "scenario": self.scenario,
+            "arm_name": self.arm_name,
+            "joint_names": list(self.joint_names),
+            "param_names": list(self.param_names),
+            "events": [asdict(e) for e in self.events],
+            "complete": self.complete,
+            "message": self.message,
+            "wall_time": self.wall_time,
+            "seed": self.seed,
+        }
+        arrays = {k: getattr(self, k) for k in ARRAY_FIELDS}
+        np.savez_compressed(path, meta=np.array(json.dumps(meta)), **arrays)
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimResult:
+        """Read a result written by :meth:`save`."""
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            arrays = {k: z[k] for k in ARRAY_FIELDS}
+        return cls(
+            scenario=meta["scenario"],
+            arm_name=meta["arm_name"],
+            joint_names=tuple(meta["joint_names"]),
+            param_names=tuple(meta["param_names"]),
+            events=[Event(**e) for e in meta["events"]],
+            complete=meta["complete"],
+            message=meta["message"],
+            wall_time=meta["wall_time"],
+            seed=meta["seed"],
+            **arrays,
+        )
+
+
+def synthetic_result(n: int = 3, duration: float = 1.0, dt: float = 0.001) -> SimResult:
+    """A small, physically consistent result without simulating, for testing writers.
+
+    The joints follow sinusoids; the "real" arm lags the desired one by a small offset; the
+    torque of joint 1 exceeds its limit part of the time.
+    """
+    from ftcontrol.kinematics import forward_kinematics_batch
+
+    t = np.arange(0.0, duration + 0.5 * dt, dt)
+    k = np.arange(1, n + 1)
+    q_des = 0.4 * np.sin(np.outer(t, k) * 2.0) + 0.5
+    qd_des = 0.8 * k * np.cos(np.outer(t, k) * 2.0)
+    qdd_des = -1.6 * k**2 * np.sin(np.outer(t, k) * 2.0)
+    q = q_des - 0.01 * np.exp(-t)[:, None]
+    lengths = np.linspace(0.35, 0.2, n)
+    tau_limit = np.linspace(30.0, 8.0, n)
+    tau_cmd = tau_limit * 1.2 * np.sin(np.outer(t, k) * 3.0)
+    tau_applied = np.clip(tau_cmd, -tau_limit, tau_limit)
+    p = n
+    phi_true = np.linspace(6.0, 2.0, p)
+    phi_hat = phi_true * (1.0 - 0.5 * np.exp(-3.0 * t))[:, None]
+    return SimResult(
+        scenario={"name": "synthetic", "model": "synthetic", "duration": duration},
+        arm_name="synthetic",
+        joint_names=tuple(f"joint{i + 1}" for i in range(n)),
+        param_names=tuple(f"m{i + 1}" for i in range(p)),
+        t=t,
+        q=q,
+        qd=qd_des,
+        q_meas=q,
+        qd_est=qd_des,
+        q_des=q_des,
+        qd_des=qd_des,
+        qdd_des=qdd_des,
+        x=forward_kinematics_batch(lengths, q),
+        x_des=forward_kinematics_batch(lengths, q_des),
+        tau_cmd=tau_cmd,
+        tau_applied=tau_applied,
+        saturated=np.abs(tau_cmd) > tau_limit,
+        phi_hat=phi_hat,
+        link_lengths=lengths,
+        tau_limit=tau_limit,
+        phi_true=phi_true,
+        events=[Event(0.0, "start", "run starts"), Event(duration, "end", "run ends")],
+    )

@@ -1,0 +1,280 @@
+"""``simulate()``: one closed-loop run of a scenario, returning data and writing nothing.
+
+The control law runs inside MuJoCo's control callback (``mujoco.set_mjcb_control``), which
+calls the Numba kernel :func:`ftcontrol.control.kernel.physics_step` once per physics step. The
+callback is process-wide, so it is always removed when the run ends, also when it raises.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ftcontrol.arm import Arm, load_arm
+from ftcontrol.control import kernel as kn
+from ftcontrol.drives import DriveParams
+from ftcontrol.errors import ConfigError, SimulationDiverged
+from ftcontrol.kinematics import forward_kinematics_batch
+from ftcontrol.result import Event, SimResult
+from ftcontrol.scenario import Scenario
+
+#: Physics steps between two checks for divergence (and progress reports).
+CHUNK = 100
+
+
+def _warm_up() -> None:
+    """Compile the kernel (or load it from Numba's cache) outside the timed loop."""
+    n = 2
+    W, I = kn.empty_state(n)
+    I[kn.I_N], I[kn.I_DECIM] = n, 1
+    I[kn.I_HEADER :] = np.concatenate([np.arange(n), np.arange(n)])
+    W[kn.P_GEAR] = 1.0
+    W[kn.P_TPEAK] = W[kn.P_VMAX] = np.inf
+    W[kn.P_L] = W[kn.P_LC] = 0.1
+    W[kn.C_DT] = W[kn.C_TC] = 1e-3
+    z = np.zeros(n)
+    kn.physics_step(
+        z.copy(),
+        z.copy(),
+        z.copy(),
+        z.copy(),
+        W,
+        I,
+        np.zeros((1, 4 * n)),
+        np.zeros((1, kn.log_width(n))),
+    )
+
+
+@dataclass
+class ClosedLoop:
+    """Everything one run needs, ready to step: the model copy, its data and the kernel arrays.
+
+    Built by :func:`prepare`; :func:`run` steps it and returns the result. The benchmark uses
+    the same object to time the closed loop against the bare model.
+    """
+
+    scenario: Scenario
+    arm: Arm
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    drives: DriveParams
+    W: np.ndarray
+    I: np.ndarray
+    ref: np.ndarray
+    log: np.ndarray
+    steps: int
+
+    def callback(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        """The function to install with ``mujoco.set_mjcb_control``."""
+        d = self.data
+        args = (d.sensordata, d.qvel, d.actuator_force, d.ctrl, self.W, self.I, self.ref, self.log)
+        step = kn.physics_step
+
+        def callback(_m: mujoco.MjModel, _d: mujoco.MjData, step=step, args=args) -> None:
+            step(*args)
+
+        return callback
+
+
+def prepare(scenario: Scenario) -> ClosedLoop:
+    """Build the model copy, the data and the kernel arrays of one run.
+
+    Raises:
+        ConfigError: The model's integrator is RK4 (it calls the callback 4 times a step).
+    """
+    sc = scenario
+    arm = load_arm(sc.model)
+    m = arm.model.__copy__()  # per run: faults and options write into the model
+    m.opt.timestep = sc.simulation.timestep
+    if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+        raise ConfigError(
+            f"{arm.path}: integrator RK4 evaluates the control callback 4 times a step; use "
+            "Euler, implicit or implicitfast"
+        )
+    act = arm.actuator_of_joint
+    if not sc.drives.saturation:
+        m.actuator_forcelimited[act] = 0
+        m.actuator_gainprm[act, 7] = 0.0  # Vmax 0: no voltage clamp
+    if not sc.drives.electrical:
+        m.actuator_dynprm[act, 0] = 1e-9 * m.opt.timestep  # current follows within one step
+    params = arm.params
+    drives = DriveParams.from_model(arm, m)
+    n = arm.n
+    ctl = sc.controller
+
+    dt = m.opt.timestep
+    steps = round(sc.duration / dt)
+    t = np.arange(steps) * dt
+    q_des, qd_des, qdd_des = sc.trajectory.build().evaluate(t)
+    encoder = sc.sensors.kind == "encoder"
+    noise = np.random.default_rng(sc.seed).normal(0.0, 1.0, (steps, n))
+    noise *= sc.sensors.noise_std if encoder else 0.0
+    ref = np.ascontiguousarray(np.hstack([q_des, qd_des, qdd_des, noise]))
+
+    W, I = kn.empty_state(n)
+    W[kn.P_L], W[kn.P_LC], W[kn.P_IPM] = params.length, params.com, params.izz_per_mass
+    W[kn.P_ARM], W[kn.P_DAMP], W[kn.P_FC] = params.armature, params.damping, params.frictionloss
+    W[kn.P_LAMBDA], W[kn.P_KV] = ctl.lam, ctl.kv
+    W[kn.P_KP], W[kn.P_KD] = ctl.kp, ctl.kd
+    W[kn.P_GEAR] = drives.gear
+    if encoder and sc.sensors.quantize:
+        W[kn.P_RES] = drives.encoder_resolution
+    W[kn.P_ROK] = drives.resistance / drives.motor_constant
+    W[kn.P_K] = drives.motor_constant
+    W[kn.P_VMAX] = drives.vmax
+    W[kn.P_TPEAK] = drives.torque_peak
+    W[kn.A_PHI] = ctl.masses
+    W[kn.A_GAMMA] = ctl.gamma if ctl.kind == "adaptive" else 0.0
+    W[kn.A_MIN] = ctl.min_mass
+    W[kn.C_DT] = dt
+    W[kn.C_TC] = sc.simulation.control_period
+    W[kn.C_ALPHA] = math.exp(-2.0 * math.pi * sc.sensors.velocity_cutoff * W[kn.C_TC, 0])
+    I[kn.I_DECIM] = sc.simulation.decimation
+    I[kn.I_KIND] = kn.KIND_NAMES.index(ctl.kind)
+    I[kn.I_ENCODER] = int(encoder)
+    I[kn.I_KNOWN_DRIVE] = int(ctl.known_drive)
+    I[kn.I_N] = n
+    I[kn.I_ADAPT] = int(ctl.kind == "adaptive")
+    I[kn.I_FREEZE] = int(not ctl.adapt_while_saturated)
+    I[kn.I_HEADER : kn.I_HEADER + n] = arm.position_sensor_adr
+    I[kn.I_HEADER + n : kn.I_HEADER + 2 * n] = act
+
+    d = mujoco.MjData(m)
+    d.qpos[:] = q_des[0] + sc.initial_offset
+    d.qvel[:] = 0.0
+    mujoco.mj_forward(m, d)
+    log = np.zeros((steps, kn.log_width(n)))
+    return ClosedLoop(sc, arm, m, d, drives, W, I, ref, log, steps)
+
+
+def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = None) -> SimResult:
+    """Run one scenario in closed loop.
+
+    Args:
+        scenario: A validated scenario (:func:`ftcontrol.scenario.load_scenario`).
+        progress: Called with the fraction done, every :data:`CHUNK` physics steps.
+
+    Returns:
+        The result. Its time series have one row per physics step, from t = 0 to
+        ``duration`` − timestep.
+
+    Raises:
+        SimulationDiverged: NaN, MuJoCo's bad-acceleration warning, or a joint faster than
+            ``simulation.max_speed``; ``.result`` holds the rows up to then (incomplete).
+        ConfigError: The model's integrator is RK4.
+    """
+    loop = prepare(scenario)
+    return run(loop, progress=progress)
+
+
+def run(loop: ClosedLoop, *, progress: Callable[[float], None] | None = None) -> SimResult:
+    """Step a prepared loop to the end (or to divergence) and collect the result."""
+    sc, m, d = loop.scenario, loop.model, loop.data
+    steps = loop.steps
+    _warm_up()
+    message = ""
+    bad = mujoco.mjtWarning.mjWARN_BADQACC
+    start = time.perf_counter()
+    mujoco.set_mjcb_control(loop.callback())
+    try:
+        done = 0
+        while done < steps:
+            chunk = min(CHUNK, steps - done)
+            mujoco.mj_step(m, d, chunk)
+            done += chunk
+            speed = float(np.max(np.abs(d.qvel)))
+            if d.warning[bad].number > 0 or not math.isfinite(speed):
+                message = f"simulation diverged near t = {d.time:.4f} s (non-finite acceleration)"
+            elif speed > sc.simulation.max_speed:
+                message = (
+                    f"simulation diverged near t = {d.time:.4f} s: a joint reached {speed:.1f} "
+                    f"rad/s, beyond simulation.max_speed = {sc.simulation.max_speed} rad/s"
+                )
+            if message:
+                break
+            if progress is not None:
+                progress(done / steps)
+    finally:
+        mujoco.set_mjcb_control(None)
+    wall = time.perf_counter() - start
+    result = _collect(loop, wall, message)
+    if message:
+        raise SimulationDiverged(message, result)
+    return result
+
+
+def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
+    arm, d, drives = loop.arm, loop.data, loop.drives
+    n = arm.n
+    act = arm.actuator_of_joint
+    rows = int(loop.I[kn.I_STEP])
+    cols = kn.log_columns(n)
+    log = loop.log[:rows]
+    # the last step's drive output, computed after its callback
+    log[rows - 1, cols["tau_applied"]] = d.actuator_force[act] * drives.gear
+    lim = drives.torque_peak * (1.0 - 1e-9)
+    log[rows - 1, cols["saturated"]] = np.maximum(
+        log[rows - 1, cols["saturated"]], np.abs(d.actuator_force[act]) >= lim
+    )
+    ref = loop.ref[:rows]
+    params = arm.params
+    q = log[:, cols["q"]].copy()
+    q_des = ref[:, 0:n].copy()
+    result = SimResult(
+        scenario=loop.scenario.to_dict(),
+        arm_name=arm.name,
+        joint_names=arm.joint_names,
+        param_names=tuple(f"m{j + 1}" for j in range(n)),
+        t=log[:, 0].copy(),
+        q=q,
+        qd=log[:, cols["qd"]].copy(),
+        q_meas=log[:, cols["q_meas"]].copy(),
+        qd_est=log[:, cols["qd_est"]].copy(),
+        q_des=q_des,
+        qd_des=ref[:, n : 2 * n].copy(),
+        qdd_des=ref[:, 2 * n : 3 * n].copy(),
+        x=forward_kinematics_batch(params.length, q),
+        x_des=forward_kinematics_batch(params.length, q_des),
+        tau_cmd=log[:, cols["tau_cmd"]].copy(),
+        tau_applied=log[:, cols["tau_applied"]].copy(),
+        saturated=log[:, cols["saturated"]] > 0.5,
+        phi_hat=log[:, cols["phi_hat"]].copy(),
+        link_lengths=params.length.copy(),
+        tau_limit=drives.joint_torque_limit,
+        phi_true=params.mass.copy(),
+        complete=not message,
+        message=message,
+        wall_time=wall,
+        seed=loop.scenario.seed,
+    )
+    result.events = _events(result)
+    if message:
+        result.events.append(Event(float(result.t[-1]), "diverged", message))
+    return result
+
+
+def _events(r: SimResult) -> list[Event]:
+    """Start, end, and every interval a drive spent saturated."""
+    events = [
+        Event(
+            0.0,
+            "start",
+            f"{r.scenario['name']}: {r.scenario['controller']['kind']} controller on {r.arm_name}",
+        )
+    ]
+    for j, name in enumerate(r.joint_names):
+        sat = r.saturated[:, j].astype(np.int8)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], sat, [0]])))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            t0, t1 = r.t[a], r.t[min(b, len(r.t) - 1)]
+            events.append(
+                Event(float(t0), "saturation", f"{name} saturated for {1e3 * (t1 - t0):.0f} ms", j)
+            )
+    events.append(Event(float(r.t[-1]), "end", "run ends" if r.complete else r.message))
+    events.sort(key=lambda e: e.t)
+    return events

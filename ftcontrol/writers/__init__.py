@@ -1,0 +1,1 @@
+"""Writers over a :class:`ftcontrol.result.SimResult`: metrics, time series, figures, rerun."""

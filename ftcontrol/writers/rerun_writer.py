@@ -1,0 +1,416 @@
+"""A :class:`~ftcontrol.result.SimResult` as a rerun recording (``.rrd`` file or live viewer).
+
+Everything is sent column-wise: one ``send_columns`` per entity, built from numpy arrays, so
+the cost does not grow with per-row Python calls (a few ms for a few thousand rows). Time is the
+``sim_time`` timeline, a duration in seconds (nanosecond resolution).
+
+Entities (``<joint>`` runs over ``result.joint_names``, ``<param>`` over ``result.param_names``):
+
+- ``joints/<joint>/q``, ``joints/<joint>/q_des``: joint angle and its reference [rad];
+- ``torques/<joint>/commanded``, ``torques/<joint>/applied``, ``torques/<joint>/limit_upper``,
+  ``torques/<joint>/limit_lower``: torques and the constant ±limit of the drive [N·m];
+- ``cartesian/error``: ‖x − x_des‖ [m];
+- ``parameters/<param>/estimate``, ``parameters/<param>/true``: adapted parameter and its true
+  value (link masses [kg]);
+- ``arm/links`` (line strip base → joints → end-effector) and ``arm/joints`` (points at the
+  joints and the end-effector), every ``decimate_3d``-th row plus the last, in the plane z = 0
+  [m]; a joint with a ``fault`` event is drawn red from the fault time on;
+- ``arm/path_desired``, ``arm/path_real``: static line strips of x_des and x [m];
+- ``events``: one text-log row per :class:`~ftcontrol.result.Event`, at its time (no entity
+  when there are no events).
+
+Every scalar entity has one row per row of ``result.t``; the series styles (legend name, colour,
+width) and the 3D colours and radii are static rows of the same entities.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import uuid
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun.error_utils import catch_and_log_exceptions
+
+from ftcontrol.result import Event, SimResult
+
+#: Application id of every recording (the viewer groups recordings and blueprints by it).
+APPLICATION_ID = "ftcontrol"
+#: Name of the timeline; a duration, in seconds.
+TIMELINE = "sim_time"
+#: Port of the viewer started by ``spawn=True`` (rerun's default).
+SPAWN_PORT = 9876
+
+# Fixed namespace for the deterministic recording ids (uuid5 of scenario name and seed).
+_RECORDING_NAMESPACE = uuid.UUID("5f0c6a0e-2f4e-4d52-9a57-0f7c0a77a000")
+
+_RGBA = tuple[int, int, int, int]
+_JOINT_COLOR: _RGBA = (70, 130, 230, 255)
+_FAULT_COLOR: _RGBA = (230, 40, 40, 255)
+_EE_COLOR: _RGBA = (240, 190, 40, 255)
+_LINK_COLOR: _RGBA = (190, 190, 200, 255)
+_DESIRED_COLOR: _RGBA = (80, 200, 120, 255)
+_REAL_COLOR: _RGBA = (100, 160, 255, 255)
+_LIMIT_COLOR: _RGBA = (150, 150, 150, 255)
+_TRUE_COLOR: _RGBA = (150, 150, 150, 255)
+_ERROR_COLOR: _RGBA = (230, 80, 60, 255)
+_COMMANDED_COLOR: _RGBA = (250, 150, 40, 255)
+_APPLIED_COLOR: _RGBA = (60, 120, 220, 255)
+# One hue per joint / parameter (matplotlib's tab10).
+_PALETTE: tuple[_RGBA, ...] = (
+    (31, 119, 180, 255),
+    (255, 127, 14, 255),
+    (44, 160, 44, 255),
+    (214, 39, 40, 255),
+    (148, 103, 189, 255),
+    (140, 86, 75, 255),
+    (227, 119, 194, 255),
+    (127, 127, 127, 255),
+    (188, 189, 34, 255),
+    (23, 190, 207, 255),
+)
+
+#: Text-log level of each event kind (anything else is INFO).
+EVENT_LEVELS = {
+    "fault": "ERROR",
+    "diverged": "ERROR",
+    "unreachable": "WARN",
+    "saturation": "WARN",
+    "detection": "WARN",
+}
+
+
+def recording_id(result: SimResult) -> str:
+    """The recording id of a result: a UUID5 of its scenario name and seed (deterministic).
+
+    Writing the same scenario and seed twice to one viewer therefore adds to one recording.
+    """
+    return str(uuid.uuid5(_RECORDING_NAMESPACE, f"{result.scenario.get('name')}\x1f{result.seed}"))
+
+
+def decimated_rows(num_rows: int, decimate: int) -> np.ndarray:
+    """Indices of every ``decimate``-th row of ``num_rows`` plus the last one, (R,) int.
+
+    Raises:
+        ValueError: ``decimate`` < 1.
+    """
+    if decimate < 1:
+        raise ValueError(f"decimate_3d must be >= 1, got {decimate}")
+    if num_rows == 0:
+        return np.zeros(0, dtype=np.intp)
+    idx = np.arange(0, num_rows, decimate)
+    if idx[-1] != num_rows - 1:
+        idx = np.append(idx, num_rows - 1)
+    return idx
+
+
+def chain_points(link_lengths: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Planar forward kinematics of every joint and the end-effector, in the plane z = 0.
+
+    Point i (0-based) of a row is joint i + 1 in the paper's numbering:
+    p_i = Σ_{k<i} l_k (cos, sin)(q_1 + … + q_k), so p_0 is the base origin and p_n the
+    end-effector.
+
+    Args:
+        link_lengths: l_i [m], (n,).
+        q: Joint angles [rad], (R, n).
+
+    Returns:
+        Points [m], (R, n + 1, 3), z = 0.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    theta = np.cumsum(q, axis=1)
+    pts = np.zeros((q.shape[0], q.shape[1] + 1, 3))
+    pts[:, 1:, 0] = np.cumsum(link_lengths * np.cos(theta), axis=1)
+    pts[:, 1:, 1] = np.cumsum(link_lengths * np.sin(theta), axis=1)
+    return pts
+
+
+def _time_column(t: np.ndarray) -> rr.TimeColumn:
+    """``sim_time`` column from times [s], (R,), rounded to the nanosecond."""
+    ns = np.round(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+    return rr.TimeColumn(TIMELINE, duration=ns.astype("timedelta64[ns]"))
+
+
+def _joint_colors(result: SimResult, t_rows: np.ndarray) -> np.ndarray:
+    """RGBA of the n joints and the end-effector at the drawn rows, (R, n + 1, 4) uint8.
+
+    A joint with a ``fault`` event (``Event.joint`` set and in range) turns red from the event
+    time on; faults naming no joint, or a joint out of range, are only in the event log.
+    """
+    n = result.n
+    colors = np.empty((len(t_rows), n + 1, 4), dtype=np.uint8)
+    colors[:, :n] = _JOINT_COLOR
+    colors[:, n] = _EE_COLOR
+    for e in result.events_of("fault"):
+        if e.joint is not None and 0 <= e.joint < n:
+            colors[t_rows >= e.t - 1e-9, e.joint] = _FAULT_COLOR
+    return colors
+
+
+def _send_scalar(
+    rec: rr.RecordingStream,
+    entity: str,
+    time: rr.TimeColumn,
+    values: np.ndarray,
+    *,
+    name: str,
+    color: _RGBA,
+    width: float = 1.5,
+) -> None:
+    """One scalar series, (T,), in one ``send_columns``, plus its static style."""
+    rec.log(entity, rr.SeriesLines(names=name, colors=[color], widths=width), static=True)
+    rec.send_columns(
+        entity,
+        indexes=[time],
+        columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values, dtype=np.float64)),
+    )
+
+
+def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn) -> None:
+    """Joint angles, torques and limits, Cartesian error and parameters, every row."""
+    num_rows = len(result.t)
+    for i, joint in enumerate(result.joint_names):
+        hue = _PALETTE[i % len(_PALETTE)]
+        _send_scalar(rec, f"joints/{joint}/q", time, result.q[:, i], name=f"{joint} q", color=hue)
+        _send_scalar(
+            rec,
+            f"joints/{joint}/q_des",
+            time,
+            result.q_des[:, i],
+            name=f"{joint} q_des",
+            color=(*hue[:3], 140),
+            width=1.0,
+        )
+        base = f"torques/{joint}"
+        _send_scalar(
+            rec,
+            f"{base}/commanded",
+            time,
+            result.tau_cmd[:, i],
+            name=f"{joint} commanded",
+            color=_COMMANDED_COLOR,
+        )
+        _send_scalar(
+            rec,
+            f"{base}/applied",
+            time,
+            result.tau_applied[:, i],
+            name=f"{joint} applied",
+            color=_APPLIED_COLOR,
+        )
+        limit = float(result.tau_limit[i])
+        for side, sign in (("upper", 1.0), ("lower", -1.0)):
+            _send_scalar(
+                rec,
+                f"{base}/limit_{side}",
+                time,
+                np.full(num_rows, sign * limit),
+                name=f"{joint} limit {side}",
+                color=_LIMIT_COLOR,
+                width=1.0,
+            )
+    error = np.linalg.norm(result.x - result.x_des, axis=1)
+    _send_scalar(rec, "cartesian/error", time, error, name="‖x − x_des‖", color=_ERROR_COLOR)
+    for j, param in enumerate(result.param_names):
+        hue = _PALETTE[j % len(_PALETTE)]
+        _send_scalar(
+            rec,
+            f"parameters/{param}/estimate",
+            time,
+            result.phi_hat[:, j],
+            name=f"{param} estimate",
+            color=hue,
+        )
+        _send_scalar(
+            rec,
+            f"parameters/{param}/true",
+            time,
+            np.full(num_rows, float(result.phi_true[j])),
+            name=f"{param} true",
+            color=_TRUE_COLOR,
+            width=1.0,
+        )
+
+
+def _send_scene(rec: rr.RecordingStream, result: SimResult, decimate_3d: int) -> None:
+    """The arm (links and joints) at the decimated rows, and the static Cartesian paths."""
+    rows = decimated_rows(len(result.t), decimate_3d)
+    n = result.n
+    reach = float(np.sum(result.link_lengths))
+    joint_radius = max(0.02 * reach, 1e-3)
+    rec.log(
+        "arm/links",
+        rr.LineStrips3D.from_fields(colors=[_LINK_COLOR], radii=[0.4 * joint_radius]),
+        static=True,
+    )
+    rec.log(
+        "arm/joints",
+        rr.Points3D.from_fields(
+            radii=np.full(n + 1, joint_radius, dtype=np.float32),
+            labels=[*result.joint_names, "end-effector"],
+        ),
+        static=True,
+    )
+    for entity, xy, color in (
+        ("arm/path_desired", result.x_des, _DESIRED_COLOR),
+        ("arm/path_real", result.x, _REAL_COLOR),
+    ):
+        strip = np.zeros((len(xy), 3), dtype=np.float32)
+        strip[:, :2] = xy
+        rec.log(
+            entity,
+            rr.LineStrips3D([strip], colors=[color], radii=[0.15 * joint_radius]),
+            static=True,
+        )
+    if len(rows) == 0:
+        return
+    pts = chain_points(result.link_lengths, result.q[rows]).astype(np.float32)  # (R, n+1, 3)
+    time = _time_column(result.t[rows])
+    rec.send_columns("arm/links", indexes=[time], columns=rr.LineStrips3D.columns(strips=pts))
+    colors = _joint_colors(result, result.t[rows])
+    rec.send_columns(
+        "arm/joints",
+        indexes=[time],
+        columns=rr.Points3D.columns(
+            positions=pts.reshape(-1, 3), colors=colors.reshape(-1, 4)
+        ).partition(np.full(len(rows), n + 1)),
+    )
+
+
+def _send_events(rec: rr.RecordingStream, events: list[Event]) -> None:
+    """One text-log row per event, at its time: ``"kind: message"``."""
+    if not events:
+        return
+    rec.send_columns(
+        "events",
+        indexes=[_time_column(np.array([e.t for e in events]))],
+        columns=rr.TextLog.columns(
+            text=[f"{e.kind}: {e.message}" for e in events],
+            level=[EVENT_LEVELS.get(e.kind, "INFO") for e in events],
+        ),
+    )
+
+
+def make_blueprint(result: SimResult) -> rrb.Blueprint:
+    """Viewer layout: the arm in 3D and the event log on the left, the time series on the right.
+
+    Time-series views: joint angles, one torque view per joint (commanded, applied, limits),
+    Cartesian error, parameters. The time panel shows ``sim_time``.
+    """
+    reach = float(np.sum(result.link_lengths)) or 1.0
+    scene = rrb.Spatial3DView(
+        origin="arm",
+        name="Arm (plane z = 0)",
+        eye_controls=rrb.EyeControls3D(
+            position=(0.0, -1.2 * reach, 2.2 * reach),
+            look_target=(0.0, 0.0, 0.0),
+            eye_up=(0.0, 0.0, 1.0),
+        ),
+    )
+    torques = [
+        rrb.TimeSeriesView(origin=f"torques/{joint}", name=f"Torque {joint} [N·m]")
+        for joint in result.joint_names
+    ]
+    series = rrb.Vertical(
+        rrb.TimeSeriesView(origin="joints", name="Joint angles [rad]"),
+        rrb.Horizontal(*torques, name="Torques"),
+        rrb.TimeSeriesView(origin="cartesian", name="Cartesian error [m]"),
+        rrb.TimeSeriesView(origin="parameters", name="Parameters"),
+    )
+    left = rrb.Vertical(
+        scene, rrb.TextLogView(origin="events", name="Events"), row_shares=[3.0, 1.0]
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(left, series, column_shares=[2.0, 3.0]),
+        rrb.TimePanel(timeline=TIMELINE),
+    )
+
+
+def _grpc_url(address: str) -> str:
+    """A rerun gRPC URL from ``rerun+http://host:port/proxy`` (kept) or ``host:port``."""
+    if "://" in address:
+        return address
+    return f"rerun+http://{address}/proxy"
+
+
+def _spawn_viewer(rec: rr.RecordingStream) -> str:
+    """Start a viewer (rerun's spawn, not yet connected) and return its gRPC URL.
+
+    Uses the ``rerun`` executable next to the running Python when there is one (a virtualenv
+    whose ``bin`` is not on ``PATH``), otherwise ``rerun`` from ``PATH``.
+    """
+    exe = shutil.which("rerun", path=str(Path(sys.executable).parent))
+    rr.spawn(port=SPAWN_PORT, connect=False, executable_path=exe, recording=rec)
+    return f"rerun+http://127.0.0.1:{SPAWN_PORT}/proxy"
+
+
+def write_recording(
+    result: SimResult,
+    path: str | Path | None,
+    *,
+    spawn: bool = False,
+    connect: str | None = None,
+    decimate_3d: int = 10,
+) -> Path | None:
+    """Write ``result`` as a rerun recording: to a file, a viewer, or both.
+
+    All the sinks asked for receive the same data (rerun's multi-sink ``set_sinks``): a file
+    given with ``spawn`` or ``connect`` is written as well. The blueprint (:func:`make_blueprint`)
+    is sent with the data. The stream is flushed and disconnected before returning, so the file
+    is complete (footer written) and readable at once.
+
+    Args:
+        result: What to record.
+        path: ``.rrd`` file to write (overwritten), or None for no file.
+        spawn: Start a viewer on port :data:`SPAWN_PORT` and stream to it (needs a display).
+        connect: Stream to a running viewer or server: a gRPC URL
+            (``rerun+http://127.0.0.1:9876/proxy``) or ``host:port``. With ``spawn`` too, both
+            receive the data (once if they are the same address).
+        decimate_3d: Draw the arm at every ``decimate_3d``-th row (and the last); the time
+            series always keep every row.
+
+    Returns:
+        The file written, or None when ``path`` is None.
+
+    Raises:
+        ValueError: No sink (``path`` None, ``spawn`` False, ``connect`` None), or
+            ``decimate_3d`` < 1.
+        RuntimeError: rerun logging is disabled (``RERUN=off`` in the environment), or a
+            viewer (``spawn``, ``connect``) could not be reached: rerun gives up after about
+            6 s (spawn waits about 6 s more for the viewer to start; on a machine without a
+            display the spawned viewer exits at once). The file, if asked for, is written
+            completely all the same.
+    """
+    if path is None and not spawn and connect is None:
+        raise ValueError("write_recording needs a path, spawn=True or connect=ADDR")
+    decimated_rows(0, decimate_3d)  # validate before opening anything
+    name = result.scenario.get("name")
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(result))
+    if not rec.is_enabled():
+        raise RuntimeError("rerun logging is disabled (RERUN=off): nothing written")
+    with catch_and_log_exceptions(strict=True):
+        urls: list[str] = []
+        if spawn:
+            urls.append(_spawn_viewer(rec))
+        if connect is not None and _grpc_url(connect) not in urls:
+            urls.append(_grpc_url(connect))
+        sinks: list[rr.GrpcSink | rr.FileSink] = [rr.GrpcSink(u) for u in urls]
+        out = None if path is None else Path(path)
+        if out is not None:
+            sinks.append(rr.FileSink(out))
+        rec.set_sinks(*sinks)
+        try:
+            rec.send_blueprint(make_blueprint(result))
+            rec.send_recording_name(f"{name} (seed {result.seed})")
+            time = _time_column(result.t)
+            _send_series(rec, result, time)
+            _send_scene(rec, result, decimate_3d)
+            _send_events(rec, result.events)
+            rec.flush()
+        finally:
+            rec.disconnect()
+    return out

@@ -1,0 +1,254 @@
+"""The rerun writer, against the real rerun SDK: write a recording, read it back, check it."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections import defaultdict
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+
+from ftcontrol.result import Event, SimResult, synthetic_result
+from ftcontrol.writers.rerun_writer import (
+    APPLICATION_ID,
+    TIMELINE,
+    chain_points,
+    decimated_rows,
+    recording_id,
+    write_recording,
+)
+
+RERUN_CLI = Path(sys.executable).parent / "rerun"
+FAULT_T = 0.4
+FAULT_JOINT = 2
+
+
+def faulty_result() -> SimResult:
+    """The synthetic result with joint 2 (0-based) locking at ``FAULT_T``."""
+    r = synthetic_result()
+    fault = Event(FAULT_T, "fault", "joint3 locked", joint=FAULT_JOINT)
+    return replace(r, events=sorted([*r.events, fault], key=lambda e: e.t), seed=7)
+
+
+def scalar_entities(r: SimResult) -> list[str]:
+    """Every scalar time-series entity the writer must produce, with a leading ``/``."""
+    out = []
+    for j in r.joint_names:
+        out += [f"/joints/{j}/q", f"/joints/{j}/q_des"]
+        out += [f"/torques/{j}/{s}" for s in ("commanded", "applied", "limit_upper", "limit_lower")]
+    out.append("/cartesian/error")
+    for p in r.param_names:
+        out += [f"/parameters/{p}/estimate", f"/parameters/{p}/true"]
+    return out
+
+
+class Recording:
+    """A written ``.rrd`` read back: temporal chunks per entity, and the static entities."""
+
+    def __init__(self, path: Path) -> None:
+        reader = RrdReader(path)
+        self.recordings = reader.recordings()
+        self.blueprints = reader.blueprints()
+        self.temporal: dict[str, list] = defaultdict(list)
+        self.static: dict[str, list] = defaultdict(list)
+        for chunk in reader.stream():
+            (self.static if chunk.is_static else self.temporal)[chunk.entity_path].append(chunk)
+
+    @property
+    def entities(self) -> set[str]:
+        return set(self.temporal) | set(self.static)
+
+    def rows(self, entity: str) -> int:
+        """Rows over the entity's temporal chunks."""
+        return sum(c.num_rows for c in self.temporal[entity])
+
+    def column(self, entity: str, name: str) -> list:
+        """One column over the entity's temporal chunks, in time order."""
+        batches = [c.to_record_batch() for c in self.temporal[entity]]
+        batches.sort(key=lambda b: b.column(TIMELINE)[0].value)
+        return [v for b in batches for v in b.column(name).to_pylist()]
+
+    def times(self, entity: str) -> np.ndarray:
+        """``sim_time`` of the entity's temporal rows [s], sorted."""
+        ns = [b.column(TIMELINE) for b in (c.to_record_batch() for c in self.temporal[entity])]
+        assert all(pa.types.is_duration(col.type) for col in ns)
+        return np.sort(np.concatenate([col.cast(pa.int64()).to_numpy() for col in ns])) * 1e-9
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[SimResult, Path]]:
+    """The plain and the faulty result, each written once."""
+    tmp = tmp_path_factory.mktemp("rerun")
+    out = {}
+    for key, r in (("plain", synthetic_result()), ("fault", faulty_result())):
+        path = write_recording(r, tmp / f"{key}.rrd")
+        out[key] = (r, path)
+    return out
+
+
+@pytest.fixture(scope="module", params=["plain", "fault"])
+def case(request: pytest.FixtureRequest, written) -> tuple[SimResult, Path, Recording]:
+    r, path = written[request.param]
+    return r, path, Recording(path)
+
+
+def test_file_written_and_verified(case) -> None:
+    _, path, _ = case
+    assert path.is_file() and path.stat().st_size > 0
+    env = {**os.environ, "RERUN_APP_ONLY": "true"}
+    proc = subprocess.run(
+        [str(RERUN_CLI), "rrd", "verify", str(path)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_one_recording_with_ids_and_a_blueprint(case) -> None:
+    r, _, rec = case
+    assert len(rec.recordings) == 1
+    entry = rec.recordings[0]
+    assert entry.application_id == APPLICATION_ID
+    assert entry.recording_id == recording_id(r)
+    assert len(rec.blueprints) == 1
+    assert rec.blueprints[0].application_id == APPLICATION_ID
+
+
+def test_recording_id_is_deterministic() -> None:
+    a, b = synthetic_result(), synthetic_result()
+    assert recording_id(a) == recording_id(b)
+    assert recording_id(replace(a, seed=1)) != recording_id(a)
+    other = replace(a, scenario={**a.scenario, "name": "other"})
+    assert recording_id(other) != recording_id(a)
+
+
+def test_every_entity_present(case) -> None:
+    r, _, rec = case
+    expected = set(scalar_entities(r)) | {
+        "/arm/links",
+        "/arm/joints",
+        "/arm/path_desired",
+        "/arm/path_real",
+        "/events",
+    }
+    assert expected <= rec.entities, sorted(expected - rec.entities)
+
+
+def test_scalars_have_every_row_on_sim_time(case) -> None:
+    r, _, rec = case
+    for entity in scalar_entities(r):
+        assert rec.rows(entity) == len(r.t), entity
+        for chunk in rec.temporal[entity]:
+            assert TIMELINE in chunk.timeline_names
+        t = rec.times(entity)
+        assert t[0] == pytest.approx(r.t[0], abs=1e-9)
+        assert t[-1] == pytest.approx(r.t[-1], abs=1e-9)
+        np.testing.assert_allclose(t, r.t, atol=1e-9)
+
+
+def test_scalar_values(case) -> None:
+    r, _, rec = case
+    j, joint = 1, r.joint_names[1]
+
+    def values(entity: str) -> np.ndarray:
+        return np.array([v[0] for v in rec.column(entity, "Scalars:scalars")])
+
+    np.testing.assert_allclose(values(f"/joints/{joint}/q"), r.q[:, j])
+    np.testing.assert_allclose(values(f"/torques/{joint}/applied"), r.tau_applied[:, j])
+    np.testing.assert_allclose(values(f"/torques/{joint}/limit_upper"), r.tau_limit[j])
+    np.testing.assert_allclose(values(f"/torques/{joint}/limit_lower"), -r.tau_limit[j])
+    err = np.linalg.norm(r.x - r.x_des, axis=1)
+    np.testing.assert_allclose(values("/cartesian/error"), err)
+    p = r.param_names[0]
+    np.testing.assert_allclose(values(f"/parameters/{p}/true"), r.phi_true[0])
+
+
+def test_arm_is_decimated(case) -> None:
+    r, _, rec = case
+    rows = decimated_rows(len(r.t), 10)
+    assert rows[-1] == len(r.t) - 1
+    for entity in ("/arm/links", "/arm/joints"):
+        assert rec.rows(entity) == len(rows), entity
+        np.testing.assert_allclose(rec.times(entity), r.t[rows], atol=1e-9)
+    assert not rec.temporal["/arm/path_desired"] and rec.static["/arm/path_desired"]
+    assert not rec.temporal["/arm/path_real"] and rec.static["/arm/path_real"]
+
+
+def test_arm_geometry_ends_at_x(case) -> None:
+    r, _, rec = case
+    rows = decimated_rows(len(r.t), 10)
+    strips = rec.column("/arm/links", "LineStrips3D:strips")
+    pts = np.array([s[0] for s in strips])  # (R, n+1, 3): one strip per row
+    assert pts.shape == (len(rows), r.n + 1, 3)
+    np.testing.assert_allclose(pts[:, 0], 0.0, atol=1e-7)
+    np.testing.assert_allclose(pts[:, -1, :2], r.x[rows], atol=1e-5)
+    np.testing.assert_allclose(pts[..., 2], 0.0)
+
+
+def test_chain_points_is_planar_fk() -> None:
+    l = np.array([0.5, 0.3])
+    q = np.array([[np.pi / 2, -np.pi / 2]])
+    np.testing.assert_allclose(
+        chain_points(l, q)[0], [[0, 0, 0], [0, 0.5, 0], [0.3, 0.5, 0]], atol=1e-12
+    )
+
+
+def test_faulty_joint_turns_red(written) -> None:
+    r, path = written["fault"]
+    rec = Recording(path)
+    rows = decimated_rows(len(r.t), 10)
+    colors = rec.column("/arm/joints", "Points3D:colors")  # one list of n+1 RGBA per row
+    assert len(colors) == len(rows)
+    faulty = np.array([c[FAULT_JOINT] for c in colors])
+    healthy = np.array([c[0] for c in colors])
+    after = r.t[rows] >= FAULT_T
+    assert after.any() and (~after).any()
+    assert len(set(faulty[after])) == 1 and len(set(faulty[~after])) == 1
+    assert faulty[after][0] == 0xE62828FF  # red, packed RGBA
+    assert faulty[after][0] != faulty[~after][0]
+    assert len(set(healthy)) == 1 and healthy[0] == faulty[~after][0]
+    # The plain result has no fault: every joint keeps one colour.
+    plain = Recording(written["plain"][1]).column("/arm/joints", "Points3D:colors")
+    assert len({c[FAULT_JOINT] for c in plain}) == 1
+
+
+def test_events_one_row_each(case) -> None:
+    r, _, rec = case
+    assert rec.rows("/events") == len(r.events)
+    np.testing.assert_allclose(rec.times("/events"), sorted(e.t for e in r.events), atol=1e-9)
+    texts = rec.column("/events", "TextLog:text")
+    assert sorted(t[0] for t in texts) == sorted(f"{e.kind}: {e.message}" for e in r.events)
+
+
+def test_decimation_option(tmp_path: Path) -> None:
+    r = synthetic_result(duration=0.1)
+    path = write_recording(r, tmp_path / "d.rrd", decimate_3d=7)
+    rec = Recording(path)
+    assert rec.rows("/arm/links") == len(decimated_rows(len(r.t), 7))
+    assert rec.rows("/joints/joint1/q") == len(r.t)
+
+
+def test_two_writers_do_not_interfere(tmp_path: Path) -> None:
+    a = write_recording(synthetic_result(n=2), tmp_path / "a.rrd")
+    b = write_recording(synthetic_result(n=3), tmp_path / "b.rrd")
+    ra, rb = Recording(a), Recording(b)
+    assert "/joints/joint3/q" not in ra.entities and "/joints/joint3/q" in rb.entities
+    assert ra.rows("/joints/joint1/q") == rb.rows("/joints/joint1/q")
+
+
+def test_bad_arguments(tmp_path: Path) -> None:
+    r = synthetic_result(duration=0.01)
+    with pytest.raises(ValueError, match="path"):
+        write_recording(r, None)
+    with pytest.raises(ValueError, match="decimate"):
+        write_recording(r, tmp_path / "x.rrd", decimate_3d=0)
+    assert not (tmp_path / "x.rrd").exists()

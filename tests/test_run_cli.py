@@ -1,0 +1,97 @@
+"""``ftcontrol run``: outputs written, refused when they must be, and readable back."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from ftcontrol.result import SimResult
+
+ROOT = Path(__file__).parents[1]
+SCENARIO = ROOT / "scenarios" / "planar_2dof_nominal.toml"
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "ftcontrol.cli", "run", *args],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+
+
+def test_run_writes_every_output(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    res = _run(str(SCENARIO), "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    assert "Cartesian error: RMS" in res.stdout and "saturated:" in res.stdout
+    for name in (
+        "metrics.json",
+        "timeseries.csv",
+        "recording.rrd",
+        "result.npz",
+        "scenario.toml",
+        "figures/joints.png",
+        "figures/cartesian.png",
+        "figures/torques.png",
+        "figures/parameters.png",
+    ):
+        assert (out / name).is_file(), name
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["run"]["complete"] is True and metrics["run"]["steps"] == 3000
+    assert metrics["tracking"]["cartesian_rms_error_mm"] < 5.0
+    result = SimResult.load(out / "result.npz")
+    assert len(result.t) == 3000
+    # the recording reads back, with one row per step in a joint angle series
+    reader = rr.chunk.RrdReader(str(out / "recording.rrd"))
+    rows: dict[str, int] = {}
+    for chunk in reader.stream():
+        if "sim_time" in chunk.timeline_names:
+            rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
+    assert rows["/joints/joint1/q"] == 3000
+    assert "/arm/links" in rows and "/torques/joint2/applied" in rows
+
+
+def test_a_non_empty_out_dir_is_refused_unless_overwrite(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "metrics.json").write_text("{}")
+    res = _run(str(SCENARIO), "--out", str(out), "--no-rerun")
+    assert res.returncode == 2 and "is not empty" in res.stderr and "--overwrite" in res.stderr
+    assert (out / "metrics.json").read_text() == "{}"  # untouched
+    res = _run(str(SCENARIO), "--out", str(out), "--no-rerun", "--overwrite")
+    assert res.returncode == 0, res.stderr
+    assert json.loads((out / "metrics.json").read_text())["run"]["complete"] is True
+    assert not (out / "recording.rrd").exists()
+
+
+def test_bad_scenario_writes_nothing(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SCENARIO.read_text().replace('kind = "adaptive"', 'kind = "adaptiv"'))
+    out = tmp_path / "run"
+    res = _run(str(bad), "--out", str(out))
+    assert res.returncode == 2
+    assert "controller.kind = 'adaptiv' is not one of: adaptive" in res.stderr
+    assert not out.exists()
+
+
+def test_a_diverging_run_writes_what_it_had_marked_incomplete(tmp_path: Path) -> None:
+    text = SCENARIO.read_text().replace("kv = [25.0, 5.0]", "kv = [5e5, 5e5]")
+    text += "\n[drives]\nsaturation = false\n"
+    bad = tmp_path / "diverge.toml"
+    bad.write_text(
+        text.replace("control_period = 0.001", "control_period = 0.001\nmax_speed = 20.0")
+    )
+    out = tmp_path / "run"
+    res = _run(str(bad), "--out", str(out), "--no-rerun")
+    assert res.returncode == 1, res.stderr
+    assert "diverged" in res.stderr and "INCOMPLETE" in res.stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["run"]["complete"] is False and "diverged" in metrics["run"]["message"]
+    result = SimResult.load(out / "result.npz")
+    assert not result.complete and 0 < len(result.t) < 3000 and np.all(np.isfinite(result.q))

@@ -1,0 +1,154 @@
+"""The figure and CSV writers over a SimResult (real matplotlib on Agg, real files)."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ftcontrol.result import TIME_SERIES_FIELDS, Event, SimResult, synthetic_result
+from ftcontrol.writers.plots import write_figures
+from ftcontrol.writers.timeseries import (
+    read_timeseries_csv,
+    timeseries_columns,
+    write_timeseries_csv,
+)
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+FIGURES = ["joints.png", "cartesian.png", "torques.png", "parameters.png"]
+TIME_SERIES = TIME_SERIES_FIELDS  # every one of them is a CSV column
+
+
+def _faulty(result: SimResult) -> SimResult:
+    """``result`` with a fault, its detection and reconfiguration, stopped early."""
+    events = [
+        *result.events,
+        Event(0.3, "fault", "joint 2 locked", joint=1),
+        Event(0.35, "detection", "lock detected", joint=1),
+        Event(0.4, "reconfiguration", "switched to the locked-joint controller", joint=1),
+    ]
+    events.sort(key=lambda e: e.t)
+    return dataclasses.replace(
+        result, events=events, complete=False, message="diverged: |qd| > 1e3 rad/s"
+    )
+
+
+def _first_rows(result: SimResult, rows: int) -> SimResult:
+    """``result`` cut to its first ``rows`` time steps (a run that stopped there)."""
+    return dataclasses.replace(result, **{k: getattr(result, k)[:rows] for k in TIME_SERIES})
+
+
+def _assert_pngs(paths: list[Path], out_dir: Path) -> None:
+    assert [p.name for p in paths] == FIGURES
+    for p in paths:
+        assert p.parent == out_dir
+        data = p.read_bytes()
+        assert data[:8] == PNG_SIGNATURE, p
+        assert len(data) > 10_000, f"{p} is only {len(data)} bytes"
+
+
+@pytest.mark.parametrize("n", [3, 2])
+def test_write_figures_makes_four_valid_pngs(tmp_path: Path, n: int) -> None:
+    paths = write_figures(synthetic_result(n=n), tmp_path / "fig")
+    _assert_pngs(paths, tmp_path / "fig")
+
+
+@pytest.mark.parametrize("n", [3, 2])
+def test_write_figures_renders_an_incomplete_run_with_a_fault(tmp_path: Path, n: int) -> None:
+    result = _faulty(synthetic_result(n=n))
+    assert result.events_of("fault") and not result.complete
+    paths = write_figures(result, tmp_path)
+    _assert_pngs(paths, tmp_path)
+
+
+def test_write_figures_on_a_run_that_stopped_after_one_row(tmp_path: Path) -> None:
+    r = synthetic_result()
+    for p in write_figures(_first_rows(_faulty(r), 1), tmp_path):
+        assert p.read_bytes()[:8] == PNG_SIGNATURE
+
+
+def test_plotting_does_not_touch_pyplot_or_the_backend(tmp_path: Path) -> None:
+    # The backend is only ever chosen through pyplot (even matplotlib.get_backend() imports
+    # it), so "pyplot never imported" means "the user's backend is untouched".
+    code = (
+        "import sys\n"
+        "from ftcontrol.result import synthetic_result\n"
+        "from ftcontrol.writers.plots import write_figures\n"
+        f"write_figures(synthetic_result(duration=0.1), {str(tmp_path)!r})\n"
+        "assert 'matplotlib.pyplot' not in sys.modules\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(FIGURES)
+
+
+@pytest.mark.parametrize("n", [3, 2])
+def test_csv_round_trip_is_exact(tmp_path: Path, n: int) -> None:
+    r = _faulty(synthetic_result(n=n))
+    path = write_timeseries_csv(r, tmp_path / "out" / "run.csv")
+    assert path == tmp_path / "out" / "run.csv"
+    back = read_timeseries_csv(path)
+    expected = timeseries_columns(r)
+    assert list(back) == list(expected)
+    for name, col in expected.items():
+        assert len(back[name]) == len(r.t)
+        assert back[name].dtype == col.dtype, name
+        assert np.array_equal(back[name], col), name
+    # The columns are the SimResult fields themselves, not a transformation of them.
+    j = r.joint_names
+    assert np.array_equal(back["t [s]"], r.t)
+    assert np.array_equal(back[f"q_{j[-1]} [rad]"], r.q[:, -1])
+    assert np.array_equal(back[f"qdd_des_{j[0]} [rad/s2]"], r.qdd_des[:, 0])
+    assert np.array_equal(back["y_des [m]"], r.x_des[:, 1])
+    assert np.array_equal(back[f"tau_applied_{j[0]} [N m]"], r.tau_applied[:, 0])
+    assert np.array_equal(back[f"saturated_{j[0]}"], r.saturated[:, 0])
+    assert np.array_equal(back[f"phi_hat_{r.param_names[-1]} [kg]"], r.phi_hat[:, -1])
+
+
+def test_csv_header_has_units_and_one_row_per_step(tmp_path: Path) -> None:
+    r = synthetic_result(n=2)
+    path = write_timeseries_csv(r, tmp_path / "run.csv")
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    assert len(lines) == 1 + len(r.t)
+    assert header[0] == "t [s]"
+    for name in (
+        "q_joint1 [rad]",
+        "qd_joint2 [rad/s]",
+        "q_meas_joint1 [rad]",
+        "qd_est_joint1 [rad/s]",
+        "q_des_joint2 [rad]",
+        "qd_des_joint1 [rad/s]",
+        "qdd_des_joint2 [rad/s2]",
+        "x [m]",
+        "y [m]",
+        "x_des [m]",
+        "y_des [m]",
+        "tau_cmd_joint1 [N m]",
+        "tau_applied_joint2 [N m]",
+        "saturated_joint1",
+        "phi_hat_m2 [kg]",
+    ):
+        assert name in header
+    assert all("[" in h for h in header if not h.startswith("saturated_"))
+    assert len(header) == 1 + 7 * 2 + 4 + 3 * 2 + 2
+    sat = header.index("saturated_joint1")
+    assert {line.split(",")[sat] for line in lines[1:]} == {"0", "1"}
+
+
+def test_csv_of_an_empty_run_has_only_the_header(tmp_path: Path) -> None:
+    r = synthetic_result()
+    back = read_timeseries_csv(write_timeseries_csv(_first_rows(r, 0), tmp_path / "empty.csv"))
+    assert list(back) == list(timeseries_columns(r))
+    assert all(len(v) == 0 for v in back.values())
+
+
+def test_csv_rejects_a_name_that_breaks_the_header(tmp_path: Path) -> None:
+    r = synthetic_result(n=2)
+    bad = dataclasses.replace(r, joint_names=("a,b", "c"))
+    with pytest.raises(ValueError, match="a,b"):
+        write_timeseries_csv(bad, tmp_path / "bad.csv")
