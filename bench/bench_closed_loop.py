@@ -94,8 +94,7 @@ def main() -> None:
         d = mujoco.MjData(m)
         mujoco.mj_forward(m, d)
         loop.I[kn.I_STEP] = 0
-        args_ = (d.sensordata, d.qvel, d.actuator_force, d.ctrl, loop.W, loop.I, loop.ref,
-                 loop.log)
+        args_ = (d.sensordata, d.qvel, d.actuator_force, d.ctrl, loop.W, loop.I, loop.ref, loop.log)
         step = kn.physics_step
         start = time.perf_counter()
         for _ in range(steps):
@@ -105,8 +104,10 @@ def main() -> None:
     t_kernel = _median(kernel_alone, args.repeats)
 
     us = 1e6
-    print(f"scenario {sc.name}: {steps} steps of {m.opt.timestep * 1e3:g} ms, "
-          f"control every {sc.simulation.control_period * 1e3:g} ms, median of {args.repeats}")
+    print(
+        f"scenario {sc.name}: {steps} steps of {m.opt.timestep * 1e3:g} ms, "
+        f"control every {sc.simulation.control_period * 1e3:g} ms, median of {args.repeats}"
+    )
     print(f"  replay check: rollout ends {np.max(np.abs(q_end - r.q[-1])):.1e} rad from the run")
     rows = [
         ("bare rollout (same motion)", t_rollout),

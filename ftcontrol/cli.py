@@ -39,28 +39,41 @@ RUN_FILES = (
 
 
 class _Progress:
-    """A progress bar on stderr, shown only once a run has lasted ``after`` seconds."""
+    """A progress indicator on stderr, shown once the stepping has lasted ``after`` seconds.
+
+    The clock starts at the first report (fraction 0, when stepping begins), so the one-off
+    compilation of the kernel on a fresh install does not count. On a terminal it redraws one
+    line; otherwise it prints a line every quarter.
+    """
 
     def __init__(self, duration: float, after: float = 2.0) -> None:
         self.duration = duration
         self.after = after
-        self.start = time.perf_counter()
+        self.start: float | None = None
         self.shown = False
+        self.tty = sys.stderr.isatty()
+        self.next_quarter = 0.25
 
     def __call__(self, fraction: float) -> None:
-        elapsed = time.perf_counter() - self.start
-        if elapsed < self.after:
+        now = time.perf_counter()
+        if self.start is None:
+            self.start = now
+        elapsed = now - self.start
+        if elapsed < self.after or fraction <= 0.0:
             return
-        width = 30
-        done = int(width * fraction)
-        eta = elapsed * (1.0 - fraction) / max(fraction, 1e-9)
-        bar = "#" * done + "." * (width - done)
-        sys.stderr.write(
-            f"\r[{bar}] {100 * fraction:5.1f} %  t = {fraction * self.duration:6.2f} s"
-            f"  {eta:5.1f} s left"
+        eta = elapsed * (1.0 - fraction) / fraction
+        text = (
+            f"{100 * fraction:5.1f} %  t = {fraction * self.duration:.2f} s of "
+            f"{self.duration:g} s, {eta:.0f} s left"
         )
+        if self.tty:
+            done = int(30 * fraction)
+            sys.stderr.write(f"\r[{'#' * done}{'.' * (30 - done)}] {text}")
+            self.shown = True
+        elif fraction >= self.next_quarter:
+            sys.stderr.write(f"ftcontrol run: {text}\n")
+            self.next_quarter += 0.25
         sys.stderr.flush()
-        self.shown = True
 
     def close(self) -> None:
         if self.shown:

@@ -157,7 +157,8 @@ def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = N
 
     Args:
         scenario: A validated scenario (:func:`ftcontrol.scenario.load_scenario`).
-        progress: Called with the fraction done, every :data:`CHUNK` physics steps.
+        progress: Called with the fraction done: 0 when stepping starts, then every
+            :data:`CHUNK` physics steps.
 
     Returns:
         The result. Its time series have one row per physics step, from t = 0 to
@@ -179,6 +180,8 @@ def run(loop: ClosedLoop, *, progress: Callable[[float], None] | None = None) ->
     _warm_up()
     message = ""
     bad = mujoco.mjtWarning.mjWARN_BADQACC
+    if progress is not None:
+        progress(0.0)
     start = time.perf_counter()
     mujoco.set_mjcb_control(loop.callback())
     try:

@@ -205,7 +205,8 @@ def test_callback_is_removed_after_a_run_and_when_it_raises() -> None:
     assert mujoco.get_mjcb_control() is None
 
 
-def test_divergence_stops_with_a_clear_error_and_keeps_what_it_had() -> None:
+def test_divergence_stops_with_a_clear_error_and_keeps_what_it_had(tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT where it runs
     data = _nominal_data()
     data["controller"]["kv"] = [5e5, 5e5, 5e5]  # far beyond what a 1 ms hold can stabilise
     data["drives"] = {"saturation": False}

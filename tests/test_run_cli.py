@@ -16,12 +16,13 @@ ROOT = Path(__file__).parents[1]
 SCENARIO = ROOT / "scenarios" / "planar_2dof_nominal.toml"
 
 
-def _run(*args: str) -> subprocess.CompletedProcess[str]:
+def _run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "ftcontrol.cli", "run", *args],
         capture_output=True,
         text=True,
         check=False,
+        cwd=cwd,
     )
 
 
@@ -88,7 +89,7 @@ def test_a_diverging_run_writes_what_it_had_marked_incomplete(tmp_path: Path) ->
         text.replace("control_period = 0.001", "control_period = 0.001\nmax_speed = 20.0")
     )
     out = tmp_path / "run"
-    res = _run(str(bad), "--out", str(out), "--no-rerun")
+    res = _run(str(bad), "--out", str(out), "--no-rerun", cwd=tmp_path)  # MUJOCO_LOG.TXT there
     assert res.returncode == 1, res.stderr
     assert "diverged" in res.stderr and "INCOMPLETE" in res.stdout
     metrics = json.loads((out / "metrics.json").read_text())
