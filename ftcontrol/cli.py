@@ -89,7 +89,9 @@ def _check_out_dir(out: Path, overwrite: bool) -> None:
                 f"--out {str(out)!r} is not empty (another run's outputs?); choose an empty "
                 "directory or pass --overwrite"
             )
-        for name in RUN_FILES:
+        from ftcontrol.writers.compare import COMPARE_FILES
+
+        for name in (*RUN_FILES, *COMPARE_FILES):
             (out / name).unlink(missing_ok=True)
         if (out / "figures").is_dir():
             shutil.rmtree(out / "figures")
@@ -98,21 +100,23 @@ def _check_out_dir(out: Path, overwrite: bool) -> None:
 def write_run(
     result: SimResult,
     out: Path,
-    source: Path | None,
+    scenario_data: dict | None,
     *,
     rerun: bool = True,
     spawn: bool = False,
     connect: str | None = None,
 ) -> list[Path]:
-    """Every output of a run: result, metrics, time series, figures, rerun recording."""
+    """Every output of a run: the resolved scenario (``extends`` merged, so that the folder
+    can be run again on its own), result, metrics, time series, figures, rerun recording."""
     from ftcontrol.metrics import write_metrics
+    from ftcontrol.scenario import dump_toml
     from ftcontrol.writers.plots import write_figures
     from ftcontrol.writers.timeseries import write_timeseries_csv
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    if source is not None:
-        shutil.copyfile(source, out / "scenario.toml")
+    if scenario_data is not None:
+        (out / "scenario.toml").write_text(dump_toml(scenario_data))
         written.append(out / "scenario.toml")
     result.save(out / "result.npz")
     written.append(out / "result.npz")
@@ -132,7 +136,7 @@ def write_run(
 
 def _summary(result: SimResult, metrics: dict) -> str:
     tr, tq, par = metrics["tracking"], metrics["torques"], metrics["parameters"]
-    run = metrics["run"]
+    run, faults = metrics["run"], metrics["faults"]
     lines = [
         f"{run['name']}: {run['controller']} controller on {run['model']}, "
         f"{run['duration_s']:.3g} s simulated in {run['wall_time_s']:.2f} s "
@@ -152,12 +156,36 @@ def _summary(result: SimResult, metrics: dict) -> str:
             for n, f, t in zip(par["names"], par["final_kg"], par["true_kg"], strict=True)
         ),
     ]
+    for dg in faults.get("diagnoses", []):
+        name = result.joint_names[dg["joint"]]
+        if dg["false_alarm"]:
+            lines.append(f"  FALSE ALARM on {name} at {dg['detected_at']:.3f} s: {dg['type']}")
+            continue
+        verdict = "right" if dg["correct"] else "WRONG"
+        diag = dg["diagnosis_delay_s"]
+        lines.append(
+            f"  fault on {name} at {dg['fault_time']:.3f} s: detected after "
+            f"{1e3 * dg['detection_delay_s']:.0f} ms, diagnosed {dg['type']} ({verdict})"
+            + (f" after {1e3 * diag:.0f} ms" if diag is not None else "")
+        )
+    for f in faults.get("missed", []):
+        lines.append(f"  fault on {result.joint_names[f['joint']]} at {f['time']:.3f} s: MISSED")
+    if faults.get("after"):
+        rec = faults["recovery_time_s"]
+        lines.append(
+            f"  after the fault: RMS {faults['after']['cartesian_rms_error_mm']:.3f} mm, max "
+            f"{faults['after']['cartesian_max_error_mm']:.3f} mm, recovery "
+            + ("never" if rec is None else f"{rec:.3f} s")
+            + f" (back within {faults['recovery_band_mm']:g} mm for "
+            f"{faults['recovery_dwell_s']:g} s), unreachable "
+            f"{100 * faults['unreachable_fraction']:.0f} %"
+        )
     return "\n".join(lines)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from ftcontrol.metrics import compute_metrics
-    from ftcontrol.scenario import load_scenario
+    from ftcontrol.scenario import load_scenario, read_scenario_data
     from ftcontrol.sim import simulate
 
     scenario = load_scenario(args.scenario)
@@ -177,10 +205,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         progress.close()
     assert isinstance(result, SimResult)
+    data = read_scenario_data(args.scenario) | {"name": scenario.name, "seed": scenario.seed}
     write_run(
         result,
         out,
-        Path(args.scenario),
+        data,
         rerun=not args.no_rerun,
         spawn=args.spawn,
         connect=args.connect,
@@ -191,6 +220,78 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"{'recording.rrd, ' if not args.no_rerun else ''}result.npz)"
     )
     return status
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    import json
+    import zipfile
+
+    from ftcontrol.writers.compare import check_comparable, comparison_table, write_comparison
+
+    dirs = [Path(d) for d in args.runs]
+    for d in dirs:
+        if not d.is_dir():
+            what = "is not a directory" if d.exists() else "does not exist"
+            raise ConfigError(
+                f"{str(d)!r} {what}: expected the --out directory of `ftcontrol run`, with "
+                "result.npz in it"
+            )
+        if not (d / "result.npz").is_file():
+            raise ConfigError(
+                f"{str(d)!r} has no result.npz: not the output directory of `ftcontrol run`?"
+            )
+    if args.labels is None:  # the directories' names; where two share one, their paths
+        names = [d.resolve().name or str(d) for d in dirs]
+        labels = [str(d) if names.count(n) > 1 else n for d, n in zip(dirs, names, strict=True)]
+    else:
+        labels = [lab.strip() for lab in args.labels.split(",")]
+        if len(labels) != len(dirs):
+            raise ConfigError(
+                f"--labels gives {len(labels)} label{'s' if len(labels) != 1 else ''} "
+                f"({', '.join(map(repr, labels))}) for {len(dirs)} runs: give one per run, "
+                "comma-separated"
+            )
+        if not all(labels):
+            raise ConfigError(f"--labels {args.labels!r}: a label is empty")
+        if len(set(labels)) != len(labels):
+            raise ConfigError(f"--labels {args.labels!r}: labels must be distinct")
+    out = Path(args.out)
+    if out.resolve() in {d.resolve() for d in dirs}:
+        raise ConfigError(
+            f"--out {str(out)!r} is one of the runs compared; choose another directory"
+        )
+    results = []
+    for d in dirs:
+        try:
+            results.append(SimResult.load(d / "result.npz"))
+        except (
+            OSError,
+            ValueError,
+            KeyError,
+            TypeError,
+            zipfile.BadZipFile,
+            json.JSONDecodeError,
+        ) as exc:
+            raise ConfigError(f"{str(d / 'result.npz')!r} cannot be read: {exc}") from exc
+    first = results[0]
+    for d, r in zip(dirs, results, strict=True):
+        if r.joint_names != first.joint_names:
+            raise ConfigError(
+                f"{str(d)!r} is a run of {r.arm_name} (joints {', '.join(r.joint_names)}) but "
+                f"{str(dirs[0])!r} of {first.arm_name} (joints {', '.join(first.joint_names)}): "
+                "compare runs of one model"
+            )
+    try:
+        check_comparable(results, labels)  # e.g. one directory given twice: labels repeat
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
+    _check_out_dir(out, args.overwrite)  # before anything is written
+    written = write_comparison(results, labels, out, error_scale=args.error_scale)
+    print(comparison_table(results, labels), end="")
+    print("  outputs:")
+    for path in written:
+        print(f"    {path}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -236,6 +337,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spawn", action="store_true", help="also stream to a spawned rerun viewer")
     p.add_argument("--connect", metavar="ADDR", help="also stream to a running rerun viewer")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser(
+        "compare",
+        help="compare runs side by side: Cartesian path, error, joints, torques and a table",
+        description="Load RUN_DIR/result.npz of each run (the --out of `ftcontrol run`, runs of "
+        "one model) and write into --out: compare_cartesian.png, compare_error.png, "
+        "compare_joints.png, compare_torques.png and comparison.md (a table of the runs' "
+        "metrics, also printed).",
+    )
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="output directory of a run")
+    p.add_argument("--out", required=True, help="output directory (must be empty)")
+    p.add_argument("--overwrite", action="store_true", help="replace previous outputs")
+    p.add_argument(
+        "--labels",
+        metavar="A,B,...",
+        help="comma-separated names of the runs, one per RUN_DIR (default: the directory names)",
+    )
+    p.add_argument(
+        "--error-scale",
+        choices=("auto", "linear", "log"),
+        default="auto",
+        help="y axis of compare_error.png (auto: log when the errors differ by more than 20x)",
+    )
+    p.set_defaults(func=_cmd_compare)
     return parser
 
 

@@ -53,14 +53,105 @@ def torque_metrics(r: SimResult, rows: slice = slice(None)) -> dict[str, Any]:
     }
 
 
+#: Recovery: back within this distance of the path [mm] ...
+RECOVERY_BAND_MM = 1.0
+#: ... and staying there this long [s].
+RECOVERY_DWELL_S = 0.2
+#: The steady window starts this long after the fault [s].
+STEADY_AFTER_S = 0.3
+
+
+def recovery_time(t: np.ndarray, err_mm: np.ndarray, t_fault: float) -> float | None:
+    """Time from the fault [s] until the error [mm] enters :data:`RECOVERY_BAND_MM` and stays
+    there for :data:`RECOVERY_DWELL_S`; None if it never does (within the run)."""
+    k = int(np.searchsorted(t, t_fault - 1e-12))
+    inside = err_mm[k:] <= RECOVERY_BAND_MM
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    need = max(1, round(RECOVERY_DWELL_S / dt))
+    run = 0
+    for i, ok in enumerate(inside):
+        run = run + 1 if ok else 0
+        if run >= need:
+            return float(t[k + i - need + 1] - t_fault)
+    return None
+
+
+def fault_metrics(r: SimResult) -> dict[str, Any]:
+    """What the faults did and what the detector made of them.
+
+    Returns:
+        ``{}`` without faults or detections; else ``injected`` (the truth), ``diagnoses`` (each
+        with its detection and diagnosis delays and whether joint and type are right),
+        ``false_alarms`` (detections on a joint with no fault on it before), ``missed`` (faults
+        never detected), and for the first fault the windows ``before`` and ``after`` it
+        (tracking and torques), ``recovery_time_s`` (:func:`recovery_time`),
+        ``steady`` (tracking from :data:`STEADY_AFTER_S` after the fault) and
+        ``unreachable_fraction`` (of the rows after the fault).
+    """
+    if not r.faults and not r.diagnoses:
+        return {}
+    diagnoses = []
+    false_alarms = 0
+    for dg in r.diagnoses:
+        prior = [
+            f for f in r.faults if f["joint"] == dg["joint"] and f["time"] <= dg["detected_at"]
+        ]
+        entry = dict(dg)
+        if prior:
+            f = prior[-1]
+            entry["fault_time"] = f["time"]
+            entry["detection_delay_s"] = dg["detected_at"] - f["time"]
+            entry["diagnosis_delay_s"] = (
+                dg["diagnosed_at"] - f["time"] if dg["diagnosed_at"] is not None else None
+            )
+            entry["correct"] = dg["type"] == f["type"]
+            entry["false_alarm"] = False
+        else:
+            entry["false_alarm"] = True
+            entry["correct"] = False
+            false_alarms += 1
+        diagnoses.append(entry)
+    detected = {(d["joint"]) for d in diagnoses if not d["false_alarm"]}
+    missed = [f for f in r.faults if f["joint"] not in detected and f["time"] <= r.t[-1]]
+    out: dict[str, Any] = {
+        "injected": list(r.faults),
+        "diagnoses": diagnoses,
+        "false_alarms": false_alarms,
+        "missed": missed,
+    }
+    if not r.faults:
+        return out
+    t_f = min(f["time"] for f in r.faults)
+    k = int(np.searchsorted(r.t, t_f - 1e-12))
+    before, after = slice(0, k), slice(k, None)
+    ex = 1e3 * np.linalg.norm(r.x - r.x_des, axis=1)
+    recovery = recovery_time(r.t, ex, t_f)
+    steady = slice(int(np.searchsorted(r.t, t_f + STEADY_AFTER_S)), None)
+    out.update(
+        {
+            "first_fault_s": t_f,
+            "before": tracking_metrics(r, before) | torque_metrics(r, before),
+            "after": tracking_metrics(r, after) | torque_metrics(r, after),
+            "recovery_band_mm": RECOVERY_BAND_MM,
+            "recovery_dwell_s": RECOVERY_DWELL_S,
+            "recovery_time_s": recovery,
+            "steady": {"from_s": t_f + STEADY_AFTER_S} | tracking_metrics(r, steady),
+            "unreachable_fraction": (
+                float(np.mean(~r.reachable[k:])) if len(r.reachable) > k else 0.0
+            ),
+        }
+    )
+    return out
+
+
 def compute_metrics(r: SimResult) -> dict[str, Any]:
     """All metrics of a run.
 
     Returns:
         A dict with ``run`` (name, model, controller, duration, steps, complete, message,
         wall time, real-time factor, seed), ``tracking`` and ``torques`` over the whole run
-        and ``final_window`` (the last 20 % of it), and ``parameters`` (final estimates against
-        the true masses).
+        and ``final_window`` (the last 20 % of it), ``parameters`` (final estimates against
+        the true masses), ``faults`` (:func:`fault_metrics`) and ``events``.
     """
     duration = float(r.t[-1] + r.dt) if len(r.t) else 0.0
     tail = slice(int(0.8 * len(r.t)), None)
@@ -91,6 +182,7 @@ def compute_metrics(r: SimResult) -> dict[str, Any]:
             "final_error_kg": _floats(err),
             "final_relative_error": _floats(err / r.phi_true),
         },
+        "faults": fault_metrics(r),
         "events": [
             {"t": e.t, "kind": e.kind, "message": e.message, "joint": e.joint} for e in r.events
         ],

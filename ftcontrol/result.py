@@ -30,9 +30,12 @@ TIME_SERIES_FIELDS = (
     "tau_applied",
     "saturated",
     "phi_hat",
+    "q_ref",
+    "residual",
+    "reachable",
 )
 #: Every array field of :class:`SimResult`, in the order they are saved.
-ARRAY_FIELDS = (*TIME_SERIES_FIELDS, "link_lengths", "tau_limit", "phi_true")
+ARRAY_FIELDS = (*TIME_SERIES_FIELDS, "link_lengths", "tau_limit", "phi_true", "thresholds")
 
 
 @dataclass(frozen=True)
@@ -66,16 +69,26 @@ class SimResult:
         q, qd: True joint angles [rad] and speeds [rad/s], (T, n).
         q_meas, qd_est: What the controller saw: encoder angles [rad] and estimated speeds
             [rad/s], (T, n).
-        q_des, qd_des, qdd_des: The reference the controller tracked [rad, rad/s, rad/s²],
+        q_des, qd_des, qdd_des: The scenario's desired trajectory [rad, rad/s, rad/s²],
             (T, n).
         x, x_des: End-effector position and its desired value in the plane [m], (T, 2).
         tau_cmd: Joint torque the controller commanded [N·m], (T, n).
         tau_applied: Joint torque the drive delivered [N·m], (T, n).
         saturated: Drive at its torque (current) limit or voltage limit, (T, n) bool.
         phi_hat: Parameter estimates (link masses [kg]), (T, p).
+        q_ref: The reference the controller tracked [rad], (T, n): q_des until a
+            reconfiguration, then the joint trajectory recomputed around the locked joint.
+        residual: The fault detector's momentum residual ρ [N·m], (T, n) (0 when off).
+        reachable: The Cartesian target was within the reduced arm's reach, (T,) bool (always
+            true before a reconfiguration).
         link_lengths: l_i [m], (n,), for forward kinematics and drawing.
         tau_limit: Joint torque limit of each drive [N·m], (n,).
         phi_true: True value of the adapted parameters, (p,).
+        thresholds: The detector's thresholds θ_j [N·m], (n,).
+        faults: The faults injected (the truth): dicts with joint (0-based), type, time [s],
+            value.
+        diagnoses: What the detector concluded: dicts with joint, detected_at [s],
+            diagnosed_at [s] (None if not yet), type, parameter.
         events: What happened, in time order.
         complete: False when the run stopped early (divergence); the arrays then hold the rows
             computed up to the stop.
@@ -105,6 +118,12 @@ class SimResult:
     link_lengths: np.ndarray
     tau_limit: np.ndarray
     phi_true: np.ndarray
+    q_ref: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    reachable: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    thresholds: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    faults: list[dict[str, Any]] = field(default_factory=list)
+    diagnoses: list[dict[str, Any]] = field(default_factory=list)
     events: list[Event] = field(default_factory=list)
     complete: bool = True
     message: str = ""
@@ -133,6 +152,8 @@ class SimResult:
             "joint_names": list(self.joint_names),
             "param_names": list(self.param_names),
             "events": [asdict(e) for e in self.events],
+            "faults": self.faults,
+            "diagnoses": self.diagnoses,
             "complete": self.complete,
             "message": self.message,
             "wall_time": self.wall_time,
@@ -153,6 +174,8 @@ class SimResult:
             joint_names=tuple(meta["joint_names"]),
             param_names=tuple(meta["param_names"]),
             events=[Event(**e) for e in meta["events"]],
+            faults=meta.get("faults", []),
+            diagnoses=meta.get("diagnoses", []),
             complete=meta["complete"],
             message=meta["message"],
             wall_time=meta["wall_time"],
@@ -204,5 +227,9 @@ def synthetic_result(n: int = 3, duration: float = 1.0, dt: float = 0.001) -> Si
         link_lengths=lengths,
         tau_limit=tau_limit,
         phi_true=phi_true,
+        q_ref=q_des,
+        residual=0.1 * tau_cmd,
+        reachable=np.ones(len(t), dtype=bool),
+        thresholds=0.25 * tau_limit,
         events=[Event(0.0, "start", "run starts"), Event(duration, "end", "run ends")],
     )

@@ -22,10 +22,23 @@ from typing import Any
 import numpy as np
 
 from ftcontrol.arm import Arm, load_arm
+from ftcontrol.control.fdi import FAULT_NAMES
 from ftcontrol.errors import ConfigError, FtcontrolError
 from ftcontrol.trajectory import QuinticSpline, Sinusoids, Trajectory, minimum_jerk
 
 CONTROLLER_KINDS = ("adaptive", "computed_torque", "pd")
+#: The fault types a scenario may inject (the detector's names, without "none" and "unknown").
+FAULT_TYPES = tuple(name for name in FAULT_NAMES if name not in ("none", "unknown"))
+#: The parameter key each fault type takes (None: no parameter).
+FAULT_PARAMETER = {
+    "lock": None,
+    "free_swing": None,
+    "loss_of_effectiveness": "effectiveness",
+    "stuck": "torque",
+    "encoder_bias": "bias",
+    "encoder_frozen": None,
+}
+RECONFIGURATION_METHODS = ("auto", "jacobian")
 TRAJECTORY_KINDS = ("quintic", "minimum_jerk", "sinusoids")
 SENSOR_KINDS = ("encoder", "ideal")
 
@@ -212,7 +225,7 @@ class ControllerConfig:
         known_drive: Compensate the drives' armature and friction, read from the model.
         min_mass: Projection floor of the estimates [kg].
         adapt_while_saturated: Keep adapting while a commanded torque exceeds its drive's
-            limit (the paper's law); false freezes φ̂ then (anti-windup).
+            limit (the paper's law, which winds up); false (the default) freezes φ̂ then.
     """
 
     kind: str
@@ -224,7 +237,7 @@ class ControllerConfig:
     masses: np.ndarray
     known_drive: bool
     min_mass: float
-    adapt_while_saturated: bool = True
+    adapt_while_saturated: bool = False
 
 
 @dataclass(frozen=True)
@@ -261,6 +274,79 @@ class SensorConfig:
 
 
 @dataclass(frozen=True)
+class FaultConfig:
+    """A fault of the plant, injected at a time; the controller is not told.
+
+    Attributes:
+        joint: Joint index, 0-based (scenario files count from 1, as the paper does).
+        type: One of :data:`FAULT_TYPES`.
+        time: When it happens [s].
+        value: Its parameter: the torque effectiveness k ∈ [0, 1) of ``loss_of_effectiveness``,
+            the joint torque [N·m] of ``stuck``, the bias [rad] of ``encoder_bias``; else 0.
+    """
+
+    joint: int
+    type: str
+    time: float
+    value: float = 0.0
+
+
+@dataclass(frozen=True)
+class FdiConfig:
+    """Fault detection and isolation (see :mod:`ftcontrol.control.fdi`).
+
+    Attributes:
+        enabled: Run the detector.
+        observer_gain: K_O of the momentum observer [1/s].
+        thresholds: θ_j [N·m], (n,); empty: set from the drives and the sensors when the run
+            is prepared (:func:`ftcontrol.sim.default_thresholds`).
+        confirm: Control ticks above threshold before a detection.
+        window: Isolation window after a detection [s].
+        jump_tolerance: Largest change of a reading in one tick, beyond what the estimated
+            speed explains, before it is an encoder bias [rad].
+        stop_speed: A joint slower than this [rad/s] at the end of the isolation window is
+            stopped (a lock, or a frozen encoder).
+        stall_window: How long [s] a joint's angle must stay put while its reference moves
+            for a stall (≤ 16 control periods).
+        baseline_time: Time constant [s] of the residual's slow baseline: detection compares
+            ρ with it, so that the model's own error (slow) is not taken for a fault (abrupt).
+    """
+
+    enabled: bool = True
+    observer_gain: float = 50.0
+    thresholds: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    confirm: int = 2
+    window: float = 0.01
+    jump_tolerance: float = 1e-3
+    stop_speed: float = 0.02
+    stall_window: float = 0.006
+    baseline_time: float = 0.02
+
+
+@dataclass(frozen=True)
+class ReconfigurationConfig:
+    """What the fault-tolerant controller does on a diagnosis (off: the classic controller).
+
+    Attributes:
+        enabled: Reconfigure (lock: new references around the locked joint; loss of
+            effectiveness: divide the command by the estimated k; encoder bias: subtract it).
+        method: ``auto`` (the closed form of eq. 50-63 for joint 2 of a 3R arm, the Jacobian
+            elsewhere) or ``jacobian`` (always).
+        blend_time: The closed form's references blend from the arm's state in this long [s].
+        ik_gains: K_p [1/s²], K_d [1/s] of the Jacobian method's second-order CLIK.
+        ik_damping: λ of its damped pseudo-inverse [m].
+        reach_margin: Distance kept inside the reduced arm's reach [m].
+    """
+
+    enabled: bool = True
+    method: str = "auto"
+    blend_time: float = 0.05
+    ik_gains: tuple[float, float] = (900.0, 60.0)
+    ik_damping: float = 0.01
+    reach_margin: float = 0.005
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario.
 
@@ -271,7 +357,9 @@ class Scenario:
         duration: Simulated time [s].
         seed: Seed of every random choice (sensor noise).
         initial_offset: q(0) − q_d(0) [rad], (n,); the arm starts at rest.
-        simulation, trajectory, controller, drives, sensors: The sections.
+        simulation, trajectory, controller, drives, sensors, fdi, reconfiguration: The
+            sections.
+        faults: The faults injected, in time order.
         source: The file it came from, if any.
     """
 
@@ -286,6 +374,9 @@ class Scenario:
     controller: ControllerConfig
     drives: DriveConfig
     sensors: SensorConfig
+    fdi: FdiConfig = field(default_factory=FdiConfig)
+    reconfiguration: ReconfigurationConfig = field(default_factory=ReconfigurationConfig)
+    faults: tuple[FaultConfig, ...] = ()
     source: str = ""
 
     def to_dict(self) -> dict[str, Any]:
@@ -360,7 +451,7 @@ def _controller(t: _Table, arm: Arm) -> ControllerConfig:
             masses = factor * true_masses
     known = t.boolean("known_drive", True)
     min_mass = t.number("min_mass", 0.01, positive=True)
-    adapt_sat = t.boolean("adapt_while_saturated", True)
+    adapt_sat = t.boolean("adapt_while_saturated", False)
     t.finish()
     return ControllerConfig(kind, lam, kv, gamma, kp, kd, masses, known, min_mass, adapt_sat)
 
@@ -419,6 +510,55 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
         )
     se.finish()
     sensors = SensorConfig(skind, noise, quantize, cutoff)
+
+    from ftcontrol.drives import DriveParams
+
+    limit = DriveParams.from_model(arm).joint_torque_limit
+    ft = top.table("fdi")
+    frac = ft.number("threshold_fraction", None, positive=True)
+    thresholds = ft.array("thresholds", (n,), positive=True, scalar_ok=True)
+    if frac is not None and thresholds is not None:
+        raise ConfigError("fdi: give thresholds or threshold_fraction, not both")
+    if thresholds is None and frac is not None:
+        thresholds = frac * limit
+    if thresholds is None:
+        thresholds = np.zeros(0)  # automatic: see ftcontrol.sim.default_thresholds
+    elif not np.all(np.isfinite(thresholds)):
+        raise ConfigError(
+            "fdi: a drive has no torque limit, so threshold_fraction cannot apply; give "
+            "fdi.thresholds [N·m]"
+        )
+    window = ft.number("window", 0.01, positive=True)
+    if window < tc:
+        raise ConfigError(f"fdi.window = {window} s is shorter than one control period ({tc} s)")
+    fdi_cfg = FdiConfig(
+        enabled=ft.boolean("enabled", True),
+        observer_gain=ft.number("observer_gain", 50.0, positive=True),
+        thresholds=thresholds,
+        confirm=ft.integer("confirm", 2),
+        window=window,
+        jump_tolerance=ft.number("jump_tolerance", 1e-3, positive=True),
+        stop_speed=ft.number("stop_speed", 0.02, positive=True),
+        stall_window=ft.number("stall_window", 0.006, positive=True),
+        baseline_time=ft.number("baseline_time", 0.02, positive=True),
+    )
+    if fdi_cfg.confirm < 1:
+        raise ConfigError(f"fdi.confirm must be ≥ 1 tick, got {fdi_cfg.confirm}")
+    ft.finish()
+
+    rc = top.table("reconfiguration")
+    gains = rc.array("ik_gains", (2,), default=np.array([900.0, 60.0]), positive=True)
+    reconfiguration = ReconfigurationConfig(
+        enabled=rc.boolean("enabled", True),
+        method=rc.string("method", "auto", choices=RECONFIGURATION_METHODS),
+        blend_time=rc.number("blend_time", 0.05, positive=True),
+        ik_gains=(float(gains[0]), float(gains[1])),
+        ik_damping=rc.number("ik_damping", 0.01, positive=True),
+        reach_margin=rc.number("reach_margin", 0.005, minimum=0.0),
+    )
+    rc.finish()
+
+    faults = _faults(top._get("faults", False), arm, duration, limit)
     top.finish()
     return Scenario(
         name,
@@ -432,21 +572,142 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
         controller,
         drives,
         sensors,
+        fdi_cfg,
+        reconfiguration,
+        faults,
         source,
     )
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file.
+def _faults(data: Any, arm: Arm, duration: float, limit: np.ndarray) -> tuple[FaultConfig, ...]:
+    """Validate the ``[[faults]]`` array of tables."""
+    if data is None:
+        return ()
+    if not isinstance(data, list):
+        raise ConfigError("faults must be an array of tables: [[faults]] ... ")
+    n = arm.n
+    faults = []
+    for i, item in enumerate(data):
+        t = _Table(item, f"faults[{i}]")
+        if "joint" not in t.data:
+            raise ConfigError(f"faults[{i}]: missing required key 'joint'")
+        joint = t.integer("joint", 0)
+        if not 1 <= joint <= n:
+            raise ConfigError(
+                f"faults[{i}].joint = {joint} does not exist: {arm.name} has joints 1 to {n} "
+                f"({', '.join(arm.joint_names)})"
+            )
+        kind = t.string("type", required=True, choices=FAULT_TYPES)
+        time = t.number("time", required=True, minimum=0.0)
+        if time >= duration:
+            raise ConfigError(
+                f"faults[{i}].time = {time} s is outside the run (duration {duration} s)"
+            )
+        key = FAULT_PARAMETER[kind]
+        value = 0.0
+        if key is not None:
+            value = t.number(key, required=True)
+            if kind == "loss_of_effectiveness" and not 0.0 <= value < 1.0:
+                raise ConfigError(
+                    f"faults[{i}].effectiveness = {value} must be in [0, 1) (1 is healthy)"
+                )
+            if kind == "stuck" and abs(value) > limit[joint - 1]:
+                raise ConfigError(
+                    f"faults[{i}].torque = {value} N·m is beyond the drive's limit "
+                    f"±{limit[joint - 1]:g} N·m"
+                )
+            if kind == "encoder_bias" and value == 0.0:
+                raise ConfigError(f"faults[{i}].bias must be nonzero [rad]")
+        t.finish()
+        faults.append(FaultConfig(joint - 1, kind, time, value))
+    return tuple(sorted(faults, key=lambda f: f.time))
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+def dump_toml(data: Mapping[str, Any]) -> str:
+    """Scenario data as TOML text (the subset scenarios use: values, tables, arrays of tables),
+    so that a run directory holds the resolved scenario that ``tomllib`` reads back equal."""
+    lines: list[str] = []
+
+    def table(d: Mapping[str, Any], prefix: str) -> None:
+        subs = []
+        for key, value in d.items():
+            if isinstance(value, Mapping):
+                subs.append((key, value, False))
+            elif isinstance(value, list) and value and all(isinstance(v, Mapping) for v in value):
+                subs.append((key, value, True))
+            else:
+                lines.append(f"{key} = {_toml_value(value)}")
+        for key, value, is_array in subs:
+            name = f"{prefix}{key}"
+            if is_array:
+                for item in value:
+                    lines.append(f"\n[[{name}]]")
+                    table(item, f"{name}.")
+            else:
+                lines.append(f"\n[{name}]")
+                table(value, f"{name}.")
+
+    table(data, "")
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``over`` on top of ``base``: tables merge key by key, anything else is replaced."""
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def read_scenario_data(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The TOML data of a scenario file, with ``extends = "other.toml"`` resolved.
+
+    ``extends`` names a scenario file (relative to this one) whose keys this file overrides:
+    tables merge key by key, values and arrays (``[[faults]]`` included) replace. ``name``
+    is never inherited: it defaults to this file's stem.
 
     Raises:
-        ConfigError: The file is missing, is not TOML, or a value is wrong.
+        ConfigError: A file is missing, is not TOML, or the ``extends`` chain loops.
     """
-    path = Path(path)
+    path = Path(path).resolve()
     if not path.is_file():
         raise ConfigError(f"scenario file {str(path)!r} does not exist")
+    if path in _seen:
+        chain = " → ".join(p.name for p in (*_seen, path))
+        raise ConfigError(f"scenario files extend each other in a loop: {chain}")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path} is not valid TOML: {exc}") from None
-    return parse_scenario(data, str(path))
+    parent = data.pop("extends", None)
+    if parent is None:
+        return data
+    if not isinstance(parent, str):
+        raise ConfigError(f"{path}: extends must be a file name, got {parent!r}")
+    base = read_scenario_data(path.parent / parent, (*_seen, path))
+    base.pop("name", None)
+    return merge(base, data)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file (``extends`` resolved).
+
+    Raises:
+        ConfigError: The file is missing, is not TOML, or a value is wrong.
+    """
+    return parse_scenario(read_scenario_data(path), str(path))

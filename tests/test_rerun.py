@@ -17,6 +17,7 @@ from rerun.chunk import RrdReader
 from ftcontrol.result import Event, SimResult, synthetic_result
 from ftcontrol.writers.rerun_writer import (
     APPLICATION_ID,
+    EVENT_LEVELS,
     TIMELINE,
     chain_points,
     decimated_rows,
@@ -30,17 +31,38 @@ FAULT_JOINT = 2
 
 
 def faulty_result() -> SimResult:
-    """The synthetic result with joint 2 (0-based) locking at ``FAULT_T``."""
+    """The synthetic result with joint 2 (0-based) locking at ``FAULT_T``: detected, diagnosed,
+    and the reference recomputed (q_ref differs from q_des from the reconfiguration on)."""
     r = synthetic_result()
-    fault = Event(FAULT_T, "fault", "joint3 locked", joint=FAULT_JOINT)
-    return replace(r, events=sorted([*r.events, fault], key=lambda e: e.t), seed=7)
+    events = [
+        Event(FAULT_T, "fault", "joint3 locked", joint=FAULT_JOINT),
+        Event(FAULT_T + 0.005, "detection", "joint3: residual beyond threshold", joint=FAULT_JOINT),
+        Event(FAULT_T + 0.015, "diagnosis", "joint3: lock", joint=FAULT_JOINT),
+        Event(FAULT_T + 0.015, "reconfiguration", "references recomputed", joint=FAULT_JOINT),
+    ]
+    q_ref = r.q_des.copy()
+    after = r.t >= FAULT_T + 0.015
+    q_ref[after, FAULT_JOINT] = q_ref[np.argmax(after), FAULT_JOINT]
+    q_ref[after, 0] += 0.1
+    return replace(r, events=sorted([*r.events, *events], key=lambda e: e.t), q_ref=q_ref, seed=7)
+
+
+def old_result() -> SimResult:
+    """A result without the fault detector's fields (as saved before they existed)."""
+    return replace(
+        synthetic_result(duration=0.1),
+        q_ref=np.zeros((0, 0)),
+        residual=np.zeros((0, 0)),
+        thresholds=np.zeros(0),
+    )
 
 
 def scalar_entities(r: SimResult) -> list[str]:
     """Every scalar time-series entity the writer must produce, with a leading ``/``."""
     out = []
     for j in r.joint_names:
-        out += [f"/joints/{j}/q", f"/joints/{j}/q_des"]
+        out += [f"/joints/{j}/q", f"/joints/{j}/q_des", f"/joints/{j}/q_ref"]
+        out += [f"/fdi/{j}/{s}" for s in ("residual", "threshold_upper", "threshold_lower")]
         out += [f"/torques/{j}/{s}" for s in ("commanded", "applied", "limit_upper", "limit_lower")]
     out.append("/cartesian/error")
     for p in r.param_names:
@@ -170,6 +192,54 @@ def test_scalar_values(case) -> None:
     np.testing.assert_allclose(values("/cartesian/error"), err)
     p = r.param_names[0]
     np.testing.assert_allclose(values(f"/parameters/{p}/true"), r.phi_true[0])
+    for i, name in enumerate(r.joint_names):
+        np.testing.assert_allclose(values(f"/joints/{name}/q_ref"), r.q_ref[:, i])
+        np.testing.assert_allclose(values(f"/fdi/{name}/residual"), r.residual[:, i])
+        np.testing.assert_allclose(values(f"/fdi/{name}/threshold_upper"), r.thresholds[i])
+        np.testing.assert_allclose(values(f"/fdi/{name}/threshold_lower"), -r.thresholds[i])
+
+
+def test_q_ref_departs_from_q_des_after_the_reconfiguration(written) -> None:
+    r, path = written["fault"]
+    rec = Recording(path)
+    joint = r.joint_names[FAULT_JOINT]
+
+    def values(entity: str) -> np.ndarray:
+        return np.array([v[0] for v in rec.column(entity, "Scalars:scalars")])
+
+    q_ref, q_des = values(f"/joints/{joint}/q_ref"), values(f"/joints/{joint}/q_des")
+    after = r.t >= FAULT_T + 0.015
+    assert after.any() and (~after).any()
+    np.testing.assert_allclose(q_ref[~after], q_des[~after])
+    assert np.all(q_ref[after] == q_ref[after][0])  # held at the locked angle
+    assert np.max(np.abs(q_ref[after] - q_des[after])) > 0.1
+
+
+def test_blueprint_has_a_time_series_view_of_fdi(case) -> None:
+    _, path, _ = case
+    reader = RrdReader(path)
+    views = {}
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:space_origin" in batch.schema.names:
+            origin = batch.column("ViewBlueprint:space_origin").to_pylist()[0][0]
+            views[origin] = batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
+    assert views.get("fdi") == "TimeSeries", views
+    assert views.get("joints") == "TimeSeries"
+
+
+def test_a_result_without_the_detector_fields(tmp_path: Path) -> None:
+    r = old_result()
+    rec = Recording(write_recording(r, tmp_path / "old.rrd"))
+    assert rec.rows("/joints/joint1/q") == len(r.t)
+    assert not {e for e in rec.entities if e.startswith("/fdi/") or e.endswith("/q_ref")}
+
+
+def test_fdi_thresholds_left_out_when_not_finite(tmp_path: Path) -> None:
+    r = replace(synthetic_result(duration=0.1), thresholds=np.full(3, np.inf))
+    rec = Recording(write_recording(r, tmp_path / "inf.rrd"))
+    assert rec.rows("/fdi/joint1/residual") == len(r.t)
+    assert not {e for e in rec.entities if "/threshold_" in e}
 
 
 def test_arm_is_decimated(case) -> None:
@@ -227,6 +297,18 @@ def test_events_one_row_each(case) -> None:
     np.testing.assert_allclose(rec.times("/events"), sorted(e.t for e in r.events), atol=1e-9)
     texts = rec.column("/events", "TextLog:text")
     assert sorted(t[0] for t in texts) == sorted(f"{e.kind}: {e.message}" for e in r.events)
+
+
+def test_diagnosis_and_reconfiguration_graded_like_detection(written) -> None:
+    _, path = written["fault"]
+    rec = Recording(path)
+    texts = [t[0] for t in rec.column("/events", "TextLog:text")]
+    levels = [lev[0] for lev in rec.column("/events", "TextLog:level")]
+    by_kind = {text.split(":", 1)[0]: level for text, level in zip(texts, levels, strict=True)}
+    assert by_kind["detection"] == "WARN"
+    assert by_kind["diagnosis"] == by_kind["reconfiguration"] == by_kind["detection"]
+    assert by_kind["fault"] == "ERROR" and by_kind["start"] == "INFO"
+    assert EVENT_LEVELS["diagnosis"] == EVENT_LEVELS["reconfiguration"] == "WARN"
 
 
 def test_decimation_option(tmp_path: Path) -> None:

@@ -82,6 +82,52 @@ CASES = [
         r"give initial_masses or mass_factor, not both",
     ),
     (lambda d: d.update(controller=3), r"controller must be a table"),
+    (
+        lambda d: d.update(faults=[{"joint": 4, "type": "lock", "time": 0.5}]),
+        r"faults\[0\].joint = 4 does not exist: scara_3dof has joints 1 to 3 "
+        r"\(joint1, joint2, joint3\)",
+    ),
+    (
+        lambda d: d.update(faults=[{"joint": 2, "type": "lock", "time": 3.5}]),
+        r"faults\[0\].time = 3.5 s is outside the run \(duration 3.0 s\)",
+    ),
+    (
+        lambda d: d.update(faults=[{"joint": 2, "type": "jammed", "time": 0.5}]),
+        r"faults\[0\].type = 'jammed' is not one of: lock, free_swing, "
+        r"loss_of_effectiveness, stuck",
+    ),
+    (
+        lambda d: d.update(
+            faults=[
+                {"joint": 2, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 1.5}
+            ]
+        ),
+        r"faults\[0\].effectiveness = 1.5 must be in \[0, 1\)",
+    ),
+    (
+        lambda d: d.update(faults=[{"joint": 2, "type": "stuck", "time": 0.5, "torque": 99.0}]),
+        r"faults\[0\].torque = 99.0 N·m is beyond the drive's limit ±24 N·m",
+    ),
+    (
+        lambda d: d.update(faults=[{"joint": 2, "type": "stuck", "time": 0.5}]),
+        r"faults\[0\]: missing required key 'torque'",
+    ),
+    (
+        lambda d: d.update(faults=[{"joint": 2, "type": "lock", "time": 0.5, "torque": 1.0}]),
+        r"faults\[0\]: unknown key 'torque'; valid keys: joint, time, type",
+    ),
+    (
+        lambda d: d.update(faults=[{"type": "lock", "time": 0.5}]),
+        r"faults\[0\]: missing required key 'joint'",
+    ),
+    (
+        lambda d: d.update(fdi={"window": 0.0001}),
+        r"fdi.window = 0.0001 s is shorter than one control period",
+    ),
+    (
+        lambda d: d.update(reconfiguration={"method": "magic"}),
+        r"reconfiguration.method = 'magic' is not one of: auto, jacobian",
+    ),
 ]
 
 
@@ -110,3 +156,25 @@ def test_missing_file_and_bad_toml(tmp_path: Path) -> None:
     bad.write_text("name = [unclosed")
     with pytest.raises(ftcontrol.ConfigError, match="is not valid TOML"):
         load_scenario(bad)
+
+
+def test_extends_merges_tables_and_replaces_arrays(tmp_path: Path) -> None:
+    base = tmp_path / "base.toml"
+    base.write_text((SCENARIOS / "scara_nominal.toml").read_text())
+    child = tmp_path / "child.toml"
+    child.write_text(
+        'extends = "base.toml"\nduration = 1.0\n[controller]\nkv = 30.0\n'
+        '[[faults]]\njoint = 2\ntype = "lock"\ntime = 0.5\n'
+    )
+    sc = load_scenario(child)
+    assert sc.name == "child" and sc.duration == 1.0  # name is never inherited
+    assert list(sc.controller.kv) == [30.0] * 3 and list(sc.controller.lam) == [20.0] * 3
+    assert sc.faults[0].joint == 1 and sc.faults[0].type == "lock"
+
+
+def test_extends_loop_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "a.toml").write_text('extends = "b.toml"\n')
+    (tmp_path / "b.toml").write_text('extends = "a.toml"\n')
+    loop = r"extend each other in a loop: a\.toml → b\.toml"
+    with pytest.raises(ftcontrol.ConfigError, match=loop):
+        load_scenario(tmp_path / "a.toml")

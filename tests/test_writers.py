@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from ftcontrol.result import TIME_SERIES_FIELDS, Event, SimResult, synthetic_result
-from ftcontrol.writers.plots import write_figures
+from ftcontrol.writers.plots import _detector_off, _where_changed, plot_residuals, write_figures
 from ftcontrol.writers.timeseries import (
     read_timeseries_csv,
     timeseries_columns,
@@ -19,7 +19,7 @@ from ftcontrol.writers.timeseries import (
 )
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-FIGURES = ["joints.png", "cartesian.png", "torques.png", "parameters.png"]
+FIGURES = ["joints.png", "cartesian.png", "torques.png", "parameters.png", "residuals.png"]
 TIME_SERIES = TIME_SERIES_FIELDS  # every one of them is a CSV column
 
 
@@ -34,6 +34,37 @@ def _faulty(result: SimResult) -> SimResult:
     events.sort(key=lambda e: e.t)
     return dataclasses.replace(
         result, events=events, complete=False, message="diverged: |qd| > 1e3 rad/s"
+    )
+
+
+def _diagnosed(result: SimResult, t_fault: float = 0.3) -> SimResult:
+    """``result`` with joint 2 (0-based 1) locking at ``t_fault``: detected, diagnosed and the
+    reference recomputed (q_ref held at the locked angle for that joint from then on)."""
+    k = int(np.searchsorted(result.t, t_fault + 0.02))
+    q_ref = result.q_des.copy()
+    q_ref[k:, 1] = q_ref[k, 1]
+    q_ref[k:, 0] += 0.2
+    events = [
+        *result.events,
+        Event(t_fault, "fault", "joint2 locked", joint=1),
+        Event(t_fault + 0.005, "detection", "joint2: residual beyond threshold", joint=1),
+        Event(t_fault + 0.015, "diagnosis", "joint2: lock", joint=1),
+        Event(t_fault + 0.015, "reconfiguration", "references recomputed", joint=1),
+    ]
+    return dataclasses.replace(
+        result,
+        q_ref=q_ref,
+        events=sorted(events, key=lambda e: e.t),
+        faults=[{"joint": 1, "type": "lock", "time": t_fault, "value": 0.0}],
+        diagnoses=[
+            {
+                "joint": 1,
+                "detected_at": t_fault + 0.005,
+                "diagnosed_at": t_fault + 0.015,
+                "type": "lock",
+                "parameter": float(q_ref[k, 1]),
+            }
+        ],
     )
 
 
@@ -52,7 +83,7 @@ def _assert_pngs(paths: list[Path], out_dir: Path) -> None:
 
 
 @pytest.mark.parametrize("n", [3, 2])
-def test_write_figures_makes_four_valid_pngs(tmp_path: Path, n: int) -> None:
+def test_write_figures_makes_five_valid_pngs(tmp_path: Path, n: int) -> None:
     paths = write_figures(synthetic_result(n=n), tmp_path / "fig")
     _assert_pngs(paths, tmp_path / "fig")
 
@@ -69,6 +100,49 @@ def test_write_figures_on_a_run_that_stopped_after_one_row(tmp_path: Path) -> No
     r = synthetic_result()
     for p in write_figures(_first_rows(_faulty(r), 1), tmp_path):
         assert p.read_bytes()[:8] == PNG_SIGNATURE
+
+
+@pytest.mark.parametrize("n", [3, 2])
+def test_figures_of_a_diagnosed_and_reconfigured_run(tmp_path: Path, n: int) -> None:
+    paths = write_figures(_diagnosed(synthetic_result(n=n)), tmp_path)
+    _assert_pngs(paths, tmp_path)
+
+
+def test_residuals_png_with_the_detector_on_and_off(tmp_path: Path) -> None:
+    r = _diagnosed(synthetic_result())
+    on = plot_residuals(r, tmp_path / "on" / "residuals.png")
+    assert on == tmp_path / "on" / "residuals.png"
+    variants = {
+        "inf": dataclasses.replace(r, thresholds=np.full(r.n, np.inf)),
+        "zeros": dataclasses.replace(r, residual=np.zeros_like(r.residual), diagnoses=[]),
+        # a result saved before the detector existed: no residual, no thresholds, no q_ref
+        "old": dataclasses.replace(
+            r, residual=np.zeros((0, 0)), thresholds=np.zeros(0), q_ref=np.zeros((0, 0))
+        ),
+    }
+    assert not _detector_off(r)
+    for name, variant in variants.items():
+        assert _detector_off(variant), name  # the title says "fault detector off"
+        path = plot_residuals(variant, tmp_path / name / "residuals.png")
+        assert path.read_bytes()[:8] == PNG_SIGNATURE, name
+    assert len(on.read_bytes()) > 10_000
+    # the old result still gets every figure
+    _assert_pngs(write_figures(variants["old"], tmp_path / "old_all"), tmp_path / "old_all")
+
+
+def test_q_ref_is_drawn_only_where_it_differs_from_q_des() -> None:
+    r = _diagnosed(synthetic_result())
+    assert _where_changed(r.q_des, r.q_des) is None
+    assert _where_changed(np.zeros((0, 0)), r.q_des) is None
+    shown = _where_changed(r.q_ref, r.q_des)
+    assert shown is not None and shown.shape == r.q_des.shape
+    differs = np.abs(r.q_ref - r.q_des) > 1e-9
+    k = int(np.argmax(differs[:, 1]))
+    # NaN before the change but for the row before it (where the dotted curve joins q_des)
+    assert np.all(np.isnan(shown[: k - 1, 1]))
+    assert shown[k - 1, 1] == r.q_ref[k - 1, 1] == r.q_des[k - 1, 1]
+    np.testing.assert_array_equal(shown[k:, 1], r.q_ref[k:, 1])
+    assert np.all(np.isnan(shown[:, 2]))  # joint 3 never differs
 
 
 def test_plotting_does_not_touch_pyplot_or_the_backend(tmp_path: Path) -> None:
@@ -132,10 +206,15 @@ def test_csv_header_has_units_and_one_row_per_step(tmp_path: Path) -> None:
         "tau_applied_joint2 [N m]",
         "saturated_joint1",
         "phi_hat_m2 [kg]",
+        "q_ref_joint1 [rad]",
+        "residual_joint2 [N m]",
+        "reachable",
     ):
         assert name in header
-    assert all("[" in h for h in header if not h.startswith("saturated_"))
-    assert len(header) == 1 + 7 * 2 + 4 + 3 * 2 + 2
+    flags = [h for h in header if h.startswith("saturated_") or h == "reachable"]
+    assert all("[" in h for h in header if h not in flags)
+    # t, 7 joint series, x/y/x_des/y_des, 3 torque-ish, φ̂, q_ref and residual, reachable
+    assert len(header) == 1 + 7 * 2 + 4 + 3 * 2 + 2 + 2 * 2 + 1
     sat = header.index("saturated_joint1")
     assert {line.split(",")[sat] for line in lines[1:]} == {"0", "1"}
 

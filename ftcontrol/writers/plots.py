@@ -5,9 +5,9 @@ through ``pyplot``: importing or using this module does not change the user's ba
 registers no global figure, so nothing leaks.
 
 Figures (numbers as in the paper): joint angles (fig. 4), Cartesian path and error (fig. 5),
-joint torques (fig. 6), and the adapted parameters. Each marks the ``fault``, ``detection`` and
-``reconfiguration`` events as vertical lines, and says "INCOMPLETE: ..." in its title when the
-run stopped early.
+joint torques (fig. 6), the adapted parameters and the fault detector's residuals. Each marks
+the ``fault``, ``detection``, ``diagnosis`` and ``reconfiguration`` events as vertical lines, and
+says "INCOMPLETE: ..." in its title when the run stopped early.
 """
 
 from __future__ import annotations
@@ -24,7 +24,14 @@ from matplotlib.figure import Figure
 
 from ftcontrol.result import Event, SimResult
 
-__all__ = ["plot_cartesian", "plot_joints", "plot_parameters", "plot_torques", "write_figures"]
+__all__ = [
+    "plot_cartesian",
+    "plot_joints",
+    "plot_parameters",
+    "plot_residuals",
+    "plot_torques",
+    "write_figures",
+]
 
 DPI = 120
 #: Figure width [in]; height is ``ROW_HEIGHT`` per subplot row [in].
@@ -35,12 +42,20 @@ ROW_HEIGHT = 2.2
 EVENT_STYLES: dict[str, dict[str, object]] = {
     "fault": {"color": "tab:red", "linestyle": "-"},
     "detection": {"color": "tab:orange", "linestyle": "--"},
+    "diagnosis": {"color": "tab:brown", "linestyle": ":"},
     "reconfiguration": {"color": "tab:green", "linestyle": "-."},
 }
 
 #: Reference drawn dashed on top of the actual (solid) curve, so both stay visible.
 _DES_STYLE: dict[str, object] = {"color": "black", "linestyle": "--", "linewidth": 1.2, "zorder": 3}
 _ACT_STYLE: dict[str, object] = {"color": "tab:blue", "linestyle": "-", "linewidth": 1.4}
+#: The reference recomputed after a reconfiguration (q_ref where it differs from q_des).
+_REF_STYLE: dict[str, object] = {
+    "color": "tab:purple",
+    "linestyle": ":",
+    "linewidth": 2.0,
+    "zorder": 3.5,
+}
 _LEGEND_OUTSIDE: dict[str, object] = {
     "loc": "upper left",
     "bbox_to_anchor": (1.01, 1.0),
@@ -48,11 +63,10 @@ _LEGEND_OUTSIDE: dict[str, object] = {
     "fontsize": "small",
 }
 
-#: Colours of the parameter curves: none of the event colours (red, orange, green).
+#: Colours of the parameter curves: none of the event colours (red, orange, brown, green).
 _PARAM_COLORS = (
     "tab:blue",
     "tab:purple",
-    "tab:brown",
     "tab:cyan",
     "tab:pink",
     "tab:olive",
@@ -102,7 +116,7 @@ def _event_label(kind: str, events: Sequence[Event]) -> str:
 
 
 def _mark_events(ax: Axes, result: SimResult, *, label: bool) -> None:
-    """Vertical lines at the fault/detection/reconfiguration times; legend labels if ``label``."""
+    """Vertical lines at the event times of :data:`EVENT_STYLES`; legend labels if ``label``."""
     for kind, events in _marked_events(result).items():
         for k, ev in enumerate(events):
             ax.axvline(
@@ -170,6 +184,46 @@ def _figure_legend(axes: Sequence[Axes]) -> None:
     axes[0].legend(list(entries.values()), list(entries), **_LEGEND_OUTSIDE)  # type: ignore[arg-type]
 
 
+def _where_changed(ref: np.ndarray, des: np.ndarray, atol: float = 1e-9) -> np.ndarray | None:
+    """``ref`` where it differs from ``des``, NaN elsewhere, (T, n); None if it never differs.
+
+    Each stretch where they differ is widened by one row on both sides, so that the curve of
+    ``ref`` starts and ends on the curve of ``des`` instead of beside it. None too when ``ref``
+    is missing (an old result without ``q_ref``: shape differs from ``des``).
+    """
+    ref, des = np.asarray(ref, dtype=float), np.asarray(des, dtype=float)
+    if ref.shape != des.shape or ref.size == 0:
+        return None
+    differs = np.abs(ref - des) > atol
+    if not differs.any():
+        return None
+    shown = differs.copy()
+    shown[1:] |= differs[:-1]
+    shown[:-1] |= differs[1:]
+    return np.where(shown, ref, np.nan)
+
+
+def _detector_off(result: SimResult) -> bool:
+    """True when the run had no fault detector: thresholds not finite, or no residual."""
+    thresholds = np.asarray(result.thresholds, dtype=float)
+    residual = np.asarray(result.residual, dtype=float)
+    return (
+        thresholds.size == 0
+        or not np.all(np.isfinite(thresholds))
+        or residual.size == 0
+        or not np.any(residual)
+    )
+
+
+def _diagnosis_text(d: dict) -> str:
+    """One diagnosis of ``SimResult.diagnoses`` in a few words: ``lock @ 0.515 s``."""
+    if d.get("diagnosed_at") is not None:
+        return f"{d.get('type', '?')} @ {float(d['diagnosed_at']):.3g} s"
+    if d.get("detected_at") is not None:
+        return f"detected @ {float(d['detected_at']):.3g} s, not yet diagnosed"
+    return str(d.get("type", "?"))
+
+
 def _save(fig: Figure, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -182,8 +236,24 @@ def _save(fig: Figure, path: Path) -> Path:
 # --- figures -----------------------------------------------------------------------------------
 
 
+def symmetric_limits(ax: Axes, value: float, label: str, color: str = "tab:purple") -> None:
+    """Dotted horizontal lines at ±value, one legend entry."""
+    for sign in (1.0, -1.0):
+        ax.axhline(
+            sign * value,
+            color=color,
+            linestyle=":",
+            linewidth=1.2,
+            label=label if sign > 0 else "_nolegend_",
+        )
+
+
 def plot_joints(result: SimResult, path: Path) -> Path:
     """Joint angles (paper fig. 4): per joint, q_des (dashed) and q (solid) [rad] over t [s].
+
+    After a reconfiguration, the reference the controller tracked instead (q_ref, recomputed
+    around the locked joint) is drawn dotted where it differs from q_des, as "desired after the
+    fault".
 
     Returns:
         ``path`` (PNG written, parent directories created).
@@ -191,14 +261,18 @@ def plot_joints(result: SimResult, path: Path) -> Path:
     n = result.n
     fig = _new_figure(WIDTH, ROW_HEIGHT * n + 0.6)
     axes = _time_axes(fig, n)
+    q_ref = _where_changed(result.q_ref, result.q_des)
     for i, ax in enumerate(axes):
         ax.plot(result.t, result.q_des[:, i], label="desired $q_d$", **_DES_STYLE)  # type: ignore[arg-type]
+        if q_ref is not None and not np.all(np.isnan(q_ref[:, i])):
+            ax.plot(result.t, q_ref[:, i], label="desired after the fault", **_REF_STYLE)  # type: ignore[arg-type]
         ax.plot(result.t, result.q[:, i], label="actual $q$", **_ACT_STYLE)  # type: ignore[arg-type]
         _mark_events(ax, result, label=i == 0)
         ax.set_title(result.joint_names[i], fontsize="medium")
         ax.set_ylabel("angle [rad]")
         _set_time_limits(ax, result.t)
-    axes[0].legend(**_LEGEND_OUTSIDE)  # type: ignore[arg-type]
+    # One legend for all joints: "desired after the fault" is listed if any joint has it.
+    _figure_legend(axes)
     _suptitle(fig, result, "joint angles")
     return _save(fig, path)
 
@@ -277,14 +351,7 @@ def plot_torques(result: SimResult, path: Path) -> Path:
             t, result.tau_cmd[:, i], color="black", linestyle="--", linewidth=0.7, label="commanded"
         )
         ax.plot(t, result.tau_applied[:, i], color="tab:blue", linewidth=1.4, label="applied")
-        for sign in (1.0, -1.0):
-            ax.axhline(
-                sign * lim,
-                color="tab:purple",
-                linestyle=":",
-                linewidth=1.2,
-                label=r"$\pm\tau_{max}$" if sign > 0 else "_nolegend_",
-            )
+        symmetric_limits(ax, lim, r"$\pm\tau_{max}$")
         _mark_events(ax, result, label=i == 0)
         ax.set_title(f"{result.joint_names[i]}  (limit ±{lim:.3g} N·m)", fontsize="medium")
         ax.set_ylabel("torque [N·m]")
@@ -327,11 +394,68 @@ def plot_parameters(result: SimResult, path: Path) -> Path:
     return _save(fig, path)
 
 
-def write_figures(result: SimResult, out_dir: Path) -> list[Path]:
-    """Write all four figures into ``out_dir`` (created if missing).
+def plot_residuals(result: SimResult, path: Path) -> Path:
+    """The fault detector: per joint, its residual ρ and the thresholds ±θ [N·m] over t [s].
+
+    The detections and diagnoses of ``result.diagnoses`` are marked on the residual of their
+    joint (a triangle at the detection, a star at the diagnosis; the type diagnosed is in the
+    joint's title), and the events as vertical lines. The title says "fault detector off" when
+    the thresholds are not finite or the residual is all zeros (the run had no detector).
 
     Returns:
-        The paths of ``joints.png``, ``cartesian.png``, ``torques.png``, ``parameters.png``.
+        ``path`` (PNG written, parent directories created).
+    """
+    n = result.n
+    fig = _new_figure(WIDTH, ROW_HEIGHT * n + 0.6)
+    axes = _time_axes(fig, n)
+    t = result.t
+    residual = np.asarray(result.residual, dtype=float)
+    has_residual = residual.shape == (len(t), n)
+    thresholds = np.asarray(result.thresholds, dtype=float)
+    for i, ax in enumerate(axes):
+        if has_residual:
+            ax.plot(t, residual[:, i], color="tab:blue", linewidth=1.4, label="residual ρ")
+        theta = float(thresholds[i]) if thresholds.shape == (n,) else np.nan
+        if np.isfinite(theta):
+            symmetric_limits(ax, theta, r"$\pm\theta$ (threshold)")
+        _mark_events(ax, result, label=i == 0)
+        found = []
+        for d in result.diagnoses:
+            if d.get("joint") != i:
+                continue
+            for key, marker, what in (
+                ("detected_at", "v", "detected"),
+                ("diagnosed_at", "*", "diagnosed"),
+            ):
+                at = d.get(key)
+                if at is None or not len(t):
+                    continue
+                k = int(np.clip(np.searchsorted(t, at), 0, len(t) - 1))
+                y = residual[k, i] if has_residual else 0.0
+                ax.plot(at, y, marker, ms=11, color="black", mfc="gold", zorder=4, label=what)
+            found.append(_diagnosis_text(d))
+        title = result.joint_names[i]
+        if np.isfinite(theta):
+            title += f"  (threshold ±{theta:.3g} N·m)"
+        if found:
+            title += "  — diagnosed: " + ", ".join(found)
+        ax.set_title(title, fontsize="medium")
+        ax.set_ylabel("residual [N·m]")
+        _set_time_limits(ax, t)
+    _figure_legend(axes)
+    what = "fault detector residuals"
+    if _detector_off(result):
+        what += " (fault detector off)"
+    _suptitle(fig, result, what)
+    return _save(fig, path)
+
+
+def write_figures(result: SimResult, out_dir: Path) -> list[Path]:
+    """Write all five figures into ``out_dir`` (created if missing).
+
+    Returns:
+        The paths of ``joints.png``, ``cartesian.png``, ``torques.png``, ``parameters.png``,
+        ``residuals.png``.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -340,4 +464,5 @@ def write_figures(result: SimResult, out_dir: Path) -> list[Path]:
         plot_cartesian(result, out_dir / "cartesian.png"),
         plot_torques(result, out_dir / "torques.png"),
         plot_parameters(result, out_dir / "parameters.png"),
+        plot_residuals(result, out_dir / "residuals.png"),
     ]

@@ -7,9 +7,14 @@ the cost does not grow with per-row Python calls (a few ms for a few thousand ro
 Entities (``<joint>`` runs over ``result.joint_names``, ``<param>`` over ``result.param_names``):
 
 - ``joints/<joint>/q``, ``joints/<joint>/q_des``: joint angle and its reference [rad];
+- ``joints/<joint>/q_ref``: the reference the controller tracked [rad] (q_des until a
+  reconfiguration, then recomputed around the locked joint);
 - ``torques/<joint>/commanded``, ``torques/<joint>/applied``, ``torques/<joint>/limit_upper``,
   ``torques/<joint>/limit_lower``: torques and the constant ±limit of the drive [N·m];
 - ``cartesian/error``: ‖x − x_des‖ [m];
+- ``fdi/<joint>/residual``, ``fdi/<joint>/threshold_upper``, ``fdi/<joint>/threshold_lower``:
+  the fault detector's residual and its constant ±threshold [N·m] (the thresholds only when
+  finite: a run without detector has none);
 - ``parameters/<param>/estimate``, ``parameters/<param>/true``: adapted parameter and its true
   value (link masses [kg]);
 - ``arm/links`` (line strip base → joints → end-effector) and ``arm/joints`` (points at the
@@ -19,8 +24,9 @@ Entities (``<joint>`` runs over ``result.joint_names``, ``<param>`` over ``resul
 - ``events``: one text-log row per :class:`~ftcontrol.result.Event`, at its time (no entity
   when there are no events).
 
-Every scalar entity has one row per row of ``result.t``; the series styles (legend name, colour,
-width) and the 3D colours and radii are static rows of the same entities.
+Every scalar entity has one row per row of ``result.t`` (q_ref and the residual are left out
+for a result that lacks them, e.g. one saved before they existed); the series styles (legend
+name, colour, width) and the 3D colours and radii are static rows of the same entities.
 """
 
 from __future__ import annotations
@@ -59,6 +65,7 @@ _TRUE_COLOR: _RGBA = (150, 150, 150, 255)
 _ERROR_COLOR: _RGBA = (230, 80, 60, 255)
 _COMMANDED_COLOR: _RGBA = (250, 150, 40, 255)
 _APPLIED_COLOR: _RGBA = (60, 120, 220, 255)
+_THRESHOLD_COLOR: _RGBA = (150, 100, 190, 255)
 # One hue per joint / parameter (matplotlib's tab10).
 _PALETTE: tuple[_RGBA, ...] = (
     (31, 119, 180, 255),
@@ -80,6 +87,8 @@ EVENT_LEVELS = {
     "unreachable": "WARN",
     "saturation": "WARN",
     "detection": "WARN",
+    "diagnosis": "WARN",
+    "reconfiguration": "WARN",
 }
 
 
@@ -171,8 +180,15 @@ def _send_scalar(
 
 
 def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn) -> None:
-    """Joint angles, torques and limits, Cartesian error and parameters, every row."""
+    """Joint angles and references, torques and limits, Cartesian error, parameters and the
+    fault detector's residuals and thresholds, every row."""
     num_rows = len(result.t)
+    shape = (num_rows, result.n)
+    has_q_ref = np.shape(result.q_ref) == shape
+    has_residual = np.shape(result.residual) == shape
+    thresholds = np.asarray(result.thresholds, dtype=float)
+    if thresholds.shape != (result.n,):
+        thresholds = np.full(result.n, np.nan)
     for i, joint in enumerate(result.joint_names):
         hue = _PALETTE[i % len(_PALETTE)]
         _send_scalar(rec, f"joints/{joint}/q", time, result.q[:, i], name=f"{joint} q", color=hue)
@@ -185,6 +201,38 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
             color=(*hue[:3], 140),
             width=1.0,
         )
+        if has_q_ref:
+            # Lighter than q: q_ref equals q_des until a reconfiguration, then q follows it.
+            light = tuple(int(c + 0.5 * (255 - c)) for c in hue[:3])
+            _send_scalar(
+                rec,
+                f"joints/{joint}/q_ref",
+                time,
+                result.q_ref[:, i],
+                name=f"{joint} q_ref",
+                color=(*light, 220),  # type: ignore[arg-type]
+                width=2.0,
+            )
+        if has_residual:
+            _send_scalar(
+                rec,
+                f"fdi/{joint}/residual",
+                time,
+                result.residual[:, i],
+                name=f"{joint} residual",
+                color=hue,
+            )
+        if np.isfinite(thresholds[i]):
+            for side, sign in (("upper", 1.0), ("lower", -1.0)):
+                _send_scalar(
+                    rec,
+                    f"fdi/{joint}/threshold_{side}",
+                    time,
+                    np.full(num_rows, sign * float(thresholds[i])),
+                    name=f"{joint} threshold {side}",
+                    color=_THRESHOLD_COLOR,
+                    width=1.0,
+                )
         base = f"torques/{joint}"
         _send_scalar(
             rec,
@@ -299,7 +347,8 @@ def make_blueprint(result: SimResult) -> rrb.Blueprint:
     """Viewer layout: the arm in 3D and the event log on the left, the time series on the right.
 
     Time-series views: joint angles, one torque view per joint (commanded, applied, limits),
-    Cartesian error, parameters. The time panel shows ``sim_time``.
+    Cartesian error, the fault detector (``fdi/**``: residuals and thresholds), parameters. The
+    time panel shows ``sim_time``.
     """
     reach = float(np.sum(result.link_lengths)) or 1.0
     scene = rrb.Spatial3DView(
@@ -319,6 +368,7 @@ def make_blueprint(result: SimResult) -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="joints", name="Joint angles [rad]"),
         rrb.Horizontal(*torques, name="Torques"),
         rrb.TimeSeriesView(origin="cartesian", name="Cartesian error [m]"),
+        rrb.TimeSeriesView(origin="fdi", name="Fault detector residuals [N·m]"),
         rrb.TimeSeriesView(origin="parameters", name="Parameters"),
     )
     left = rrb.Vertical(

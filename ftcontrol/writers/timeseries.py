@@ -28,8 +28,14 @@ _JOINT_SERIES = (
 )
 
 _SATURATED_PREFIX = "saturated_"
+_REACHABLE = "reachable"
 _FLOAT_FMT = "%.17g"
 _INT_FMT = "%d"
+
+
+def _is_flag(name: str) -> bool:
+    """Columns written as 0/1 and read back as bool."""
+    return name.startswith(_SATURATED_PREFIX) or name == _REACHABLE
 
 
 def _check_name(name: str) -> str:
@@ -46,7 +52,8 @@ def timeseries_columns(result: SimResult) -> dict[str, np.ndarray]:
     ``qd_est_<j> [rad/s]``, ``q_des_<j> [rad]``, ``qd_des_<j> [rad/s]``,
     ``qdd_des_<j> [rad/s2]``; ``x [m]``, ``y [m]``, ``x_des [m]``, ``y_des [m]``; per joint
     ``tau_cmd_<j> [N m]``, ``tau_applied_<j> [N m]``, ``saturated_<j>`` (bool); per parameter
-    ``phi_hat_<p> [kg]``.
+    ``phi_hat_<p> [kg]``; per joint ``q_ref_<j> [rad]`` (the reference tracked) and
+    ``residual_<j> [N m]`` (the fault detector's); ``reachable`` (bool).
 
     Raises:
         ValueError: A series does not have len(t) rows or the expected width, a name contains
@@ -89,6 +96,14 @@ def timeseries_columns(result: SimResult) -> dict[str, np.ndarray]:
     phi_hat = block("phi_hat", len(params))
     for i, p in enumerate(params):
         add(f"phi_hat_{p} [kg]", phi_hat[:, i])
+    for field, prefix, unit in (("q_ref", "q_ref", "rad"), ("residual", "residual", "N m")):
+        arr = block(field, len(joints))
+        for i, j in enumerate(joints):
+            add(f"{prefix}_{j} [{unit}]", arr[:, i])
+    reachable = np.asarray(result.reachable)
+    if reachable.shape != (n_rows,):
+        raise ValueError(f"reachable has shape {reachable.shape}, expected {(n_rows,)}")
+    add(_REACHABLE, reachable.astype(bool))
     return cols
 
 
@@ -105,7 +120,7 @@ def write_timeseries_csv(result: SimResult, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     cols = timeseries_columns(result)
     names = list(cols)
-    fmt = [_INT_FMT if name.startswith(_SATURATED_PREFIX) else _FLOAT_FMT for name in names]
+    fmt = [_INT_FMT if _is_flag(name) else _FLOAT_FMT for name in names]
     table = np.column_stack([np.asarray(v, dtype=float) for v in cols.values()])
     np.savetxt(path, table, fmt=fmt, delimiter=",", header=",".join(names), comments="")
     return path
@@ -114,8 +129,8 @@ def write_timeseries_csv(result: SimResult, path: Path) -> Path:
 def read_timeseries_csv(path: Path) -> dict[str, np.ndarray]:
     """Read a CSV written by :func:`write_timeseries_csv`: column name (with unit) → (T,) array.
 
-    Values are float64 (units as in the header), except ``saturated_*`` columns, which come
-    back as bool.
+    Values are float64 (units as in the header), except ``saturated_*`` and ``reachable``,
+    which come back as bool.
     """
     with Path(path).open(encoding="utf-8") as fh:
         lines = fh.read().splitlines()
@@ -132,5 +147,5 @@ def read_timeseries_csv(path: Path) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for i, name in enumerate(names):
         col = table[:, i].copy()
-        out[name] = col.astype(bool) if name.startswith(_SATURATED_PREFIX) else col
+        out[name] = col.astype(bool) if _is_flag(name) else col
     return out

@@ -1,0 +1,961 @@
+"""Several runs of one model side by side: figures (PNG) and a Markdown table of their metrics.
+
+Typically the same faulty scenario under the classic adaptive controller and under the
+fault-tolerant one (reconfiguration on), and perhaps the nominal run: after actuator 2 locks,
+the classic run leaves the Cartesian path while the fault-tolerant one recomputes its joint
+references around the locked joint and follows the path again.
+
+Like :mod:`ftcontrol.writers.plots`, the figures are :class:`matplotlib.figure.Figure` objects
+on their own Agg canvas, never ``pyplot``. Each run has one colour in every figure; event kinds
+are told apart by marker (on the paths) or line style (vertical lines), not by colour.
+
+Files written by :func:`write_comparison` (:data:`COMPARE_FILES`):
+
+- ``compare_cartesian.png``: the desired path (once) and every run's real path, equal aspect,
+  with the fault, detection (false alarms hollow) and reconfiguration marked on each path, and
+  a zoom on the path around the fault;
+- ``compare_error.png``: the Cartesian error ‖x − x_des‖ [mm] of every run over t [s] (log
+  axis when the runs differ by more than 20x), vertical lines at each run's fault, detection,
+  diagnosis and reconfiguration, shading where its target was unreachable;
+- ``compare_joints.png``: per joint, the desired q_des (once), each run's q_ref where it
+  differs from q_des ("desired after the fault") and each run's q [rad];
+- ``compare_torques.png``: per joint, each run's applied torque and the ±limit [N·m];
+- ``comparison.md``: one column per run, one row per metric (:func:`comparison_rows`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.collections import PolyCollection
+from matplotlib.colors import to_rgb, to_rgba
+from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
+
+from ftcontrol.result import Event, SimResult
+from ftcontrol.writers.plots import (
+    _DES_STYLE,
+    _LEGEND_OUTSIDE,
+    ROW_HEIGHT,
+    WIDTH,
+    _diagnosis_text,
+    _new_figure,
+    _save,
+    _time_axes,
+    _true_intervals,
+    _where_changed,
+    symmetric_limits,
+)
+
+__all__ = [
+    "COMPARE_FILES",
+    "check_comparable",
+    "comparison_rows",
+    "comparison_table",
+    "plot_compare_cartesian",
+    "plot_compare_error",
+    "plot_compare_joints",
+    "plot_compare_torques",
+    "write_comparison",
+]
+
+#: Files :func:`write_comparison` writes, in the order it returns them.
+COMPARE_FILES = (
+    "compare_cartesian.png",
+    "compare_error.png",
+    "compare_joints.png",
+    "compare_torques.png",
+    "comparison.md",
+)
+
+#: One colour per run, in order (matplotlib's tab10 without grey; black is the reference).
+RUN_COLORS = (
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:purple",
+    "tab:red",
+    "tab:brown",
+    "tab:pink",
+    "tab:olive",
+    "tab:cyan",
+)
+
+#: Event kinds marked on each run, with the marker on its path and the style of its line.
+EVENT_MARKS: dict[str, dict[str, Any]] = {
+    "fault": {"marker": "X", "ms": 12, "linestyle": "-"},
+    "detection": {"marker": "D", "ms": 8, "linestyle": "--"},
+    "diagnosis": {"marker": "v", "ms": 9, "linestyle": ":"},
+    "reconfiguration": {"marker": "^", "ms": 9, "linestyle": "-."},
+}
+#: The kinds marked on the Cartesian paths (diagnosis and reconfiguration usually coincide).
+_PATH_KINDS = ("fault", "detection", "reconfiguration")
+
+#: The zoom of ``compare_cartesian.png`` spans from this long before the first fault [s] ...
+ZOOM_BEFORE_S = 0.05
+#: ... to this long after it [s].
+ZOOM_AFTER_S = 0.5
+
+#: Lowest bottom of a log error axis [mm].
+_LOG_FLOOR_MM = 1e-3
+
+
+# --- helpers -----------------------------------------------------------------------------------
+
+
+def _color(k: int) -> str:
+    return RUN_COLORS[k % len(RUN_COLORS)]
+
+
+def check_comparable(results: Sequence[SimResult], labels: Sequence[str]) -> None:
+    """Raise ValueError unless ``results`` can be compared under ``labels``.
+
+    They can when there is at least one, there is one distinct, non-empty label per result and
+    every result is of the same model (same joint names).
+    """
+    if not results:
+        raise ValueError("nothing to compare: no run given")
+    if len(labels) != len(results):
+        raise ValueError(f"{len(labels)} labels for {len(results)} runs: give one label per run")
+    if any(not str(lab).strip() for lab in labels):
+        raise ValueError(f"labels must not be empty: {list(labels)}")
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"labels must be distinct: {list(labels)} (the same run given twice?)")
+    first = results[0]
+    for lab, r in zip(labels, results, strict=True):
+        if tuple(r.joint_names) != tuple(first.joint_names):
+            raise ValueError(
+                f"run {lab!r} is of model {r.arm_name!r} (joints {', '.join(r.joint_names)}) "
+                f"but run {labels[0]!r} of {first.arm_name!r} (joints "
+                f"{', '.join(first.joint_names)}): compare runs of one model"
+            )
+
+
+def _legend_label(result: SimResult, label: str) -> str:
+    return label if result.complete else f"{label} (INCOMPLETE)"
+
+
+def _rows_at(t: np.ndarray, times: Sequence[float]) -> list[int]:
+    """Row of ``t`` at or just after each time (clipped to the run)."""
+    if not len(t):
+        return []
+    return [int(np.clip(np.searchsorted(t, s - 1e-12), 0, len(t) - 1)) for s in times]
+
+
+def _is_false_alarm(result: SimResult, event: Event) -> bool:
+    """A detection on a joint with no fault injected on it by then (the truth)."""
+    if event.joint is None:
+        return False
+    return not any(
+        f.get("joint") == event.joint and float(f.get("time", math.inf)) <= event.t + 1e-9
+        for f in result.faults
+    )
+
+
+def _event_times(result: SimResult, kind: str) -> list[float]:
+    return [e.t for e in result.events_of(kind)]
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal over the rows both have (a run that stopped early holds a prefix of the other)."""
+    if a.shape[1:] != b.shape[1:]:
+        return False
+    rows = min(len(a), len(b))
+    return bool(np.allclose(a[:rows], b[:rows], rtol=0.0, atol=1e-9))
+
+
+def _distinct_references(results: Sequence[SimResult], field: str) -> list[int]:
+    """One run per distinct ``field`` (a reference the runs share), in order of first
+    appearance: of runs sharing it, the one with the most rows (so that it is drawn whole)."""
+    out: list[int] = []
+    for k, r in enumerate(results):
+        a = getattr(r, field)
+        m = next((m for m, j in enumerate(out) if _same(a, getattr(results[j], field))), None)
+        if m is None:
+            out.append(k)
+        elif len(a) > len(getattr(results[out[m]], field)):
+            out[m] = k
+    return out
+
+
+def _kind_proxies(kinds: Sequence[str], *, markers: bool) -> list[tuple[Line2D, str]]:
+    """Grey legend entries explaining the event markers or line styles."""
+    out = []
+    for kind in kinds:
+        m = EVENT_MARKS[kind]
+        if markers:
+            handle = Line2D(
+                [], [], linestyle="none", marker=m["marker"], ms=m["ms"], mfc="0.6", mec="black"
+            )
+        else:
+            handle = Line2D([], [], color="0.35", linestyle=m["linestyle"], linewidth=1.2)
+        out.append((handle, kind))
+    return out
+
+
+def _legend(ax: Axes, extra: Sequence[tuple[Line2D, str]] = (), **kwargs: Any) -> None:
+    """Legend of ``ax``'s labelled artists (first of each label) followed by ``extra``."""
+    entries: dict[str, Any] = {}
+    for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+        entries.setdefault(lab, h)
+    for h, lab in extra:
+        entries.setdefault(lab, h)
+    ax.legend(list(entries.values()), list(entries), **{**_LEGEND_OUTSIDE, **kwargs})
+
+
+def _present_kinds(results: Sequence[SimResult], kinds: Sequence[str]) -> list[str]:
+    return [k for k in kinds if any(r.events_of(k) for r in results)]
+
+
+def _mark_run_events(
+    ax: Axes, result: SimResult, color: str, kinds: Sequence[str] = tuple(EVENT_MARKS)
+) -> None:
+    """Vertical lines in the run's colour at its events, one line style per kind."""
+    for kind in kinds:
+        for s in _event_times(result, kind):
+            ax.axvline(
+                s,
+                color=color,
+                linestyle=EVENT_MARKS[kind]["linestyle"],
+                linewidth=1.1,
+                alpha=0.8,
+                zorder=1.5,
+            )
+
+
+def _title(fig: Any, what: str, results: Sequence[SimResult], labels: Sequence[str]) -> None:
+    """Title ``comparison — <what>``, plus a red line naming the runs that stopped early."""
+    stopped = [lab for r, lab in zip(results, labels, strict=True) if not r.complete]
+    title = f"comparison — {what}"
+    if stopped:
+        fig.suptitle(f"{title}\nINCOMPLETE: {', '.join(stopped)}", color="tab:red")
+    else:
+        fig.suptitle(title)
+
+
+def _time_limits(ax: Axes, results: Sequence[SimResult]) -> None:
+    ts = [r.t for r in results if len(r.t)]
+    if ts:
+        lo, hi = min(float(t[0]) for t in ts), max(float(t[-1]) for t in ts)
+        if hi > lo:
+            ax.set_xlim(lo, hi)
+
+
+def _error_mm(result: SimResult) -> np.ndarray:
+    return 1e3 * np.linalg.norm(result.x - result.x_des, axis=1)
+
+
+_PAST = {
+    "fault": "fault",
+    "detection": "detected",
+    "diagnosis": "diagnosed",
+    "reconfiguration": "reconfigured",
+}
+
+
+def _event_summary(result: SimResult) -> str:
+    """``fault @ 0.5 s, detected +5 ms`` and ``diagnosed +15 ms, ...`` on a second line: the
+    run's first event of each marked kind, timed from its first fault."""
+    parts = []
+    fault = _event_times(result, "fault")
+    for kind in EVENT_MARKS:
+        times = _event_times(result, kind)
+        if not times:
+            continue
+        if kind != "fault" and fault and times[0] >= fault[0]:
+            parts.append(f"{_PAST[kind]} +{1e3 * (times[0] - fault[0]):.0f} ms")
+        else:
+            parts.append(f"{_PAST[kind]} @ {times[0]:.3g} s")
+    lines = [", ".join(parts[i : i + 2]) for i in range(0, len(parts), 2)]
+    return "\n".join(f"  {line}" for line in lines)
+
+
+# --- figures -----------------------------------------------------------------------------------
+
+
+def _path_width(k: int, count: int) -> float:
+    """Line width of run ``k`` of ``count``: the first widest, drawn below the later ones, so
+    that paths which coincide (a run back on the desired path) stay visible as nested bands."""
+    return 1.6 + 1.4 * (count - 1 - k)
+
+
+def _curve_width(k: int, count: int) -> float:
+    """Line width of run ``k`` of ``count`` in the time plots (the first widest, below)."""
+    return 1.2 + 1.2 * (count - 1 - k)
+
+
+def _darker(color: str, factor: float = 0.55) -> tuple[float, float, float]:
+    r, g, b = to_rgb(color)
+    return (factor * r, factor * g, factor * b)
+
+
+def _draw_paths(
+    ax: Axes,
+    results: Sequence[SimResult],
+    labels: Sequence[str],
+    window: tuple[float, float] | None = None,
+) -> None:
+    """Desired and real paths of every run on ``ax``, events marked; ``window``: t range [s]."""
+
+    def rows(t: np.ndarray) -> np.ndarray:
+        if window is None:
+            return np.ones(len(t), dtype=bool)
+        return (t >= window[0]) & (t <= window[1])
+
+    for m, k in enumerate(_distinct_references(results, "x_des")):
+        r = results[k]
+        x_des = r.x_des[rows(r.t)]
+        label = "desired" if m == 0 else f"desired ({labels[k]})"
+        ax.plot(x_des[:, 0], x_des[:, 1], label=label, **_DES_STYLE)  # type: ignore[arg-type]
+        if len(x_des) and window is None:
+            ax.plot(*x_des[0], "o", ms=9, mfc="none", mec="black", label="start", zorder=4)
+            ax.plot(*x_des[-1], "s", ms=9, mfc="none", mec="black", label="end", zorder=4)
+    count = len(results)
+    for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
+        color, x, width = _color(k), r.x, _path_width(k, count)
+        faults = _event_times(r, "fault")
+        t_fault = faults[0] if faults else math.inf
+        shown = rows(r.t)
+        before = shown & (r.t <= t_fault)
+        after = shown & (r.t >= t_fault)
+        style = {
+            "color": color,
+            "linewidth": width,
+            "solid_capstyle": "butt",
+            "zorder": 2 + k / 100,
+        }
+        if before.any():
+            alpha = 0.35 if faults else 0.85
+            ax.plot(x[before, 0], x[before, 1], alpha=alpha, **style)  # type: ignore[arg-type]
+        if after.any():
+            ax.plot(x[after, 0], x[after, 1], alpha=0.85, **style)  # type: ignore[arg-type]
+        ax.plot([], [], color=color, linewidth=width, label=_legend_label(r, lab))
+        for kind in _PATH_KINDS:
+            for false_alarm in (False, True):
+                times = [
+                    e.t
+                    for e in r.events_of(kind)
+                    if (kind == "detection" and _is_false_alarm(r, e)) == false_alarm
+                ]
+                idx = [i for i in _rows_at(r.t, times) if shown[i]]
+                if not idx:
+                    continue
+                m = EVENT_MARKS[kind]
+                ax.plot(
+                    x[idx, 0],
+                    x[idx, 1],
+                    linestyle="none",
+                    marker=m["marker"],
+                    ms=m["ms"] + 3 * (count - 1 - k),
+                    mfc="white" if false_alarm else color,
+                    mec=color if false_alarm else "black",
+                    mew=2.0 if false_alarm else 1.0,
+                    zorder=5 + k / 100,
+                )
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, alpha=0.3)
+
+
+def plot_compare_cartesian(results: Sequence[SimResult], labels: Sequence[str], path: Path) -> Path:
+    """The desired end-effector path (dashed, once) and every run's real path [m].
+
+    Equal aspect. On each run's path, a marker where its fault happened (X), where it was
+    detected (diamond; hollow for a false alarm, a detection on a joint without a fault) and
+    where the controller reconfigured (triangle); start (circle) and end (square) of the
+    desired path. A run's path is drawn faint before its fault. The first run is the widest
+    line, each next one narrower and on top, so that runs on the same path stay visible. When
+    a run has a fault, a second panel zooms on the path from
+    :data:`ZOOM_BEFORE_S` before the first fault to :data:`ZOOM_AFTER_S` after it (the region is
+    outlined in the first panel).
+
+    Returns:
+        ``path`` (PNG written, parent directories created).
+    """
+    faults = [s for r in results for s in _event_times(r, "fault")]
+    fig = _new_figure(12.0, 10.5 if faults else 7.0)
+    if faults:
+        ax, zoom = fig.subplots(2, 1, gridspec_kw={"height_ratios": [1.6, 1.0]})
+    else:
+        ax, zoom = fig.subplots(), None
+    _draw_paths(ax, results, labels)
+    ax.set_title("whole run", fontsize="medium")
+    proxies = _kind_proxies(_present_kinds(results, _PATH_KINDS), markers=True)
+    if any(_is_false_alarm(r, e) for r in results for e in r.events_of("detection")):
+        m = EVENT_MARKS["detection"]
+        hollow = Line2D(
+            [], [], linestyle="none", marker=m["marker"], ms=m["ms"], mfc="white", mec="0.4", mew=2
+        )
+        proxies.insert(2, (hollow, "false alarm (no fault on that joint)"))
+    if faults:
+        grey = {"color": "0.4", "linewidth": 2.0}
+        proxies.append((Line2D([], [], alpha=0.35, **grey), "before the fault"))  # type: ignore[arg-type]
+        proxies.append((Line2D([], [], alpha=0.85, **grey), "after the fault"))  # type: ignore[arg-type]
+    _legend(ax, proxies)
+    if zoom is not None:
+        window = (min(faults) - ZOOM_BEFORE_S, min(faults) + ZOOM_AFTER_S)
+        _draw_paths(zoom, results, labels, window)
+        zoom.set_title(
+            f"around the fault: t = {max(window[0], 0.0):.3g} … {window[1]:.3g} s",
+            fontsize="medium",
+        )
+        pts = [
+            xy[(r.t >= window[0]) & (r.t <= window[1])] for r in results for xy in (r.x, r.x_des)
+        ]
+        pts = [p for p in pts if len(p)]
+        if pts:
+            allp = np.concatenate(pts)
+            lo, hi = allp.min(axis=0), allp.max(axis=0)
+            ax.add_patch(
+                Rectangle(
+                    tuple(lo),
+                    *(hi - lo),
+                    fill=False,
+                    edgecolor="0.3",
+                    linestyle="--",
+                    linewidth=1.0,
+                    zorder=6,
+                )
+            )
+            ax.annotate(
+                "zoomed below",
+                (float(lo[0]), float(hi[1])),
+                xytext=(0, 4),
+                textcoords="offset points",
+                fontsize="small",
+                color="0.3",
+            )
+    _title(fig, "end-effector path", results, labels)
+    return _save(fig, path)
+
+
+def _use_log(errors: Sequence[np.ndarray], scale: str) -> bool:
+    if scale in ("linear", "log"):
+        return scale == "log"
+    if scale != "auto":
+        raise ValueError(f"error_scale must be 'linear', 'log' or 'auto', got {scale!r}")
+    finite = [e[np.isfinite(e)] for e in errors]
+    finite = [e for e in finite if len(e)]
+    if not finite:
+        return False
+    top = max(float(np.max(e)) for e in finite)
+    typical = min(float(np.median(e)) for e in finite)
+    # Log when one run's error is more than 20 times another's typical error: on a linear axis
+    # the smaller one would be a flat line at zero.
+    return top > 20.0 * max(typical, _LOG_FLOOR_MM)
+
+
+def _shade_unreachable(
+    ax: Axes, intervals: list[tuple[float, float]], color: str, label: str
+) -> None:
+    """Shade ``intervals`` [s] full height in ``color``, hatched, as one artist."""
+    if not intervals:
+        return
+    verts = [[(a, 0.0), (a, 1.0), (b, 1.0), (b, 0.0)] for a, b in intervals]
+    ax.add_collection(
+        PolyCollection(
+            verts,
+            transform=ax.get_xaxis_transform(),
+            facecolor=to_rgba(color, 0.12),
+            edgecolor=to_rgba(color, 0.35),
+            hatch="//",
+            linewidth=0.0,
+            zorder=0.5,
+            label=f"{label}: target unreachable",
+        ),
+        autolim=False,
+    )
+
+
+def _log_floor(errors: Sequence[np.ndarray]) -> float:
+    """Bottom of a log error axis [mm]: half the 1st percentile of the positive errors (a run
+    starting on its path has error 0 at first, which would stretch the axis down forever)."""
+    positive = [e[np.isfinite(e) & (e > 0)] for e in errors]
+    positive = [e for e in positive if len(e)]
+    if not positive:
+        return _LOG_FLOOR_MM
+    return max(0.5 * float(np.percentile(np.concatenate(positive), 1.0)), _LOG_FLOOR_MM)
+
+
+def plot_compare_error(
+    results: Sequence[SimResult],
+    labels: Sequence[str],
+    path: Path,
+    *,
+    error_scale: str = "auto",
+) -> Path:
+    """The Cartesian error ‖x − x_des‖ [mm] of every run over t [s].
+
+    Vertical lines in the run's colour at its fault (solid), detection (dashed), diagnosis
+    (dotted) and reconfiguration (dash-dot); the legend gives their times. Where a run's
+    Cartesian target was beyond the reach of the reconfigured arm (``reachable`` false), the
+    background is shaded in its colour.
+
+    Args:
+        error_scale: ``linear``, ``log``, or ``auto``: log when the runs' errors differ by more
+            than a factor 20 (e.g. a classic run that lost the path next to one that did not).
+
+    Returns:
+        ``path`` (PNG written, parent directories created).
+    """
+    errors = [_error_mm(r) for r in results]
+    log = _use_log(errors, error_scale)
+    floor = _log_floor(errors)
+    fig = _new_figure(WIDTH + 2.0, 5.5)
+    ax = fig.subplots()
+    for k, (r, lab, err) in enumerate(zip(results, labels, errors, strict=True)):
+        color = _color(k)
+        summary = _event_summary(r)
+        label = _legend_label(r, lab) + (f"\n{summary}" if summary else "")
+        shown = np.maximum(err, floor) if log else err
+        ax.plot(r.t, shown, color=color, linewidth=1.4, label=label)
+        _mark_run_events(ax, r, color)
+        reachable = np.asarray(r.reachable, dtype=bool)
+        if reachable.shape == r.t.shape:
+            _shade_unreachable(ax, _true_intervals(~reachable, r.t), color, lab)
+    if log:
+        ax.set_yscale("log")
+        ax.set_ylim(bottom=floor)
+    else:
+        ax.set_ylim(bottom=0.0)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("Cartesian error [mm]" + (" (log scale)" if log else ""))
+    ax.grid(True, alpha=0.3, which="both" if log else "major")
+    _time_limits(ax, results)
+    _legend(ax, _kind_proxies(_present_kinds(results, tuple(EVENT_MARKS)), markers=False))
+    _title(fig, "Cartesian error ‖x − x_des‖", results, labels)
+    return _save(fig, path)
+
+
+def plot_compare_joints(results: Sequence[SimResult], labels: Sequence[str], path: Path) -> Path:
+    """Joint angles [rad] over t [s], one subplot per joint.
+
+    The scenario's desired q_des (black dashed, once); each run's q_ref (dotted, a darker
+    shade of its colour) where it differs from q_des, the "desired after the fault" that a
+    reconfigured controller tracked; each run's real q (solid; the first run widest, as in
+    :func:`plot_compare_cartesian`, so that runs on the same curve stay visible).
+
+    Returns:
+        ``path`` (PNG written, parent directories created).
+    """
+    n = results[0].n
+    fig = _new_figure(WIDTH + 1.5, ROW_HEIGHT * n + 0.8)
+    axes = _time_axes(fig, n)
+    refs = _distinct_references(results, "q_des")
+    for i, ax in enumerate(axes):
+        for m, k in enumerate(refs):
+            label = "desired $q_d$" if m == 0 else f"desired $q_d$ ({labels[k]})"
+            ax.plot(results[k].t, results[k].q_des[:, i], label=label, **_DES_STYLE)  # type: ignore[arg-type]
+        for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
+            color = _color(k)
+            ax.plot(
+                r.t,
+                r.q[:, i],
+                color=color,
+                linewidth=_curve_width(k, len(results)),
+                alpha=0.9,
+                zorder=2 + k / 100,
+                label=_legend_label(r, lab),
+            )
+            q_ref = _where_changed(r.q_ref, r.q_des)
+            if q_ref is not None and not np.all(np.isnan(q_ref[:, i])):
+                ax.plot(
+                    r.t,
+                    q_ref[:, i],
+                    color=_darker(color),
+                    linestyle=":",
+                    linewidth=2.0,
+                    zorder=3.5,
+                    label=f"{lab}: desired after the fault",
+                )
+            _mark_run_events(ax, r, color, ("fault",))
+        ax.set_title(results[0].joint_names[i], fontsize="medium")
+        ax.set_ylabel("angle [rad]")
+        _time_limits(ax, results)
+    extra: list[tuple[Line2D, str]] = []
+    for ax in axes[1:]:
+        extra += list(zip(*ax.get_legend_handles_labels(), strict=True))
+    extra += _kind_proxies(_present_kinds(results, ("fault",)), markers=False)
+    _legend(axes[0], extra)
+    _title(fig, "joint angles", results, labels)
+    return _save(fig, path)
+
+
+def plot_compare_torques(results: Sequence[SimResult], labels: Sequence[str], path: Path) -> Path:
+    """Applied joint torques [N·m] over t [s], one subplot per joint, with ±tau_limit.
+
+    Each run in its colour, a vertical line (its colour, solid) at its fault.
+
+    Returns:
+        ``path`` (PNG written, parent directories created).
+    """
+    n = results[0].n
+    fig = _new_figure(WIDTH + 1.5, ROW_HEIGHT * n + 0.8)
+    axes = _time_axes(fig, n)
+    limits = _distinct_references(results, "tau_limit")
+    for i, ax in enumerate(axes):
+        for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
+            color = _color(k)
+            ax.plot(
+                r.t,
+                r.tau_applied[:, i],
+                color=color,
+                linewidth=1.2,
+                alpha=0.9,
+                label=_legend_label(r, lab),
+            )
+            _mark_run_events(ax, r, color, ("fault",))
+        for k in limits:
+            lim = float(results[k].tau_limit[i])
+            if not np.isfinite(lim):
+                continue
+            symmetric_limits(ax, lim, r"$\pm\tau_{max}$", color="black")
+        lim0 = float(results[0].tau_limit[i])
+        ax.set_title(f"{results[0].joint_names[i]}  (limit ±{lim0:.3g} N·m)", fontsize="medium")
+        ax.set_ylabel("torque [N·m]")
+        _time_limits(ax, results)
+    _legend(axes[0], _kind_proxies(_present_kinds(results, ("fault",)), markers=False))
+    _title(fig, "applied joint torques", results, labels)
+    return _save(fig, path)
+
+
+# --- table -------------------------------------------------------------------------------------
+
+#: Rows taken from :func:`ftcontrol.metrics.compute_metrics`, when the metrics have them.
+_RUN_ROWS = (
+    ("run.controller", "controller"),
+    ("run.complete", "complete"),
+    ("tracking.cartesian_rms_error_mm", "Cartesian RMS error [mm]"),
+    ("tracking.cartesian_max_error_mm", "Cartesian max error [mm]"),
+    ("final_window.cartesian_rms_error_mm", "Cartesian RMS error, last 20 % [mm]"),
+)
+#: Keys of the metrics' ``faults`` section that :func:`_fault_rows` renders itself; any other
+#: scalar entry is shown as it is.
+_KNOWN_FAULT_KEYS = frozenset(
+    {
+        "injected",
+        "diagnoses",
+        "false_alarms",
+        "missed",
+        "first_fault_s",
+        "before",
+        "after",
+        "recovery_band_mm",
+        "recovery_dwell_s",
+        "recovery_time_s",
+        "steady",
+        "unreachable_fraction",
+    }
+)
+_UNITS = {"_mm": "mm", "_ms": "ms", "_s": "s", "_nm": "N·m", "_kg": "kg", "_rad": "rad"}
+
+
+def _get(data: Any, dotted: str) -> Any:
+    for key in dotted.split("."):
+        if not isinstance(data, dict) or key not in data:
+            return None
+        data = data[key]
+    return data
+
+
+def _fmt(value: Any) -> str:
+    """A cell: numbers to 4 significant digits, lists joined, None as "—"."""
+    if value is None:
+        return "—"
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        v = float(value)
+        if math.isnan(v):
+            return "—"
+        if math.isinf(v):
+            return "∞" if v > 0 else "−∞"
+        return f"{v:.4g}"
+    if isinstance(value, list | tuple | np.ndarray):
+        return ", ".join(_fmt(v) for v in value) if len(value) else "—"
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {_fmt(v)}" for k, v in value.items()) or "—"
+    return str(value)
+
+
+def _label_of(key: str) -> str:
+    """``recovery_time_s`` → ``recovery time [s]``."""
+    for suffix, unit in _UNITS.items():
+        if key.endswith(suffix):
+            return f"{key[: -len(suffix)].replace('_', ' ')} [{unit}]"
+    return key.replace("_", " ")
+
+
+def _joint(result: SimResult, j: Any) -> str:
+    if isinstance(j, int | np.integer) and 0 <= int(j) < result.n:
+        return result.joint_names[int(j)]
+    return f"joint {j}"
+
+
+def _derived_fault_metrics(result: SimResult) -> dict[str, Any]:
+    """A ``faults`` section computed here, for metrics that have none (same keys, fewer).
+
+    Each injected fault is paired with the first unpaired diagnosis of its joint detected at or
+    after it; diagnoses paired with no fault are false alarms. ``after`` is over the rows at or
+    after the first fault.
+    """
+    faults = sorted(result.faults, key=lambda f: float(f["time"]))
+    diagnoses = sorted(result.diagnoses, key=lambda d: float(d.get("detected_at") or math.inf))
+    if not faults and not diagnoses:
+        return {}
+    entries = [{**d, "false_alarm": True, "correct": False} for d in diagnoses]
+    missed = []
+    for f in faults:
+        t0 = float(f["time"])
+        match = next(
+            (
+                e
+                for e in entries
+                if e["false_alarm"]
+                and e.get("joint") == f.get("joint")
+                and e.get("detected_at") is not None
+                and float(e["detected_at"]) >= t0 - 1e-9
+            ),
+            None,
+        )
+        if match is None:
+            missed.append(f)
+            continue
+        at = match.get("diagnosed_at")
+        match.update(
+            fault_time=t0,
+            detection_delay_s=float(match["detected_at"]) - t0,
+            diagnosis_delay_s=None if at is None else float(at) - t0,
+            correct=match.get("type") == f.get("type"),
+            false_alarm=False,
+        )
+    out: dict[str, Any] = {
+        "injected": faults,
+        "diagnoses": entries,
+        "false_alarms": sum(e["false_alarm"] for e in entries),
+        "missed": missed,
+    }
+    if faults and len(result.t):
+        t_f = float(faults[0]["time"])
+        rows = result.t >= t_f - 1e-12
+        err = _error_mm(result)[rows]
+        out["first_fault_s"] = t_f
+        if len(err):
+            tau = np.abs(result.tau_applied[rows])
+            out["after"] = {
+                "cartesian_rms_error_mm": float(np.sqrt(np.mean(err**2))),
+                "cartesian_max_error_mm": float(np.max(err)),
+                "torque_peak_nm": [float(v) for v in np.max(tau, axis=0)],
+                "saturated_fraction": [float(v) for v in np.mean(result.saturated[rows], axis=0)],
+            }
+        reachable = np.asarray(result.reachable, dtype=bool)
+        if reachable.shape == result.t.shape and rows.any():
+            out["unreachable_fraction"] = float(np.mean(~reachable[rows]))
+    return out
+
+
+def _fault_rows(result: SimResult, fm: dict[str, Any]) -> dict[str, str]:
+    """The fault rows of one run from a ``faults`` section (the metrics' or a derived one)."""
+    rows: dict[str, str] = {}
+    injected = fm.get("injected") or []
+    rows["fault injected"] = (
+        "; ".join(
+            f"{_joint(result, f.get('joint'))} {f.get('type', '?')} @ {_fmt(f.get('time'))} s"
+            for f in injected
+        )
+        or "none"
+    )
+    diagnoses = [d for d in fm.get("diagnoses") or [] if isinstance(d, dict)]
+    real = [d for d in diagnoses if not d.get("false_alarm")]
+    if injected:
+        rows["detection delay [ms]"] = (
+            "; ".join(
+                f"{_joint(result, d.get('joint'))} {_fmt(1e3 * d['detection_delay_s'])}"
+                for d in real
+                if d.get("detection_delay_s") is not None
+            )
+            or "not detected"
+        )
+        diagnosed = []
+        for d in real:
+            delay = d.get("diagnosis_delay_s")
+            what = f"{_joint(result, d.get('joint'))} {d.get('type', '?')}"
+            if d.get("correct") is False:
+                what += " (wrong type)"
+            diagnosed.append(f"{what} {'not yet' if delay is None else _fmt(1e3 * delay)}")
+        rows["diagnosis delay [ms]"] = "; ".join(diagnosed) or "not diagnosed"
+    false = [d for d in diagnoses if d.get("false_alarm")]
+    count = fm.get("false_alarms", len(false))
+    rows["false alarms"] = _fmt(count) + (
+        " ("
+        + "; ".join(f"{_joint(result, d.get('joint'))} {_diagnosis_text(d)}" for d in false)
+        + ")"
+        if false
+        else ""
+    )
+    if injected:
+        missed = fm.get("missed") or []
+        rows["faults missed"] = (
+            "; ".join(f"{_joint(result, f.get('joint'))} {f.get('type', '?')}" for f in missed)
+            or "none"
+        )
+    reconf = result.events_of("reconfiguration")
+    rows["reconfiguration"] = (
+        "; ".join(f"@ {e.t:.4g} s, around {_joint(result, e.joint)}" for e in reconf) or "none"
+    )
+    for key, label in (
+        ("after.cartesian_rms_error_mm", "post-fault Cartesian RMS error [mm]"),
+        ("after.cartesian_max_error_mm", "post-fault Cartesian max error [mm]"),
+    ):
+        if _get(fm, key) is not None:
+            rows[label] = _fmt(_get(fm, key))
+    steady_from, first = _get(fm, "steady.from_s"), fm.get("first_fault_s")
+    if _get(fm, "steady.cartesian_rms_error_mm") is not None:
+        when = (
+            f"from fault + {_fmt(steady_from - first)} s"
+            if steady_from is not None and first is not None
+            else "steady"
+        )
+        rows[f"post-fault Cartesian RMS error, {when} [mm]"] = _fmt(
+            _get(fm, "steady.cartesian_rms_error_mm")
+        )
+    if "recovery_time_s" in fm:
+        band, dwell = fm.get("recovery_band_mm"), fm.get("recovery_dwell_s")
+        label = "recovery time [s]"
+        if band is not None and dwell is not None:
+            label += f" (back within {_fmt(band)} mm for {_fmt(dwell)} s)"
+        value = fm["recovery_time_s"]
+        rows[label] = "not recovered" if value is None else _fmt(value)
+    names = ", ".join(result.joint_names)
+    if _get(fm, "after.torque_peak_nm") is not None:
+        rows[f"post-fault peak |τ| [N·m] ({names})"] = _fmt(_get(fm, "after.torque_peak_nm"))
+    if _get(fm, "after.saturated_fraction") is not None:
+        sat = [100.0 * float(s) for s in _get(fm, "after.saturated_fraction")]
+        rows[f"post-fault time saturated [%] ({names})"] = _fmt(sat)
+    if fm.get("unreachable_fraction") is not None:
+        rows["post-fault target unreachable [%]"] = _fmt(100.0 * fm["unreachable_fraction"])
+    for key, value in fm.items():  # entries added to the metrics later: shown as they are
+        if key not in _KNOWN_FAULT_KEYS and not isinstance(value, dict | list):
+            rows[_label_of(key)] = _fmt(value)
+    return rows
+
+
+def comparison_rows(result: SimResult, metrics: dict[str, Any] | None = None) -> dict[str, str]:
+    """The rows of one run's column: row label → cell text.
+
+    From ``metrics`` (:func:`ftcontrol.metrics.compute_metrics` of ``result`` when None): the
+    scenario and controller, whether reconfiguration was on, whether the run completed, the
+    Cartesian RMS and max error, the RMS over the last 20 %; then the fault rows (fault,
+    detection and diagnosis delays, false alarms, reconfiguration, post-fault Cartesian error,
+    recovery, post-fault torques) from the metrics' ``faults`` section, or, if they have none,
+    from one derived from ``result``; last the peak torques and time saturated of the run.
+    """
+    if metrics is None:
+        from ftcontrol.metrics import compute_metrics
+
+        metrics = compute_metrics(result)
+    rows: dict[str, str] = {"scenario": str(result.scenario.get("name") or result.arm_name)}
+    for key, label in _RUN_ROWS[:1]:
+        if _get(metrics, key) is not None:
+            rows[label] = _fmt(_get(metrics, key))
+    reconf = result.scenario.get("reconfiguration")
+    if isinstance(reconf, dict) and "enabled" in reconf:
+        rows["reconfiguration enabled"] = _fmt(bool(reconf["enabled"]))
+    for key, label in _RUN_ROWS[1:]:
+        if _get(metrics, key) is not None:
+            rows[label] = _fmt(_get(metrics, key))
+    fm = metrics.get("faults")
+    if not isinstance(fm, dict) or (not fm and (result.faults or result.diagnoses)):
+        fm = _derived_fault_metrics(result)
+    rows.update(_fault_rows(result, fm))
+    names = ", ".join(result.joint_names)
+    peak = _get(metrics, "torques.torque_peak_nm")
+    if peak is not None:
+        rows[f"peak |τ| [N·m] ({names})"] = _fmt(peak)
+    sat = _get(metrics, "torques.saturated_fraction")
+    if sat is not None:
+        rows[f"time saturated [%] ({names})"] = _fmt([100.0 * float(s) for s in sat])
+    return rows
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def comparison_table(results: Sequence[SimResult], labels: Sequence[str]) -> str:
+    """A Markdown table: one column per run, one row per entry of :func:`comparison_rows`.
+
+    Rows that only some runs have show "—" in the others.
+    """
+    columns = [comparison_rows(r) for r in results]
+    keys: list[str] = []  # every column's rows, each new one after its predecessor there
+    for col in columns:
+        prev: str | None = None
+        for k in col:
+            if k not in keys:
+                keys.insert(0 if prev is None else keys.index(prev) + 1, k)
+            prev = k
+    lines = [
+        "| metric | " + " | ".join(_cell(str(lab)) for lab in labels) + " |",
+        "|---|" + "---|" * len(labels),
+    ]
+    for key in keys:
+        cells = [_cell(col.get(key, "—")) for col in columns]
+        lines.append(f"| {_cell(key)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_comparison(
+    results: list[SimResult],
+    labels: list[str],
+    out: Path,
+    *,
+    error_scale: str = "auto",
+) -> list[Path]:
+    """Write the comparison figures and table of ``results`` into ``out`` (created if missing).
+
+    Args:
+        results: The runs, of one model (same joint names).
+        labels: One distinct name per run (the CLI uses the run directories' names).
+        out: Output directory.
+        error_scale: Y axis of ``compare_error.png``: ``linear``, ``log`` or ``auto``.
+
+    Returns:
+        The paths of :data:`COMPARE_FILES`, in that order.
+
+    Raises:
+        ValueError: No result, a label count that differs from the result count, empty or
+            repeated labels, results of different models, or a bad ``error_scale``.
+    """
+    check_comparable(results, labels)
+    if error_scale not in ("linear", "log", "auto"):
+        raise ValueError(f"error_scale must be 'linear', 'log' or 'auto', got {error_scale!r}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = dict(
+        zip(("cartesian", "error", "joints", "torques", "table"), COMPARE_FILES, strict=True)
+    )
+    written = [
+        plot_compare_cartesian(results, labels, out / names["cartesian"]),
+        plot_compare_error(results, labels, out / names["error"], error_scale=error_scale),
+        plot_compare_joints(results, labels, out / names["joints"]),
+        plot_compare_torques(results, labels, out / names["torques"]),
+    ]
+    table = out / names["table"]
+    table.write_text(
+        "# Comparison\n\n"
+        + comparison_table(results, labels)
+        + "\nPost-fault rows are over t ≥ the first fault; delays are from the fault injected "
+        "to the detector's detection and diagnosis of the same joint; a false alarm is a "
+        "detection on a joint with no fault on it.\n"
+    )
+    written.append(table)
+    return written

@@ -1,0 +1,323 @@
+"""Comparing runs: ``write_comparison`` on synthetic results, ``ftcontrol compare`` on real runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ftcontrol import cli
+from ftcontrol.metrics import compute_metrics
+from ftcontrol.result import TIME_SERIES_FIELDS, Event, SimResult, synthetic_result
+from ftcontrol.writers.compare import (
+    COMPARE_FILES,
+    _distinct_references,
+    _is_false_alarm,
+    _use_log,
+    comparison_rows,
+    comparison_table,
+    write_comparison,
+)
+
+ROOT = Path(__file__).parents[1]
+SCENARIO = ROOT / "scenarios" / "planar_2dof_nominal.toml"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+FAULT_T = 0.4
+
+
+def faulty_result(n: int = 3) -> SimResult:
+    """The synthetic result with joint 2 (0-based 1) locking at ``FAULT_T``, detected,
+    diagnosed and reconfigured: q_ref differs from q_des from the reconfiguration on, and the
+    arm drifts off the path after the fault."""
+    r = synthetic_result(n=n)
+    t_rec = FAULT_T + 0.015
+    after = r.t >= t_rec
+    q_ref = r.q_des.copy()
+    q_ref[after, 1] = q_ref[np.argmax(after), 1]
+    q_ref[after, 0] += 0.15
+    x = r.x.copy()
+    x[r.t >= FAULT_T] += 0.05 * (r.t[r.t >= FAULT_T, None] - FAULT_T)
+    events = [
+        *r.events,
+        Event(FAULT_T, "fault", "joint2 locked", joint=1),
+        Event(FAULT_T + 0.005, "detection", "joint2: residual beyond threshold", joint=1),
+        Event(t_rec, "diagnosis", "joint2: lock", joint=1),
+        Event(t_rec, "reconfiguration", "references recomputed around joint2", joint=1),
+        Event(0.7, "detection", "joint1: residual beyond threshold (false alarm)", joint=0),
+    ]
+    return dataclasses.replace(
+        r,
+        scenario={**r.scenario, "name": "synthetic_fault", "reconfiguration": {"enabled": True}},
+        q_ref=q_ref,
+        x=x,
+        events=sorted(events, key=lambda e: e.t),
+        faults=[{"joint": 1, "type": "lock", "time": FAULT_T, "value": 0.0}],
+        diagnoses=[
+            {
+                "joint": 1,
+                "detected_at": FAULT_T + 0.005,
+                "diagnosed_at": t_rec,
+                "type": "lock",
+                "parameter": float(q_ref[-1, 1]),
+            },
+            {  # a false alarm: no fault on joint 1 (0-based 0)
+                "joint": 0,
+                "detected_at": 0.7,
+                "diagnosed_at": 0.71,
+                "type": "unknown",
+                "parameter": 0.0,
+            },
+        ],
+    )
+
+
+def _assert_outputs(paths: list[Path], out: Path) -> None:
+    assert [p.name for p in paths] == list(COMPARE_FILES)
+    for p in paths:
+        assert p.parent == out and p.is_file(), p
+        if p.suffix == ".png":
+            data = p.read_bytes()
+            assert data[:8] == PNG_SIGNATURE, p
+            assert len(data) > 10_000, f"{p} is only {len(data)} bytes"
+
+
+# --- write_comparison ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("n", [3, 2])
+def test_write_comparison_writes_five_files(tmp_path: Path, n: int) -> None:
+    results = [synthetic_result(n=n), faulty_result(n=n)]
+    out = tmp_path / "cmp"
+    paths = write_comparison(results, ["plain", "faulty"], out)
+    _assert_outputs(paths, out)
+    table = (out / "comparison.md").read_text()
+    header = next(line for line in table.splitlines() if line.startswith("| metric"))
+    assert header == "| metric | plain | faulty |"
+    for row in (
+        "| controller |",
+        "| Cartesian RMS error [mm] |",
+        "| Cartesian max error [mm] |",
+        "| fault injected | none | joint2 lock @ 0.4 s |",
+        "| detection delay [ms] | — | joint2 5 |",
+        "| post-fault Cartesian RMS error [mm] |",
+        "| reconfiguration | none | @ 0.415 s, around joint2 |",
+    ):
+        assert row in table, row
+    assert "joint1 unknown @ 0.71 s" in table  # the false alarm
+
+
+def test_one_run_and_an_incomplete_run(tmp_path: Path) -> None:
+    _assert_outputs(
+        write_comparison([faulty_result()], ["only"], tmp_path / "one"), tmp_path / "one"
+    )
+    stopped = dataclasses.replace(faulty_result(), complete=False, message="diverged")
+    paths = write_comparison([synthetic_result(), stopped], ["a", "b"], tmp_path / "two")
+    _assert_outputs(paths, tmp_path / "two")
+    assert "| complete | yes | no |" in (tmp_path / "two" / "comparison.md").read_text()
+
+
+def test_false_alarms_are_told_from_detections() -> None:
+    r = faulty_result()
+    detections = r.events_of("detection")
+    assert [_is_false_alarm(r, e) for e in detections] == [False, True]
+    assert _is_false_alarm(synthetic_result(), detections[0])  # no fault at all
+
+
+def test_a_run_that_stopped_early_shares_the_reference() -> None:
+    full = faulty_result()
+    stopped = dataclasses.replace(
+        full, **{k: getattr(full, k)[:450] for k in TIME_SERIES_FIELDS}, complete=False
+    )
+    # drawn once, from the run that has it whole
+    assert _distinct_references([stopped, full], "x_des") == [1]
+    assert _distinct_references([full, stopped], "q_des") == [0]
+    other = dataclasses.replace(full, x_des=full.x_des + 0.01)
+    assert _distinct_references([full, other, stopped], "x_des") == [0, 1]
+
+
+@pytest.mark.parametrize("scale", ["linear", "log", "auto"])
+def test_error_scales(tmp_path: Path, scale: str) -> None:
+    paths = write_comparison(
+        [synthetic_result(), faulty_result()], ["a", "b"], tmp_path, error_scale=scale
+    )
+    _assert_outputs(paths, tmp_path)
+
+
+def test_auto_error_scale_is_log_when_one_run_lost_the_path() -> None:
+    small = np.full(100, 0.5)
+    assert not _use_log([small, 2.0 * small], "auto")
+    assert _use_log([small, np.full(100, 200.0)], "auto")
+    assert _use_log([small], "log") and not _use_log([small], "linear")
+
+
+def test_rows_without_a_faults_section_in_the_metrics() -> None:
+    r = faulty_result()
+    metrics = compute_metrics(r)
+    assert metrics.get("faults"), "this test expects compute_metrics to have a faults section"
+    derived = comparison_rows(r, {k: v for k, v in metrics.items() if k != "faults"})
+    from_metrics = comparison_rows(r, metrics)
+    for row in (
+        "fault injected",
+        "detection delay [ms]",
+        "diagnosis delay [ms]",
+        "false alarms",
+        "reconfiguration",
+        "post-fault Cartesian RMS error [mm]",
+        "post-fault Cartesian max error [mm]",
+    ):
+        assert derived[row] == from_metrics[row], row
+    after = r.t >= FAULT_T
+    err = 1e3 * np.linalg.norm(r.x[after] - r.x_des[after], axis=1)
+    assert derived["post-fault Cartesian max error [mm]"] == f"{np.max(err):.4g}"
+    assert derived["detection delay [ms]"] == "joint2 5"
+    assert derived["diagnosis delay [ms]"] == "joint2 lock 15"
+    assert derived["false alarms"].startswith("1 (joint1 unknown")
+
+
+def test_table_keeps_rows_of_every_run_in_order() -> None:
+    table = comparison_table([synthetic_result(), faulty_result()], ["a", "b"])
+    rows = [line.split(" | ")[0].lstrip("| ") for line in table.splitlines()[2:]]
+    assert rows.index("fault injected") < rows.index("detection delay [ms]")
+    assert rows.index("detection delay [ms]") < rows.index("false alarms")
+    assert rows[-1].startswith("time saturated")
+    lines = table.splitlines()
+    assert lines[1] == "|---|---|---|"
+    assert all(line.count(" | ") == 2 for line in [lines[0], *lines[2:]])
+
+
+def test_write_comparison_rejects_what_it_cannot_compare(tmp_path: Path) -> None:
+    a, b = synthetic_result(n=3), synthetic_result(n=2)
+    with pytest.raises(ValueError, match="no run"):
+        write_comparison([], [], tmp_path)
+    with pytest.raises(ValueError, match="1 labels for 2 runs"):
+        write_comparison([a, a], ["x"], tmp_path)
+    with pytest.raises(ValueError, match="distinct"):
+        write_comparison([a, a], ["x", "x"], tmp_path)
+    with pytest.raises(ValueError, match="one model"):
+        write_comparison([a, b], ["x", "y"], tmp_path)
+    with pytest.raises(ValueError, match="error_scale"):
+        write_comparison([a], ["x"], tmp_path, error_scale="loglog")
+    assert not any(tmp_path.iterdir())
+
+
+def test_no_pyplot(tmp_path: Path) -> None:
+    code = (
+        "import sys\n"
+        "from ftcontrol.result import synthetic_result\n"
+        "from ftcontrol.writers.compare import write_comparison\n"
+        "r = synthetic_result(duration=0.1)\n"
+        f"write_comparison([r], ['r'], {str(tmp_path)!r})\n"
+        "assert 'matplotlib.pyplot' not in sys.modules\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+# --- ftcontrol compare --------------------------------------------------------------------------
+
+
+def _ftcontrol(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "ftcontrol.cli", *args], capture_output=True, text=True, check=False
+    )
+
+
+def _scenario(tmp: Path, name: str, extra: str) -> Path:
+    text = SCENARIO.read_text()
+    assert "duration = 3.0" in text and 'name = "planar_2dof_nominal"' in text
+    text = text.replace("duration = 3.0", "duration = 1.0")
+    text = text.replace('name = "planar_2dof_nominal"', f'name = "{name}"')
+    path = tmp / f"{name}.toml"
+    path.write_text(text + extra)
+    return path
+
+
+LOCK = '\n[[faults]]\njoint = 2\ntype = "lock"\ntime = 0.4\n'
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Two real 1 s runs of the planar arm with joint 2 locking at 0.4 s: fault-tolerant
+    (reconfiguration on, the default) and classic (off)."""
+    tmp = tmp_path_factory.mktemp("runs")
+    scenarios = {
+        "ft": _scenario(tmp, "planar_lock_ft", LOCK),
+        "classic": _scenario(
+            tmp, "planar_lock_classic", LOCK + "\n[reconfiguration]\nenabled = false\n"
+        ),
+    }
+    out = {}
+    for key, scenario in scenarios.items():
+        res = _ftcontrol("run", str(scenario), "--out", str(tmp / key), "--no-rerun")
+        assert res.returncode == 0, res.stderr
+        assert (tmp / key / "result.npz").is_file()
+        out[key] = tmp / key
+    return out
+
+
+def test_cli_compare_two_real_runs(runs: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "cmp"
+    res = _ftcontrol("compare", str(runs["ft"]), str(runs["classic"]), "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    _assert_outputs([out / name for name in COMPARE_FILES], out)
+    assert "| metric | ft | classic |" in res.stdout  # labels: the directory names
+    for name in COMPARE_FILES:
+        assert str(out / name) in res.stdout
+    table = (out / "comparison.md").read_text()
+    assert "| reconfiguration enabled | yes | no |" in table
+    assert "| fault injected | joint2 lock @ 0.4 s | joint2 lock @ 0.4 s |" in table
+    assert "| scenario | planar_lock_ft | planar_lock_classic |" in table
+
+
+def test_cli_compare_labels_and_overwrite(runs: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "cmp"
+    out.mkdir()
+    (out / "comparison.md").write_text("old")
+    (out / "notes.txt").write_text("mine")
+    args = ["compare", str(runs["ft"]), str(runs["classic"]), "--out", str(out)]
+    res = _ftcontrol(*args, "--labels", "fault-tolerant, classic")
+    assert res.returncode == 2 and "is not empty" in res.stderr and "--overwrite" in res.stderr
+    assert (out / "comparison.md").read_text() == "old"
+    res = _ftcontrol(*args, "--labels", "fault-tolerant, classic", "--overwrite")
+    assert res.returncode == 0, res.stderr
+    assert "| metric | fault-tolerant | classic |" in (out / "comparison.md").read_text()
+    assert (out / "notes.txt").read_text() == "mine"  # not one of the outputs: kept
+
+
+def test_cli_compare_bad_input_exits_2(
+    runs: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # In process (cli.main, as the console script calls it): many cases, no interpreter start-up.
+    ft, classic = str(runs["ft"]), str(runs["classic"])
+    out = tmp_path / "cmp"
+    empty = tmp_path / "empty_run"
+    empty.mkdir()
+    other = tmp_path / "other_model"
+    other.mkdir()
+    synthetic_result(n=3).save(other / "result.npz")  # joints joint1..joint3, not the planar 2
+    cases = [
+        ((ft, str(empty)), [str(empty), "no result.npz"]),
+        ((ft, str(tmp_path / "nope")), [str(tmp_path / "nope"), "does not exist", "result.npz"]),
+        ((ft, classic, "--labels", "a"), ["1 label ", "2 runs"]),
+        ((ft, classic, "--labels", "a,b,c"), ["3 labels", "2 runs"]),
+        ((ft, classic, "--labels", "a,a"), ["distinct"]),
+        ((ft, str(other)), [str(other), "synthetic", "planar_2dof", "one model"]),
+        ((ft, ft), ["distinct"]),
+    ]
+    for args, words in cases:
+        assert cli.main(["compare", *args, "--out", str(out)]) == 2, args
+        err = capsys.readouterr().err
+        assert err.startswith("ftcontrol compare: error: "), err
+        for w in words:
+            assert w in err, (args, w, err)
+        assert not out.exists(), args
+    with pytest.raises(SystemExit) as exc:  # argparse: at least one RUN_DIR
+        cli.main(["compare", "--out", str(out)])
+    assert exc.value.code == 2 and "RUN_DIR" in capsys.readouterr().err
+    assert cli.main(["compare", ft, classic, "--out", ft, "--overwrite"]) == 2
+    assert "is one of the runs compared" in capsys.readouterr().err
+    assert (runs["ft"] / "result.npz").is_file()  # not deleted by --overwrite
