@@ -195,18 +195,29 @@ class Arm:
             ) from None
 
 
+_CACHE: dict[tuple[str, str, int, int], Arm] = {}
+
+
 def load_arm(name_or_path: str | Path) -> Arm:
     """Load a bundled model by name (see :func:`available_models`) or an MJCF file by path.
+
+    Loading the same unchanged file again returns the same :class:`Arm` (a campaign validates
+    and runs many scenarios of one model): treat ``arm.model`` as read-only and simulate on a
+    copy, as :mod:`ftcontrol.sim` does.
 
     Raises:
         UnknownModelError: The name is not bundled and no such file exists.
         ModelCompileError: MuJoCo could not compile the file (its message, with the file).
     """
     path = resolve_model_path(name_or_path)
-    model = compile_model(path)
     text = str(name_or_path)
-    name = text if text in available_models() else path.stem
-    return Arm(name=name, path=path, model=model)
+    # a scene includes its robot file: any MJCF of the folder changing invalidates the entry
+    stamps = [p.stat() for p in path.parent.glob("*.xml")] or [path.stat()]
+    key = (text, str(path), max(s.st_mtime_ns for s in stamps), sum(s.st_size for s in stamps))
+    if key not in _CACHE:
+        name = text if text in available_models() else path.stem
+        _CACHE[key] = Arm(name=name, path=path, model=compile_model(path))
+    return _CACHE[key]
 
 
 def engage_lock(arm: Arm, model: mujoco.MjModel, data: mujoco.MjData, joint: int) -> float:

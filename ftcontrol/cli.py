@@ -294,6 +294,54 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from ftcontrol.campaign import CampaignProgress, load_campaign, run_campaign
+
+    campaign = load_campaign(args.campaign, allow_large=args.yes)
+    out = Path(args.out)
+    progress = CampaignProgress(len(campaign.runs))
+    try:
+        report = run_campaign(
+            campaign,
+            out,
+            jobs=args.jobs,
+            scheduler=args.scheduler,
+            overwrite=args.overwrite,
+            progress=progress,
+            connect_timeout=args.connect_timeout,
+        )
+    except KeyboardInterrupt:
+        progress.close()
+        print(
+            "ftcontrol campaign: interrupted; every finished run is kept in "
+            f"{out}/results.parquet: run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    progress.close()
+    where = f"on {args.scheduler}" if args.scheduler else "on the local process pool"
+    print(
+        f"{campaign.name}: {report.total} runs ({report.skipped} already done), "
+        f"{report.done - report.skipped} run {where} in {report.wall_time_s:.1f} s, "
+        f"{report.failed} failed; table: {report.table}"
+    )
+    return 0 if report.failed == 0 else 1
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from ftcontrol.writers.analysis import load_results, summary_table, write_analysis
+
+    directory = Path(args.dir)
+    cr = load_results(directory)  # ConfigError (exit 2) naming the directory
+    written = write_analysis(directory, Path(args.out) if args.out else None)
+    print(f"{cr.name}: {len(cr.rows)} runs, signature {cr.meta.get('signature', '?')}")
+    print(summary_table(cr), end="")
+    print("  outputs:")
+    for path in written:
+        print(f"    {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(
@@ -339,6 +387,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser(
+        "campaign",
+        help="expand a campaign file into many runs and run them in parallel",
+        description="Expand a campaign file (a base scenario and named axes) into runs, run "
+        "them on the local process pool or a Dask cluster, and write one row per run to "
+        "DIR/results.parquet as they finish. Running it again resumes. Exit status 1 if a run "
+        "failed (its row says why).",
+    )
+    p.add_argument("campaign", help="campaign file (TOML), e.g. campaigns/lock_sweep.toml")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--jobs", type=int, help="local processes (default: every core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler instead")
+    p.add_argument(
+        "--connect-timeout", type=float, default=10.0, help="seconds to wait for the scheduler (10)"
+    )
+    p.add_argument("--yes", action="store_true", help="run more runs than the file's max_runs")
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace another campaign's table in --out"
+    )
+    p.set_defaults(func=_cmd_campaign)
+
+    p = sub.add_parser(
         "compare",
         help="compare runs side by side: Cartesian path, error, joints, torques and a table",
         description="Load RUN_DIR/result.npz of each run (the --out of `ftcontrol run`, runs of "
@@ -361,6 +430,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="y axis of compare_error.png (auto: log when the errors differ by more than 20x)",
     )
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser(
+        "analyze",
+        help="figures and a summary table of a campaign's results",
+        description="Read DIR/results.parquet and DIR/campaign.json (the --out of `ftcontrol "
+        "campaign`) and write into --out (default DIR/analysis): fault_tolerance_map.png (per "
+        "joint, how much of the workspace survives a lock, with the runs' post-fault errors), "
+        "lock_angle_map.png (which lock angles hurt), distributions.png (detection, recovery, "
+        "post-fault error and reachable path by fault type and controller) and summary.md (the "
+        "table, also printed). The maps are skipped when the campaign has no lock runs.",
+    )
+    p.add_argument("dir", metavar="DIR", help="output directory of `ftcontrol campaign`")
+    p.add_argument("--out", help="where to write (default: DIR/analysis)")
+    p.set_defaults(func=_cmd_analyze)
     return parser
 
 

@@ -12,6 +12,8 @@ number for all. Units: SI (s, rad, N·m, kg).
 
 from __future__ import annotations
 
+import functools
+import json
 import math
 import tomllib
 from collections.abc import Mapping
@@ -39,7 +41,7 @@ FAULT_PARAMETER = {
     "encoder_frozen": None,
 }
 RECONFIGURATION_METHODS = ("auto", "jacobian")
-TRAJECTORY_KINDS = ("quintic", "minimum_jerk", "sinusoids")
+TRAJECTORY_KINDS = ("quintic", "minimum_jerk", "sinusoids", "fault_tolerant_redundancy")
 SENSOR_KINDS = ("encoder", "ideal")
 
 
@@ -192,9 +194,13 @@ class TrajectoryConfig:
     kind: str
     spec: dict[str, Any]
 
-    def build(self) -> Trajectory:
-        """The trajectory object."""
+    def build(self, arm: Arm | None = None) -> Trajectory:
+        """The trajectory object (``fault_tolerant_redundancy`` needs the arm)."""
         s = self.spec
+        if self.kind == "fault_tolerant_redundancy":
+            if arm is None:
+                raise ConfigError("a fault_tolerant_redundancy trajectory needs the arm")
+            return _lock_tolerant(json.dumps(s, sort_keys=True), str(arm.path))
         if self.kind == "quintic":
             return QuinticSpline(np.array(s["times"]), np.array(s["waypoints"]), s["via_velocity"])
         if self.kind == "minimum_jerk":
@@ -271,6 +277,19 @@ class SensorConfig:
     noise_std: np.ndarray = field(default_factory=lambda: np.zeros(0))
     quantize: bool = True
     velocity_cutoff: float = 200.0
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Changes to the simulated plant that the controller is not told about.
+
+    Attributes:
+        payload_mass: Mass [kg] of the body named ``payload`` (its inertia scales with it);
+            None keeps the MJCF's. The controller's model keeps the nominal geometry (I/m and
+            l_c of the MJCF), so a heavier payload is a model error it has to adapt to.
+    """
+
+    payload_mass: float | None = None
 
 
 @dataclass(frozen=True)
@@ -377,6 +396,7 @@ class Scenario:
     fdi: FdiConfig = field(default_factory=FdiConfig)
     reconfiguration: ReconfigurationConfig = field(default_factory=ReconfigurationConfig)
     faults: tuple[FaultConfig, ...] = ()
+    plant: PlantConfig = field(default_factory=PlantConfig)
     source: str = ""
 
     def to_dict(self) -> dict[str, Any]:
@@ -394,9 +414,42 @@ class Scenario:
         return plain(asdict(self))
 
 
+@functools.lru_cache(maxsize=32)
+def _lock_tolerant(spec_json: str, arm_path: str) -> Trajectory:
+    """Build (once per process) the lock-tolerant resolution of a base trajectory."""
+    from ftcontrol.redundancy import LockTolerantTrajectory
+
+    spec = json.loads(spec_json)
+    base = TrajectoryConfig(spec["base"]["kind"], spec["base"]["spec"]).build()
+    arm = load_arm(arm_path)
+    return LockTolerantTrajectory(
+        base,
+        arm.params.length,
+        arm.model.jnt_range,
+        knots=spec["knots"],
+        margin=spec["margin"],
+        seed=spec["seed"],
+    )
+
+
 def _trajectory(t: _Table, n: int) -> TrajectoryConfig:
     kind = t.string("kind", required=True, choices=TRAJECTORY_KINDS)
     spec: dict[str, Any] = {}
+    if kind == "fault_tolerant_redundancy":
+        if n != 3:
+            raise ConfigError(
+                f"{t.where}.kind = 'fault_tolerant_redundancy' needs a 3-joint arm (one spare "
+                f"degree of freedom on a planar path), this one has {n}"
+            )
+        base = _trajectory(t.table("base"), n)
+        if base.kind == kind:
+            raise ConfigError(f"{t.where}.base cannot itself be fault_tolerant_redundancy")
+        spec["base"] = {"kind": base.kind, "spec": base.spec}
+        spec["knots"] = t.integer("knots", 5)
+        spec["margin"] = t.number("margin", 0.005, minimum=0.0)
+        spec["seed"] = t.integer("seed", 0)
+        t.finish()
+        return TrajectoryConfig(kind, spec)
     try:
         if kind == "quintic":
             times = t.array("times", (-1,), required=True)
@@ -559,6 +612,16 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
     rc.finish()
 
     faults = _faults(top._get("faults", False), arm, duration, limit)
+    pl = top.table("plant")
+    payload = pl.number("payload_mass", None, minimum=0.0)
+    if payload is not None:
+        try:
+            arm.model.body("payload")
+        except KeyError:
+            raise ConfigError(
+                f"plant.payload_mass: {arm.name} has no body named 'payload' to change"
+            ) from None
+    pl.finish()
     top.finish()
     return Scenario(
         name,
@@ -575,6 +638,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
         fdi_cfg,
         reconfiguration,
         faults,
+        PlantConfig(payload),
         source,
     )
 

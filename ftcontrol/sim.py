@@ -21,6 +21,7 @@ from ftcontrol.control import kernel as kn
 from ftcontrol.drives import DriveParams
 from ftcontrol.errors import ConfigError, SimulationDiverged
 from ftcontrol.kinematics import forward_kinematics_batch
+from ftcontrol.params import PlanarChainParams, planar_chain_params
 from ftcontrol.result import Event, SimResult
 from ftcontrol.scenario import FaultConfig, Scenario
 from ftcontrol.trajectory import cartesian_reference
@@ -66,6 +67,7 @@ class ClosedLoop:
     model: mujoco.MjModel
     data: mujoco.MjData
     drives: DriveParams
+    truth: PlanarChainParams
     W: np.ndarray
     I: np.ndarray
     ref: np.ndarray
@@ -107,7 +109,7 @@ def default_thresholds(sc: Scenario, arm: Arm, drives: DriveParams) -> np.ndarra
     guess = arm.params.with_masses(sc.controller.masses)
     from ftcontrol.dynamics.analytic import AnalyticDynamics
 
-    q0 = sc.trajectory.build().evaluate(np.zeros(1))[0][0] + sc.initial_offset
+    q0 = sc.trajectory.build(arm).evaluate(np.zeros(1))[0][0] + sc.initial_offset
     m0 = np.abs(AnalyticDynamics(guess).mass_matrix(q0))
     sigma_rho = sc.fdi.observer_gain * (m0 @ sigma_v)
     return THRESHOLD_FRACTION * limit + THRESHOLD_SIGMAS * sigma_rho
@@ -134,7 +136,14 @@ def prepare(scenario: Scenario) -> ClosedLoop:
         m.actuator_gainprm[act, 7] = 0.0  # Vmax 0: no voltage clamp
     if not sc.drives.electrical:
         m.actuator_dynprm[act, 0] = 1e-9 * m.opt.timestep  # current follows within one step
-    params = arm.params
+    params = arm.params  # what the controller knows: the nominal model
+    truth = params
+    if sc.plant.payload_mass is not None:
+        body = m.body("payload").id
+        if m.body_mass[body] > 0:
+            m.body_inertia[body] *= sc.plant.payload_mass / m.body_mass[body]
+        m.body_mass[body] = sc.plant.payload_mass
+        truth = planar_chain_params(m, f"{arm.path} with a {sc.plant.payload_mass} kg payload")
     drives = DriveParams.from_model(arm, m)
     n = arm.n
     ctl = sc.controller
@@ -142,7 +151,7 @@ def prepare(scenario: Scenario) -> ClosedLoop:
     dt = m.opt.timestep
     steps = round(sc.duration / dt)
     t = np.arange(steps) * dt
-    q_des, qd_des, qdd_des = sc.trajectory.build().evaluate(t)
+    q_des, qd_des, qdd_des = sc.trajectory.build(arm).evaluate(t)
     encoder = sc.sensors.kind == "encoder"
     noise = np.random.default_rng(sc.seed).normal(0.0, 1.0, (steps, n))
     noise *= sc.sensors.noise_std if encoder else 0.0
@@ -204,7 +213,7 @@ def prepare(scenario: Scenario) -> ClosedLoop:
     d.qvel[:] = 0.0
     mujoco.mj_forward(m, d)
     log = np.zeros((steps, kn.log_width(n)))
-    return ClosedLoop(sc, arm, m, d, drives, W, I, ref, log, steps)
+    return ClosedLoop(sc, arm, m, d, drives, truth, W, I, ref, log, steps)
 
 
 def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = None) -> SimResult:
@@ -345,7 +354,7 @@ def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
         phi_hat=log[:, cols["phi_hat"]].copy(),
         link_lengths=params.length.copy(),
         tau_limit=drives.joint_torque_limit,
-        phi_true=params.mass.copy(),
+        phi_true=loop.truth.mass.copy(),
         q_ref=log[:, cols["q_ref"]].copy(),
         residual=log[:, cols["residual"]].copy(),
         reachable=log[:, cols["reachable"]].ravel() > 0.5,

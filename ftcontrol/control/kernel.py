@@ -30,6 +30,7 @@ from numba import njit
 from ftcontrol.control import fdi
 from ftcontrol.control.reconfigure import blend, clik_step, closed_form_lock2
 from ftcontrol.dynamics.planar import coriolis_matrix, mass_matrix, regressor
+from ftcontrol.reach import reach_margin
 
 # -- controller kinds ----------------------------------------------------------------------
 KIND_ADAPTIVE, KIND_COMPUTED_TORQUE, KIND_PD = 0, 1, 2
@@ -291,34 +292,13 @@ def _ib(I, block, j):
 
 @njit(cache=True)
 def _reachable(W, lj, xd):
-    """Whether the reduced arm (joint lj locked at W[D_PARAM, lj]) reaches x_d with margin.
-
-    A 3R arm with one joint locked is a 2R arm whose links are a real and a virtual one; its
-    workspace is an annulus. A 2R arm with one joint locked reaches only a circle.
-    """
+    """Whether the reduced arm (joint lj locked at W[D_PARAM, lj]) reaches x_d with margin."""
     n = W.shape[1]
-    l = W[P_L]
-    th = W[D_PARAM, lj]
-    m = W[C_MARGIN, 0]
-    if n == 3:
-        if lj == 0:  # a 2R (l2, l3) based at the end of link 1
-            cx, cy = l[0] * math.cos(th), l[0] * math.sin(th)
-            a, b = l[1], l[2]
-        elif lj == 1:
-            cx = cy = 0.0
-            a, b = math.sqrt(l[0] ** 2 + l[1] ** 2 + 2 * l[0] * l[1] * math.cos(th)), l[2]
-        else:
-            cx = cy = 0.0
-            a, b = l[0], math.sqrt(l[1] ** 2 + l[2] ** 2 + 2 * l[1] * l[2] * math.cos(th))
-        r = math.hypot(xd[0] - cx, xd[1] - cy)
-        return abs(a - b) + m <= r <= a + b - m
-    if n == 2:
-        if lj == 0:
-            r = math.hypot(xd[0] - l[0] * math.cos(th), xd[1] - l[0] * math.sin(th))
-            return abs(r - l[1]) <= m
-        r = math.hypot(xd[0], xd[1])
-        return abs(r - math.sqrt(l[0] ** 2 + l[1] ** 2 + 2 * l[0] * l[1] * math.cos(th))) <= m
-    return True
+    if n not in (2, 3):
+        return True
+    m = reach_margin(W[P_L], lj, W[D_PARAM, lj], xd[0], xd[1])
+    # a 2R arm with a joint locked reaches a circle only: within the margin of it
+    return m >= -W[C_MARGIN, 0] if n == 2 else m >= W[C_MARGIN, 0]
 
 
 @njit(cache=True)

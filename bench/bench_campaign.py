@@ -1,0 +1,116 @@
+"""Campaign throughput: runs per second sequentially, on the local pool, on a Dask LocalCluster.
+
+    .venv/bin/python bench/bench_campaign.py [--runs N] [--workers W]
+
+N runs of the nominal SCARA scenario (3 s simulated each, different seeds) are run
+
+* sequentially, in this process (:func:`ftcontrol.campaign.run_one` in a loop);
+* on the local process pool with W workers (:func:`ftcontrol.campaign.run_campaign`);
+* on a Dask ``LocalCluster`` of W single-threaded worker processes (``--scheduler``).
+
+Each parallel path runs a campaign of N and one of 2N runs; the difference over N is its time
+per run at steady state (the start-up of the pool, the connection to the scheduler and the
+table's compaction cancel), and the rest is its fixed cost. Parallel efficiency = (sequential
+time per run) / (parallel time per run) / W. The Dask overhead per run is its time per run
+minus the pool's, against the mean run time. This is a benchmark, not a test: nothing here
+asserts a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from ftcontrol.campaign import load_campaign, run_campaign, run_one
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _campaign(tmp: Path, runs: int, offset: int) -> Path:
+    path = tmp / f"bench{offset}.toml"
+    seeds = ", ".join(str(offset + i) for i in range(runs))
+    path.write_text(
+        f'name = "bench{offset}"\nbase = "{ROOT / "scenarios" / "scara_nominal.toml"}"\n'
+        f"max_runs = {runs}\n[grid]\nseed = [{seeds}]\n"
+    )
+    return path
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=40)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    args = ap.parse_args()
+    n, w = args.runs, args.workers
+    with tempfile.TemporaryDirectory() as tmp_:
+        tmp = Path(tmp_)
+        small = load_campaign(_campaign(tmp, n, 1000))
+        big = load_campaign(_campaign(tmp, 2 * n, 5000))
+
+        run_one(small.runs[0])  # warm: kernel compiled or loaded, model compiled
+        start = time.perf_counter()
+        for r in small.runs:
+            run_one(r)
+        seq = time.perf_counter() - start
+
+        def timed(campaign, out, **kw) -> float:
+            start = time.perf_counter()
+            run_campaign(campaign, tmp / out, **kw)
+            return time.perf_counter() - start
+
+        pool_small = timed(small, "pool_s", jobs=w)
+        pool_big = timed(big, "pool_b", jobs=w)
+
+        import dask
+        from distributed import LocalCluster
+
+        dask_times = {}
+        for profiler in (True, False):
+            # Dask's statistical profiler samples every worker thread every 10 ms; a run holds
+            # the GIL in MuJoCo's Python callback, so the sampling slows it (see the README).
+            # The workers are new processes: the setting reaches them through the environment
+            os.environ["DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED"] = str(profiler)
+            with (
+                dask.config.set({"distributed.worker.profile.enabled": profiler}),
+                LocalCluster(
+                    n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None
+                ) as cluster,
+            ):
+                addr = cluster.scheduler_address
+                warm = load_campaign(_campaign(tmp, n, 9000 + 1000 * profiler))
+                timed(warm, f"dask_warm{profiler}", scheduler=addr)
+                dask_times[profiler] = (
+                    timed(small, f"dask_s{profiler}", scheduler=addr),
+                    timed(big, f"dask_b{profiler}", scheduler=addr),
+                )
+
+    per_run = seq / n
+    pool_run = (pool_big - pool_small) / n  # the slope: start-up cancels
+    print(f"scara_nominal runs (3 s simulated each), {w} workers on {os.cpu_count()} cores")
+    print(
+        f"  sequential, {n} runs: {seq:.2f} s, {n / seq:.1f} runs/s, {1e3 * per_run:.1f} ms a run"
+    )
+    rows = [("local pool", pool_small, pool_run)]
+    for profiler, (d_small, d_big) in dask_times.items():
+        rows.append(
+            (f"Dask, profiler {'on' if profiler else 'off'}", d_small, (d_big - d_small) / n)
+        )
+    for name, small_t, run in rows:
+        fixed = small_t - n * run
+        print(
+            f"  {name:18s} {n} runs {small_t:5.2f} s, {2 * n} runs {(small_t + n * run):5.2f} s:"
+            f" {1e3 * run:5.1f} ms a run ({1 / run:5.1f} runs/s), parallel efficiency "
+            f"{100 * per_run / run / w:5.1f} %, fixed cost {fixed:4.2f} s"
+        )
+        if name != "local pool":
+            print(
+                f"    overhead per run against the pool: {1e3 * (run - pool_run):+.1f} ms = "
+                f"{100 * (run - pool_run) / per_run:+.1f} % of a run"
+            )
+
+
+if __name__ == "__main__":
+    main()

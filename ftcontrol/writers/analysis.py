@@ -1,0 +1,1006 @@
+"""Figures and a table of a campaign's results (the output directory of ``ftcontrol campaign``).
+
+:func:`write_analysis` reads ``results.parquet`` and ``campaign.json`` and writes:
+
+* ``fault_tolerance_map.png`` — per joint j, over the plane, the fraction of lock angles θ
+  (uniform over the joint's range) for which a point stays within reach of the arm with joint
+  j locked at θ (:mod:`ftcontrol.reach`): how much of the workspace survives a random lock of
+  that joint. The nominal path is drawn on top, and the campaign's lock runs of that joint as
+  points where the tool was at the fault, coloured by the fault-tolerant controller's RMS
+  error after it (log scale), shaped by the redundancy resolution;
+* ``lock_angle_map.png`` — per joint, the fraction of the whole nominal path within reach as
+  a function of the lock angle θ (top), and the lock runs at (θ, fault time) coloured by the
+  fraction of the rest of the path that stayed reachable (bottom), on the nominal joint
+  trajectories q_j(t): which lock angles hurt, and when the arm passes through them;
+* ``distributions.png`` — detection delay, recovery time, post-fault RMS error and reachable
+  fraction per fault type × controller (× redundancy), the two controllers side by side in
+  the same colours throughout;
+* ``summary.md`` — one row per group with the counts, rates, medians and percentiles.
+
+The maps need lock runs of a planar 2- or 3-joint arm; without them they are skipped and
+``summary.md`` says why. Failed runs count in the table (column ``failed``) but have no
+metrics to plot. The figures are :class:`~matplotlib.figure.Figure` objects on their own Agg
+canvas (never ``pyplot``), as in :mod:`ftcontrol.writers.plots`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import LogNorm, Normalize
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.transforms import blended_transform_factory
+
+from ftcontrol.errors import ConfigError, FtcontrolError
+from ftcontrol.writers.plots import DPI
+
+__all__ = [
+    "ANALYSIS_FILES",
+    "CampaignResults",
+    "load_results",
+    "path_reach_fraction",
+    "plot_distributions",
+    "plot_fault_tolerance_map",
+    "plot_lock_angle_map",
+    "summary_markdown",
+    "summary_rows",
+    "workspace_reach_fraction",
+    "write_analysis",
+]
+
+#: The files :func:`write_analysis` writes, in order (the maps only with lock runs).
+ANALYSIS_FILES = (
+    "fault_tolerance_map.png",
+    "lock_angle_map.png",
+    "distributions.png",
+    "summary.md",
+)
+
+#: One colour per controller, in every figure.
+CONTROLLER_COLORS = {"classic": "tab:orange", "fault_tolerant": "tab:blue"}
+CONTROLLER_LABELS = {"classic": "classic controller", "fault_tolerant": "fault-tolerant controller"}
+#: One marker per redundancy resolution, in every figure.
+REDUNDANCY_MARKERS = {"paper": "o", "fault_tolerant": "D"}
+REDUNDANCY_LABELS = {"paper": "paper's trajectory", "fault_tolerant": "fault-tolerant redundancy"}
+#: A point counts as reachable at this reach margin [m] or more: inside the reduced annulus of
+#: a 3R arm; within 5 mm of the circle a 2R arm with a locked joint is left with.
+REACH_TOLERANCE = {3: 0.0, 2: -0.005}
+#: Grid of the workspace heat map (per axis) and lock angles per joint.
+MAP_GRID = 200
+MAP_ANGLES = 90
+
+_GROUP_COLUMNS = ("fault type", "controller", "redundancy")
+
+
+# --- the data ---------------------------------------------------------------------------------
+
+
+@dataclass
+class CampaignResults:
+    """A campaign's table and description, as read from its output directory.
+
+    Attributes:
+        directory: The directory read.
+        meta: ``campaign.json`` (name, signature, runs, source, axes, base_scenario).
+        rows: One dict per run of ``results.parquet``, in run order.
+    """
+
+    directory: Path
+    meta: dict[str, Any]
+    rows: list[dict[str, Any]]
+    axes: set[str] = field(init=False)
+
+    def __post_init__(self) -> None:
+        ax = self.meta.get("axes", {})
+        names = {k for part in ("fixed", "grid", "random") for k in (ax.get(part) or {})}
+        names |= {k[3:] for r in self.rows for k in r if k.startswith("in.")}
+        self.axes = names
+
+    @property
+    def name(self) -> str:
+        return str(self.meta.get("name") or self.directory.name)
+
+    @property
+    def base(self) -> dict[str, Any]:
+        return self.meta.get("base_scenario") or {}
+
+    def _base_fault(self) -> dict[str, Any]:
+        faults = self.base.get("faults") or [{}]
+        return faults[0] if faults else {}
+
+    def fault_type(self, row: dict[str, Any]) -> str | None:
+        """The run's fault type (None: no fault)."""
+        value = row.get("in.fault_type", self._base_fault().get("type"))
+        return None if value is None else str(value)
+
+    def fault_joint(self, row: dict[str, Any]) -> int | None:
+        """The joint that failed, counted from 1 (None: no fault)."""
+        value = row.get("in.fault_joint", self._base_fault().get("joint"))
+        return None if value is None else int(value)
+
+    def fault_time(self, row: dict[str, Any]) -> float | None:
+        """When the fault happened [s] (None: no fault)."""
+        value = row.get("in.fault_time", self._base_fault().get("time"))
+        return None if value is None else float(value)
+
+    def controller(self, row: dict[str, Any]) -> str:
+        """``classic`` or ``fault_tolerant`` (the base scenario's, without a controller axis)."""
+        if row.get("in.controller") is not None:
+            return str(row["in.controller"])
+        enabled = (self.base.get("reconfiguration") or {}).get("enabled", True)
+        return "fault_tolerant" if enabled else "classic"
+
+    def redundancy(self, row: dict[str, Any]) -> str | None:
+        """``paper`` or ``fault_tolerant`` with a redundancy axis, else None."""
+        value = row.get("in.redundancy")
+        return None if value is None else str(value)
+
+    def group(self, row: dict[str, Any]) -> tuple[str, ...]:
+        """(fault type, controller[, redundancy]): the rows of the summary and the boxes."""
+        key = (self.fault_type(row) or "none", self.controller(row))
+        if "redundancy" in self.axes:
+            key += (self.redundancy(row) or "paper",)
+        return key
+
+    def groups(self) -> dict[tuple[str, ...], list[dict[str, Any]]]:
+        """The rows by :meth:`group`, groups sorted (controllers and redundancies as listed in
+        the campaign module: classic first, paper first)."""
+        order = {"classic": 0, "fault_tolerant": 1, "paper": 0}
+        out: dict[tuple[str, ...], list[dict[str, Any]]] = {}
+        for r in self.rows:
+            out.setdefault(self.group(r), []).append(r)
+        return dict(sorted(out.items(), key=lambda kv: [(order.get(v, 9), v) for v in kv[0]]))
+
+    @property
+    def has_groups_of_redundancy(self) -> bool:
+        return "redundancy" in self.axes
+
+
+def load_results(campaign_dir: Path) -> CampaignResults:
+    """Read a campaign's output directory.
+
+    Raises:
+        ConfigError: ``campaign_dir`` is not a directory, or has no ``results.parquet`` or
+            no ``campaign.json``, or one of them cannot be read.
+    """
+    import pyarrow.parquet as pq
+
+    d = Path(campaign_dir)
+    if not d.is_dir():
+        what = "is not a directory" if d.exists() else "does not exist"
+        raise ConfigError(
+            f"{str(d)!r} {what}: expected the --out directory of `ftcontrol campaign`"
+        )
+    for name in ("results.parquet", "campaign.json"):
+        if not (d / name).is_file():
+            raise ConfigError(
+                f"{str(d)!r} has no {name}: not the --out directory of `ftcontrol campaign`, or "
+                "the campaign has not finished a run yet"
+            )
+    try:
+        meta = json.loads((d / "campaign.json").read_text())
+        rows = pq.read_table(d / "results.parquet").to_pylist()
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{str(d)!r}: cannot read the campaign's files: {exc}") from exc
+    rows.sort(key=lambda r: r.get("index") or 0)
+    return CampaignResults(d, meta, rows)
+
+
+def _ok(row: dict[str, Any]) -> bool:
+    return row.get("status") != "failed"
+
+
+def _values(rows: Iterable[dict[str, Any]], key: str, scale: float = 1.0) -> list[float]:
+    """The finite values of column ``key`` (times ``scale``) in ``rows``."""
+    out = []
+    for r in rows:
+        v = r.get(key)
+        if isinstance(v, bool) or v is None:
+            continue
+        v = float(v)
+        if math.isfinite(v):
+            out.append(v * scale)
+    return out
+
+
+def _is_fault_run(row: dict[str, Any]) -> bool:
+    """A run that had its fault (so detection and recovery mean something)."""
+    return _ok(row) and row.get("fault_x_m") is not None
+
+
+# --- the summary ------------------------------------------------------------------------------
+
+
+def _median(values: Sequence[float]) -> float | None:
+    return float(np.median(values)) if values else None
+
+
+def summary_rows(cr: CampaignResults) -> list[dict[str, Any]]:
+    """One dict per group of :meth:`CampaignResults.groups`: the numbers of ``summary.md``
+    (None where a group has nothing to measure)."""
+    out = []
+    for key, rows in cr.groups().items():
+        ok = [r for r in rows if _ok(r)]
+        faulty = [r for r in rows if _is_fault_run(r)]
+        rec = _values(faulty, "recovery_time_s")
+        rms = _values(faulty, "after_rms_error_mm")
+        item: dict[str, Any] = dict(zip(_GROUP_COLUMNS, key, strict=False))
+        item |= {
+            "runs": len(rows),
+            "failed": sum(r.get("status") != "ok" for r in rows),
+            "detected_pct": 100.0 * np.mean([bool(r.get("detected")) for r in faulty])
+            if faulty
+            else None,
+            "diagnosis_correct_pct": 100.0
+            * np.mean([bool(r.get("diagnosis_correct")) for r in faulty])
+            if faulty
+            else None,
+            "detection_delay_ms": _median(_values(faulty, "detection_delay_s", 1e3)),
+            "recovery_s": _median(rec),
+            "never_recovered_pct": 100.0 * (len(faulty) - len(rec)) / len(faulty)
+            if faulty
+            else None,
+            "rms_after_mm": _median(rms),
+            "rms_after_p95_mm": float(np.percentile(rms, 95)) if rms else None,
+            "path_reachable": float(np.mean(v))
+            if (v := _values(faulty, "path_reachable_fraction"))
+            else None,
+            "rms_run_mm": _median(_values(ok, "cartesian_rms_error_mm")),
+            "false_alarms": int(sum(_values(ok, "false_alarms"))),
+        }
+        out.append(item)
+    return out
+
+
+#: (key of :func:`summary_rows`, column title, format) of the summary table.
+_SUMMARY_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("runs", "runs", "d"),
+    ("failed", "failed", "d"),
+    ("detected_pct", "detected [%]", ".0f"),
+    ("diagnosis_correct_pct", "diagnosis correct [%]", ".0f"),
+    ("detection_delay_ms", "median detection delay [ms]", ".1f"),
+    ("recovery_s", "median recovery [s]", ".3f"),
+    ("never_recovered_pct", "never recovered [%]", ".0f"),
+    ("rms_after_mm", "median post-fault RMS [mm]", ".3g"),
+    ("rms_after_p95_mm", "p95 post-fault RMS [mm]", ".3g"),
+    ("path_reachable", "mean path reachable fraction", ".2f"),
+    ("rms_run_mm", "median RMS, whole run [mm]", ".3g"),
+    ("false_alarms", "false alarms", "d"),
+)
+
+
+def _fmt(value: Any, spec: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "—"
+    if spec == "d":
+        return str(int(value))
+    return format(float(value), spec)
+
+
+def summary_table(cr: CampaignResults) -> str:
+    """The Markdown table of :func:`summary_rows`."""
+    keys = [c for c in _GROUP_COLUMNS if c != "redundancy" or cr.has_groups_of_redundancy]
+    head = [*keys, *(title for _, title, _ in _SUMMARY_COLUMNS)]
+    lines = [
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(keys) + "---:|" * len(_SUMMARY_COLUMNS),
+    ]
+    for item in summary_rows(cr):
+        cells = [str(item[k]) for k in keys]
+        cells += [_fmt(item[k], spec) for k, _, spec in _SUMMARY_COLUMNS]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _axes_text(cr: CampaignResults) -> str:
+    ax = cr.meta.get("axes") or {}
+    parts = []
+    for k, v in (ax.get("fixed") or {}).items():
+        parts.append(f"{k} = {v!r}")
+    for k, v in (ax.get("grid") or {}).items():
+        parts.append(f"{k} ∈ {v!r}")
+    random = ax.get("random") or {}
+    for k, v in random.items():
+        parts.append(f"{k} ~ {v!r}")
+    if random:
+        parts.append(f"{ax.get('samples', 1)} sample(s) per grid point")
+    return "; ".join(parts) or "none"
+
+
+def summary_markdown(
+    cr: CampaignResults, notes: Sequence[str] = (), files: Sequence[str] = ()
+) -> str:
+    """``summary.md``: a header (campaign, runs, signature, axes), the table, notes."""
+    failed = sum(r.get("status") != "ok" for r in cr.rows)
+    planned = cr.meta.get("runs", len(cr.rows))
+    lines = [
+        f"# Campaign {cr.name}",
+        "",
+        f"- runs: {len(cr.rows)} in the table"
+        + (f" of {planned} planned" if planned != len(cr.rows) else "")
+        + f", {failed} failed or diverged",
+        f"- signature: `{cr.meta.get('signature', '?')}`",
+        f"- source: `{cr.meta.get('source', '?')}`",
+        f"- axes: {_axes_text(cr)}",
+        "",
+        summary_table(cr),
+        "Rates, delays, recovery and post-fault errors are over the runs whose fault happened "
+        "(failed runs have no metrics; diverged ones count up to the divergence). Recovery: "
+        "median over the runs that recovered; *never recovered* is the share that did not. "
+        "*Path reachable fraction*: the part of the path after a lock that the reduced arm "
+        "could reach at all (geometry, whatever the controller did).",
+    ]
+    if notes:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
+    if files:
+        lines += ["", "## Figures", ""] + [f"- [{f}]({f})" for f in files]
+    return "\n".join(lines) + "\n"
+
+
+# --- geometry ---------------------------------------------------------------------------------
+
+
+@dataclass
+class _Geometry:
+    lengths: np.ndarray  # (n,) [m]
+    ranges: np.ndarray  # (n, 2) [rad]
+    t: np.ndarray  # (T,) [s]
+    path: np.ndarray  # (T, 2) [m], the nominal Cartesian path
+    q: dict[str, np.ndarray]  # redundancy ("paper", "fault_tolerant") → (T, n) [rad]
+
+    @property
+    def n(self) -> int:
+        return len(self.lengths)
+
+    @property
+    def tolerance(self) -> float:
+        return REACH_TOLERANCE[self.n]
+
+
+def _geometry(cr: CampaignResults) -> _Geometry | str:
+    """The arm and nominal trajectories of the campaign, or why there are none."""
+    from ftcontrol import load_arm
+    from ftcontrol.kinematics import forward_kinematics_batch
+    from ftcontrol.scenario import parse_scenario
+
+    try:
+        sc = parse_scenario(cr.base, f"{cr.name} base scenario")
+        arm = load_arm(sc.model)
+        lengths = np.asarray(arm.params.length, dtype=float)
+    except FtcontrolError as exc:
+        return f"the base scenario's arm cannot be loaded ({exc})"
+    if len(lengths) not in REACH_TOLERANCE:
+        return f"{arm.name} has {len(lengths)} joints; the reach maps are for planar 2R and 3R arms"
+    ranges = np.array(arm.model.jnt_range, dtype=float).reshape(-1, 2)
+    for j in range(len(lengths)):
+        if not arm.model.jnt_limited[j] or ranges[j, 1] <= ranges[j, 0]:
+            ranges[j] = (-math.pi, math.pi)
+    t = np.linspace(0.0, sc.duration, max(2, round(200 * sc.duration) + 1))
+    variants = ["paper"]
+    if "redundancy" in cr.axes:
+        variants = sorted(
+            {cr.redundancy(r) or "paper" for r in cr.rows}, key=lambda v: v != "paper"
+        )
+    qs: dict[str, np.ndarray] = {}
+    for v in variants:
+        data = cr.base
+        if v == "fault_tolerant":
+            from ftcontrol.campaign import build_scenario
+
+            data = build_scenario(cr.base, {"redundancy": v})
+        try:
+            traj = parse_scenario(data, f"{cr.name} ({v})").trajectory.build(arm)
+        except (FtcontrolError, ValueError):
+            continue
+        qs[v] = traj.evaluate(np.clip(t, 0.0, traj.duration))[0]
+    if not qs:
+        return "the base scenario's trajectory cannot be built"
+    path = forward_kinematics_batch(lengths, next(iter(qs.values())))
+    return _Geometry(lengths, ranges, t, path, qs)
+
+
+def _annulus_hits(
+    lengths: np.ndarray, joint: int, thetas: np.ndarray, x: np.ndarray, y: np.ndarray, tol: float
+) -> np.ndarray:
+    """(len(thetas), *x.shape) booleans: reach margin ≥ ``tol`` of (x, y) with ``joint``
+    (0-based) locked at each θ (vectorised :func:`ftcontrol.reach.reach_margin`)."""
+    from ftcontrol.reach import reduced_annulus
+
+    out = np.empty((len(thetas), *np.shape(x)), dtype=bool)
+    for k, th in enumerate(thetas):
+        cx, cy, r_in, r_out = reduced_annulus(lengths, joint, float(th))
+        r = np.hypot(x - cx, y - cy)
+        out[k] = np.minimum(r - r_in, r_out - r) >= tol
+    return out
+
+
+def workspace_reach_fraction(
+    lengths: np.ndarray,
+    joint: int,
+    joint_range: tuple[float, float],
+    *,
+    grid: int = MAP_GRID,
+    angles: int = MAP_ANGLES,
+    tol: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The fraction of lock angles for which each point of the plane stays within reach.
+
+    Args:
+        lengths: Link lengths [m], (n,), n = 2 or 3.
+        joint: The locked joint, 0-based.
+        joint_range: Its range [rad]; the lock angles are ``angles`` values uniform over it
+            (bin centres).
+        grid: Points per axis of the square grid over ±(l1 + … + ln).
+        tol: Least reach margin [m] (default :data:`REACH_TOLERANCE` of the arm).
+
+    Returns:
+        x (grid,), y (grid,) [m] and the fraction, (grid, grid) indexed [y, x], NaN beyond
+        the full arm's reach.
+    """
+    lengths = np.asarray(lengths, dtype=float)
+    tol = REACH_TOLERANCE[len(lengths)] if tol is None else tol
+    reach = float(lengths.sum())
+    xs = np.linspace(-1.05 * reach, 1.05 * reach, grid)
+    ys = xs.copy()
+    gx, gy = np.meshgrid(xs, ys)
+    lo, hi = joint_range
+    thetas = lo + (np.arange(angles) + 0.5) * (hi - lo) / angles
+    frac = _annulus_hits(lengths, joint, thetas, gx, gy, tol).mean(axis=0)
+    frac[np.hypot(gx, gy) > reach] = np.nan
+    return xs, ys, frac
+
+
+def path_reach_fraction(
+    lengths: np.ndarray, joint: int, thetas: np.ndarray, path: np.ndarray, tol: float | None = None
+) -> np.ndarray:
+    """For each lock angle θ of ``joint`` (0-based), the fraction of ``path`` (T, 2) [m]
+    within reach (reach margin ≥ ``tol``, default :data:`REACH_TOLERANCE`)."""
+    lengths = np.asarray(lengths, dtype=float)
+    tol = REACH_TOLERANCE[len(lengths)] if tol is None else tol
+    path = np.asarray(path, dtype=float)
+    return _annulus_hits(lengths, joint, np.asarray(thetas), path[:, 0], path[:, 1], tol).mean(
+        axis=1
+    )
+
+
+# --- figures ----------------------------------------------------------------------------------
+
+
+def _figure(width: float, height: float) -> Figure:
+    """A Figure on its own Agg canvas (not known to pyplot), constrained layout."""
+    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI)
+    fig.clear()
+    return path
+
+
+def _lock_rows(cr: CampaignResults, joint: int) -> list[dict[str, Any]]:
+    """The lock runs of ``joint`` (counted from 1) that ran, with where the fault hit."""
+    return [
+        r
+        for r in cr.rows
+        if cr.fault_type(r) == "lock" and cr.fault_joint(r) == joint and _is_fault_run(r)
+    ]
+
+
+def _has_locks(cr: CampaignResults) -> bool:
+    return any(cr.fault_type(r) == "lock" and _is_fault_run(r) for r in cr.rows)
+
+
+def _redundancy_handles(values: Iterable[str | None]) -> list[Line2D]:
+    return [
+        Line2D(
+            [],
+            [],
+            linestyle="none",
+            marker=REDUNDANCY_MARKERS.get(v or "paper", "o"),
+            markerfacecolor="0.85",
+            markeredgecolor="black",
+            markersize=7,
+            label="lock run" if v is None else REDUNDANCY_LABELS.get(v, str(v)),
+        )
+        for v in values
+    ]
+
+
+def _rms_text(cr: CampaignResults, rows: list[dict[str, Any]]) -> str:
+    """'median post-fault RMS: fault-tolerant 2.3 mm, classic 150 mm' over ``rows``."""
+    parts = []
+    for ctrl in ("fault_tolerant", "classic"):
+        v = _values([r for r in rows if cr.controller(r) == ctrl], "after_rms_error_mm")
+        if v:
+            parts.append(f"{ctrl.replace('_', '-')} {np.median(v):.3g} mm")
+    return ("median post-fault RMS: " + ", ".join(parts)) if parts else "no post-fault RMS"
+
+
+def plot_fault_tolerance_map(cr: CampaignResults, geo: _Geometry, path: Path) -> Path:
+    """``fault_tolerance_map.png`` (see the module docstring)."""
+    n = geo.n
+    fig = _figure(5.0 * n + 2.0, 6.2)
+    axes = fig.subplots(1, n, sharex=True, sharey=True, squeeze=False)[0]
+    shown = [
+        r
+        for j in range(1, n + 1)
+        for r in _lock_rows(cr, j)
+        if "controller" not in cr.axes or r.get("in.controller") == "fault_tolerant"
+    ]
+    rms = _values(shown, "after_rms_error_mm")
+    positive = [v for v in rms if v > 0]
+    norm = None
+    if positive:
+        lo, hi = min(positive), max(positive)
+        if hi <= lo * 1.5:
+            lo, hi = lo / 2.0, hi * 2.0
+        norm = LogNorm(lo, hi)
+    cmap_err = "RdYlGn_r"
+    reach = float(geo.lengths.sum())
+    image = points = None
+    redundancies: list[str | None] = []
+    for j, ax in enumerate(axes):
+        xs, ys, frac = workspace_reach_fraction(geo.lengths, j, tuple(geo.ranges[j]))
+        image = ax.imshow(
+            frac,
+            origin="lower",
+            extent=(xs[0], xs[-1], ys[0], ys[-1]),
+            cmap="Blues",
+            vmin=0.0,
+            vmax=1.0,
+            interpolation="bilinear",
+        )
+        cs = ax.contour(xs, ys, frac, levels=[0.25, 0.5, 0.75], colors="white", linewidths=0.7)
+        ax.clabel(cs, fmt="%.2f", fontsize="x-small")
+        circle = np.linspace(0, 2 * np.pi, 361)
+        ax.plot(reach * np.cos(circle), reach * np.sin(circle), color="0.5", lw=0.8)
+        ax.plot(0.0, 0.0, marker="+", color="black", ms=10, mew=1.5)
+        ax.plot(geo.path[:, 0], geo.path[:, 1], color="white", lw=4.0, zorder=3)
+        ax.plot(
+            geo.path[:, 0], geo.path[:, 1], color="black", lw=1.6, zorder=3.1, label="nominal path"
+        )
+        ax.plot(
+            *geo.path[0],
+            marker="o",
+            ms=7,
+            mfc="white",
+            mec="black",
+            zorder=3.2,
+            linestyle="none",
+            label="start of the path",
+        )
+        rows = _lock_rows(cr, j + 1)
+        mine = [r for r in shown if r in rows]
+        for red in dict.fromkeys(cr.redundancy(r) for r in mine):
+            if red not in redundancies:
+                redundancies.append(red)
+            sel = [r for r in mine if cr.redundancy(r) == red]
+            with_rms = [r for r in sel if r.get("after_rms_error_mm") is not None]
+            marker = REDUNDANCY_MARKERS.get(red or "paper", "o")
+            if with_rms and norm is not None:
+                points = ax.scatter(
+                    [r["fault_x_m"] for r in with_rms],
+                    [r["fault_y_m"] for r in with_rms],
+                    c=[max(float(r["after_rms_error_mm"]), norm.vmin) for r in with_rms],
+                    cmap=cmap_err,
+                    norm=norm,
+                    marker=marker,
+                    s=70,
+                    edgecolors="black",
+                    linewidths=0.9,
+                    zorder=4,
+                )
+            rest = [r for r in sel if r not in with_rms]
+            if rest:
+                ax.scatter(
+                    [r["fault_x_m"] for r in rest],
+                    [r["fault_y_m"] for r in rest],
+                    marker="x",
+                    color="black",
+                    s=50,
+                    zorder=4,
+                )
+        failed = sum(
+            1
+            for r in cr.rows
+            if cr.fault_type(r) == "lock" and cr.fault_joint(r) == j + 1 and not _is_fault_run(r)
+        )
+        sub = _rms_text(cr, rows)
+        runs = "run" if len(mine) == 1 else "runs"
+        whose = " of the fault-tolerant controller" if "controller" in cr.axes else ""
+        sub += f"\n{len(mine)} lock {runs}{whose} shown"
+        if failed:
+            sub += f"; {failed} failed, not shown"
+        ax.set_title(f"joint {j + 1} locks at a random angle\n{sub}", fontsize="medium")
+        ax.set_aspect("equal")
+        ax.set_xlim(-1.05 * reach, 1.05 * reach)
+        ax.set_ylim(-1.05 * reach, 1.05 * reach)
+        ax.set_xlabel("x [m]")
+        if j == 0:
+            ax.set_ylabel("y [m]")
+    assert image is not None
+    fig.colorbar(
+        image,
+        ax=list(axes),
+        location="right",
+        fraction=0.03,
+        pad=0.01,
+        label="fraction of lock angles θ over the joint's range\nfor which the point stays "
+        "reachable",
+    )
+    if points is not None:
+        who = "fault-tolerant controller" if "controller" in cr.axes else "runs"
+        fig.colorbar(
+            points,
+            ax=list(axes),
+            location="right",
+            fraction=0.03,
+            pad=0.01,
+            label=f"post-fault RMS error [mm] ({who}),\nat the tool position when the joint locked",
+        )
+    handles, labels = axes[0].get_legend_handles_labels()
+    handles += _redundancy_handles(redundancies)
+    labels += [h.get_label() for h in handles[len(labels) :]]
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(handles), fontsize="small")
+    fig.suptitle(
+        f"{cr.name} — where in the workspace a lock of each joint hurts "
+        f"(dark: reachable after most locks)"
+    )
+    return _save(fig, path)
+
+
+def plot_lock_angle_map(cr: CampaignResults, geo: _Geometry, path: Path) -> Path:
+    """``lock_angle_map.png`` (see the module docstring)."""
+    n = geo.n
+    fig = _figure(4.4 * n + 1.4, 7.2)
+    axes = fig.subplots(
+        2, n, sharex="col", squeeze=False, gridspec_kw={"height_ratios": [1.0, 2.2]}
+    )
+    norm = Normalize(0.0, 1.0)
+    points = None
+    redundancies: list[str | None] = []
+    line_styles = {"paper": "-", "fault_tolerant": "--"}
+    for j in range(n):
+        top, ax = axes[0, j], axes[1, j]
+        lo, hi = geo.ranges[j]
+        thetas = np.linspace(lo, hi, 361)
+        top.plot(
+            thetas, path_reach_fraction(geo.lengths, j, thetas, geo.path), color="black", lw=1.6
+        )
+        top.set_ylim(-0.03, 1.03)
+        top.set_title(f"joint {j + 1}", fontsize="medium")
+        top.grid(True, alpha=0.3)
+        if j == 0:
+            top.set_ylabel("nominal path\nwithin reach")
+        for v, q in geo.q.items():
+            ax.plot(
+                q[:, j],
+                geo.t,
+                color="0.45",
+                lw=1.2,
+                ls=line_styles.get(v, ":"),
+                zorder=2,
+                label=f"nominal q{j + 1}(t)"
+                + (f", {REDUNDANCY_LABELS.get(v, v)}" if "redundancy" in cr.axes else ""),
+            )
+            visited = (float(q[:, j].min()), float(q[:, j].max()))
+            top.axvspan(*visited, color="0.85", zorder=0)
+        rows = [r for r in _lock_rows(cr, j + 1) if r.get("fault_joint_angle_rad") is not None]
+        for red in dict.fromkeys(cr.redundancy(r) for r in rows):
+            if red not in redundancies:
+                redundancies.append(red)
+            sel = [r for r in rows if cr.redundancy(r) == red]
+            with_f = [r for r in sel if r.get("path_reachable_fraction") is not None]
+            marker = REDUNDANCY_MARKERS.get(red or "paper", "o")
+            if with_f:
+                points = ax.scatter(
+                    [r["fault_joint_angle_rad"] for r in with_f],
+                    [cr.fault_time(r) for r in with_f],
+                    c=[r["path_reachable_fraction"] for r in with_f],
+                    cmap="RdYlGn",
+                    norm=norm,
+                    marker=marker,
+                    s=60,
+                    edgecolors="black",
+                    linewidths=0.8,
+                    zorder=4,
+                )
+            rest = [r for r in sel if r not in with_f]
+            if rest:
+                ax.scatter(
+                    [r["fault_joint_angle_rad"] for r in rest],
+                    [cr.fault_time(r) for r in rest],
+                    marker="x",
+                    color="black",
+                    s=40,
+                    zorder=4,
+                )
+        ax.set_xlim(lo, hi)
+        ax.set_ylim(0.0, float(geo.t[-1]))
+        ax.set_xlabel(f"lock angle θ{j + 1} [rad]")
+        ax.grid(True, alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("fault time [s]")
+    if points is not None:
+        fig.colorbar(
+            points,
+            ax=list(axes[1]),
+            location="right",
+            fraction=0.03,
+            pad=0.01,
+            label="fraction of the rest of the path\nreachable after the lock",
+        )
+    handles: list[Any] = []
+    labels: list[str] = []
+    for ax in axes[1]:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            lab = lab.replace(f"q{list(axes[1]).index(ax) + 1}(t)", "q_j(t)")
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    handles.append(Patch(color="0.85", label="angles the nominal trajectory visits"))
+    handles += _redundancy_handles(redundancies)
+    labels += [h.get_label() for h in handles[len(labels) :]]
+    fig.legend(
+        handles, labels, loc="outside lower center", ncols=min(len(handles), 4), fontsize="small"
+    )
+    fig.suptitle(
+        f"{cr.name} — which lock angles hurt: top, the share of the whole nominal path the arm "
+        "still reaches; bottom, the lock runs"
+    )
+    return _save(fig, path)
+
+
+@dataclass
+class _Box:
+    x: float
+    controller: str
+    rows: list[dict[str, Any]]
+
+
+def _layout_boxes(cr: CampaignResults) -> tuple[list[_Box], list[tuple[float, str]]]:
+    """Box positions: one cluster per (fault type[, redundancy]), controllers side by side."""
+    clusters: dict[tuple[str, ...], dict[str, list[dict[str, Any]]]] = {}
+    for key, rows in cr.groups().items():
+        ctrl = key[1]
+        ckey = (key[0], *key[2:])
+        clusters.setdefault(ckey, {})[ctrl] = rows
+    boxes: list[_Box] = []
+    ticks: list[tuple[float, str]] = []
+    width = 0.4
+    for i, (ckey, by_ctrl) in enumerate(clusters.items()):
+        ctrls = sorted(by_ctrl, key=lambda c: (c != "classic", c))
+        for k, ctrl in enumerate(ctrls):
+            boxes.append(_Box(i + (k - (len(ctrls) - 1) / 2) * width, ctrl, by_ctrl[ctrl]))
+        label = ckey[0] if ckey[0] != "none" else "no fault"
+        if len(ckey) > 1:
+            label += "\n" + REDUNDANCY_LABELS.get(ckey[1], ckey[1])
+        ticks.append((float(i), label))
+    return boxes, ticks
+
+
+def _draw_boxes(ax: Axes, boxes: list[_Box], values: list[list[float]]) -> None:
+    rng = np.random.default_rng(0)
+    for box, vals in zip(boxes, values, strict=True):
+        color = CONTROLLER_COLORS.get(box.controller, "tab:gray")
+        if not vals:
+            continue
+        ax.boxplot(
+            [vals],
+            positions=[box.x],
+            widths=0.3,
+            whis=(0, 100),
+            showfliers=False,
+            patch_artist=True,
+            boxprops={"facecolor": color, "alpha": 0.3, "edgecolor": color},
+            medianprops={"color": color, "linewidth": 2.2},
+            whiskerprops={"color": color},
+            capprops={"color": color},
+            manage_ticks=False,
+        )
+        jitter = rng.uniform(-0.07, 0.07, len(vals))
+        ax.scatter(
+            box.x + jitter, vals, s=16, color=color, edgecolors="black", linewidths=0.4, zorder=3
+        )
+
+
+def plot_distributions(cr: CampaignResults, path: Path) -> Path:
+    """``distributions.png`` (see the module docstring)."""
+    boxes, ticks = _layout_boxes(cr)
+    width = max(10.0, 1.9 * len(ticks) * 2 + 2.0)
+    fig = _figure(width, 8.4)
+    axes = fig.subplots(2, 2, sharex=True)
+    top = blended_transform_factory(axes[0, 0].transData, axes[0, 0].transAxes)
+    faulty = [[r for r in b.rows if _is_fault_run(r)] for b in boxes]
+
+    # detection delay [ms]
+    ax = axes[0, 0]
+    vals = [_values(rs, "detection_delay_s", 1e3) for rs in faulty]
+    _draw_boxes(ax, boxes, vals)
+    ax.set_ylabel("detection delay [ms]")
+    ax.set_title("fault detection delay", fontsize="medium")
+    for b, rs, v in zip(boxes, faulty, vals, strict=True):
+        missed = len(rs) - len(v)
+        if missed:
+            ax.text(
+                b.x,
+                0.97,
+                f"{missed} missed",
+                transform=top,
+                ha="center",
+                va="top",
+                fontsize="x-small",
+                color=CONTROLLER_COLORS.get(b.controller, "black"),
+            )
+
+    # recovery time [s], never recovered counted above
+    ax = axes[0, 1]
+    vals = [_values(rs, "recovery_time_s") for rs in faulty]
+    _draw_boxes(ax, boxes, vals)
+    tr = blended_transform_factory(ax.transData, ax.transAxes)
+    for b, rs, v in zip(boxes, faulty, vals, strict=True):
+        if not rs:
+            continue
+        never = len(rs) - len(v)
+        color = CONTROLLER_COLORS.get(b.controller, "black")
+        style = {"transform": tr, "ha": "center", "color": color}
+        ax.text(
+            b.x,
+            0.98,
+            f"never\n{never}/{len(rs)}",
+            va="top",
+            fontsize="small",
+            fontweight="bold" if never else "normal",
+            **style,
+        )
+        if not v:  # nothing recovered: say so where the box would be
+            ax.text(
+                b.x,
+                0.4,
+                "none\nrecovered",
+                va="center",
+                fontsize="medium",
+                fontweight="bold",
+                rotation=90,
+                **style,
+            )
+    all_rec = [x for v in vals for x in v]
+    ax.set_ylim(0.0, 1.35 * max(all_rec) if all_rec else 1.0)
+    ax.set_ylabel("recovery time [s]")
+    ax.set_title("recovery time (back within the band; count: never recovered)", fontsize="medium")
+
+    # post-fault RMS [mm], log
+    ax = axes[1, 0]
+    key, what = "after_rms_error_mm", "post-fault RMS error [mm]"
+    vals = [[x for x in _values(rs, key) if x > 0] for rs in faulty]
+    if not any(vals):  # no fault: the whole run's error
+        key, what = "cartesian_rms_error_mm", "Cartesian RMS error, whole run [mm]"
+        vals = [[x for x in _values([r for r in b.rows if _ok(r)], key) if x > 0] for b in boxes]
+    _draw_boxes(ax, boxes, vals)
+    if any(vals):
+        ax.set_yscale("log")
+        tr = blended_transform_factory(ax.transData, ax.transAxes)
+        by_cluster: dict[float, dict[str, list[float]]] = {}
+        for b, v in zip(boxes, vals, strict=True):
+            center = float(round(b.x))
+            by_cluster.setdefault(center, {})[b.controller] = v
+        for center, d in by_cluster.items():
+            if key == "after_rms_error_mm" and d.get("classic") and d.get("fault_tolerant"):
+                ratio = np.median(d["classic"]) / np.median(d["fault_tolerant"])
+                how = "lower" if ratio >= 1 else "higher"
+                ratio = max(ratio, 1 / ratio)
+                digits = 0 if ratio >= 10 else 1
+                text = f"fault-tolerant controller:\nmedian {ratio:.{digits}f}× {how}"
+                ax.text(
+                    center,
+                    0.98,
+                    text,
+                    transform=tr,
+                    ha="center",
+                    va="top",
+                    fontsize="small",
+                    fontweight="bold",
+                )
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(lo, hi * 8.0)
+    ax.set_ylabel(what)
+    ax.set_title(what.replace(" [mm]", "") + " (log scale)", fontsize="medium")
+
+    # path reachable fraction
+    ax = axes[1, 1]
+    vals = [_values(rs, "path_reachable_fraction") for rs in faulty]
+    _draw_boxes(ax, boxes, vals)
+    ax.set_ylim(-0.03, 1.1)
+    ax.set_ylabel("fraction of the rest of the path reachable")
+    ax.set_title("path reachable after the lock (geometry)", fontsize="medium")
+
+    for ax in axes.flat:
+        ax.grid(True, axis="y", alpha=0.3)
+        if not ax.has_data():
+            ax.text(
+                0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.5"
+            )
+        ax.set_xticks([x for x, _ in ticks], [lab for _, lab in ticks])
+        ax.set_xlim(-0.6, len(ticks) - 0.4)
+        ax.tick_params(axis="x", labelbottom=True)
+    ctrls = list(dict.fromkeys(b.controller for b in boxes))
+    ctrls.sort(key=lambda c: (c != "classic", c))
+    handles = [
+        Patch(
+            facecolor=CONTROLLER_COLORS.get(c, "tab:gray"),
+            alpha=0.6,
+            label=CONTROLLER_LABELS.get(c, c),
+        )
+        for c in ctrls
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
+    fig.suptitle(
+        f"{cr.name} — {len(cr.rows)} runs by fault type"
+        + (" and redundancy" if cr.has_groups_of_redundancy else "")
+        + " (boxes: quartiles and median, whiskers: range, dots: runs)"
+    )
+    return _save(fig, path)
+
+
+# --- everything -------------------------------------------------------------------------------
+
+
+def write_analysis(campaign_dir: Path, out: Path | None = None) -> list[Path]:
+    """Write the figures and the summary of a campaign's results (module docstring).
+
+    Args:
+        campaign_dir: The ``--out`` directory of ``ftcontrol campaign``.
+        out: Where to write (default ``campaign_dir / "analysis"``), created if missing.
+
+    Returns:
+        The paths written, in the order of :data:`ANALYSIS_FILES` (without the maps when the
+        campaign has no lock runs of a planar 2R/3R arm; ``summary.md`` says so then).
+
+    Raises:
+        ConfigError: ``campaign_dir`` has no ``results.parquet`` or ``campaign.json``.
+    """
+    cr = load_results(Path(campaign_dir))
+    out = Path(campaign_dir) / "analysis" if out is None else Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    notes: list[str] = []
+    written: list[Path] = []
+    if not _has_locks(cr):
+        what = (
+            "no fault axis and no fault in the base scenario"
+            if not any(cr.fault_type(r) for r in cr.rows)
+            else "no lock run that ran"
+        )
+        notes.append(f"Maps (fault_tolerance_map.png, lock_angle_map.png) skipped: {what}.")
+    else:
+        geo = _geometry(cr)
+        if isinstance(geo, str):
+            notes.append(f"Maps skipped: {geo}.")
+        else:
+            written.append(plot_fault_tolerance_map(cr, geo, out / ANALYSIS_FILES[0]))
+            written.append(plot_lock_angle_map(cr, geo, out / ANALYSIS_FILES[1]))
+    written.append(plot_distributions(cr, out / ANALYSIS_FILES[2]))
+    failed = [r for r in cr.rows if r.get("status") == "failed"]
+    if failed:
+        first = str(failed[0].get("error") or "").strip().splitlines()
+        notes.append(
+            f"{len(failed)} run(s) failed (no metrics), e.g. run {failed[0].get('index')}: "
+            + (first[0] if first else "no message")
+        )
+    summary = out / ANALYSIS_FILES[3]
+    summary.write_text(summary_markdown(cr, notes, [p.name for p in written]))
+    written.append(summary)
+    return written

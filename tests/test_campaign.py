@@ -1,0 +1,181 @@
+"""Campaigns: expansion, the local pool and Dask, interruption and resumption, the table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+import ftcontrol
+from ftcontrol.campaign import load_campaign, run_campaign
+from tests.conftest import TINY_LOCKS, campaign_files
+
+SCENARIOS = Path(__file__).parents[1] / "scenarios"
+
+
+def _files(tmp_path: Path, body: str, base_extra: str = "") -> Path:
+    return campaign_files(tmp_path, body, base_extra=base_extra)
+
+
+TINY = TINY_LOCKS
+
+
+def _comparable(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+
+
+def test_expansion_is_the_grid_times_the_samples_and_deterministic(tmp_path: Path) -> None:
+    path = _files(
+        tmp_path, TINY + "\n[random]\nsamples = 2\nmass_factor = {uniform = [0.4, 0.9]}\n"
+    )
+    c = load_campaign(path)
+    assert len(c.runs) == 3 * 2 * 2
+    assert len({r.run_id for r in c.runs}) == len(c.runs)
+    again = load_campaign(path)
+    assert [r.run_id for r in again.runs] == [r.run_id for r in c.runs]
+    assert all(0.4 <= r.values["mass_factor"] <= 0.9 for r in c.runs)
+    first = c.runs[0]
+    assert first.scenario["faults"] == [{"type": "lock", "time": 0.5, "joint": 1}]
+    assert first.scenario["reconfiguration"]["enabled"] is False
+    assert first.scenario["controller"]["mass_factor"] == first.values["mass_factor"]
+    path.write_text(path.read_text().replace("seed = 3", "seed = 4"))
+    assert [r.run_id for r in load_campaign(path).runs] != [r.run_id for r in c.runs]
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (TINY + "\n[grid2]\n", r"unknown key 'grid2'"),
+        ("[grid]\nfault_jiont = [1, 2]\n", r"unknown axis 'fault_jiont'; axes: fault_joint"),
+        (
+            "[grid]\nfault_joint = []\n",
+            r"grid.fault_joint is empty: the campaign would expand "
+            r"to no runs",
+        ),
+        ("[random]\nsamples = 0\n", r"random.samples = 0: the campaign would expand to no runs"),
+        (
+            "[grid]\ncontroller = ['robust']\n",
+            r"grid.controller = 'robust' is not one of: "
+            r"classic, fault_tolerant",
+        ),
+        ("[random]\nfault_time = {normal = [0, 1]}\n", r"unknown distribution 'normal'"),
+        (
+            "[fixed]\nfault_time = 0.5\n[grid]\nfault_time = [0.5]\n",
+            r"axis 'fault_time' is set in more than one",
+        ),
+        ("max_runs = 4\n" + TINY, r"expands to 6 runs, more than max_runs = 4; pass --yes"),
+        (
+            TINY.replace("fault_time = 0.5", "fault_time = 9.0"),
+            r"run 0 .* is not a valid scenario: faults\[0\].time = 9.0 s is outside the run",
+        ),
+    ],
+)
+def test_bad_campaigns_are_named(tmp_path: Path, body: str, message: str) -> None:
+    with pytest.raises(ftcontrol.ConfigError, match=message):
+        load_campaign(_files(tmp_path, body))
+
+
+def test_more_runs_than_the_cap_with_confirmation(tmp_path: Path) -> None:
+    assert len(load_campaign(_files(tmp_path, "max_runs = 4\n" + TINY), allow_large=True).runs) == 6
+
+
+@pytest.fixture(scope="module")
+def pool_rows(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dict]]:
+    tmp = tmp_path_factory.mktemp("pool")
+    c = load_campaign(_files(tmp, TINY))
+    report = run_campaign(c, tmp / "out", jobs=2)
+    assert report.done == 6 and report.failed == 0 and report.skipped == 0
+    return tmp, pq.read_table(tmp / "out" / "results.parquet").to_pylist()
+
+
+def test_a_tiny_campaign_on_the_local_pool(pool_rows) -> None:
+    tmp, rows = pool_rows
+    assert [r["index"] for r in rows] == list(range(6))
+    assert all(r["status"] == "ok" for r in rows)
+    for r in rows:  # the detector isolated every lock, whichever controller
+        assert r["detected"] and r["diagnosed_type"] == "lock" and r["diagnosis_correct"]
+    ft = {r["in.fault_joint"]: r for r in rows if r["in.controller"] == "fault_tolerant"}
+    classic = {r["in.fault_joint"]: r for r in rows if r["in.controller"] == "classic"}
+    # 1 s runs: the 0.5 s after the fault are mostly the switch's transient (measured 4.7 mm
+    # against 35 mm); the full 3 s scenario gives 87× (tests/test_faults.py)
+    assert ft[2]["after_rms_error_mm"] * 5 < classic[2]["after_rms_error_mm"]
+    assert not (tmp / "out" / "parts").exists()  # gathered into one table
+
+
+def test_same_file_and_seed_give_the_same_rows(pool_rows, tmp_path: Path) -> None:
+    tmp, rows = pool_rows
+    c = load_campaign(tmp / "camp.toml")
+    run_campaign(c, tmp_path / "again", jobs=1)
+    again = pq.read_table(tmp_path / "again" / "results.parquet").to_pylist()
+    assert _comparable(again) == _comparable(rows)
+
+
+def test_an_interrupted_campaign_keeps_its_rows_and_resumes(tmp_path: Path) -> None:
+    c = load_campaign(_files(tmp_path, TINY))
+    out = tmp_path / "out"
+    seen: list[int] = []
+
+    def stop_after_three(done: int, failed: int) -> None:
+        seen.append(done)
+        if done == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_campaign(c, out, jobs=2, progress=stop_after_three)
+    kept = pq.read_table(out / "results.parquet").to_pylist()
+    assert len(kept) == 3
+    report = run_campaign(c, out, jobs=2)
+    assert report.skipped == 3 and report.done == 6
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert sorted(r["run_id"] for r in rows) == sorted(r.run_id for r in c.runs)
+
+
+def test_a_run_that_fails_is_a_row_and_the_campaign_goes_on(tmp_path: Path) -> None:
+    body = TINY.replace("controller = [", "gain_scale = [1.0, 10000.0]\ncontroller = [")
+    extra = "[drives]\nsaturation = false\n[simulation]\nmax_speed = 20.0\n"
+    c = load_campaign(_files(tmp_path, body, extra))
+    report = run_campaign(c, tmp_path / "out", jobs=2)
+    rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
+    assert len(rows) == 12 and report.failed == 6
+    bad = [r for r in rows if r["status"] != "ok"]
+    assert {r["in.gain_scale"] for r in bad} == {10000.0}
+    assert all(r["status"] == "diverged" and "diverged" in r["error"] for r in bad)
+
+
+def test_the_same_campaign_on_a_dask_local_cluster(pool_rows, tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    tmp, rows = pool_rows
+    c = load_campaign(tmp / "camp.toml")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        report = run_campaign(c, tmp_path / "dask", scheduler=cluster.scheduler_address)
+    assert report.done == 6 and report.failed == 0
+    dask_rows = pq.read_table(tmp_path / "dask" / "results.parquet").to_pylist()
+    assert _comparable(dask_rows) == _comparable(rows)
+
+
+def test_an_unreachable_scheduler_is_a_clear_error_and_nothing_starts(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    c = load_campaign(_files(tmp_path, TINY))
+    out = tmp_path / "out"
+    with pytest.raises(
+        ftcontrol.ConfigError,
+        match=r"cannot reach the Dask scheduler at "
+        r"'tcp://127.0.0.1:9' within 1 s",
+    ):
+        run_campaign(c, out, scheduler="tcp://127.0.0.1:9", connect_timeout=1.0)
+    assert not out.exists()
+
+
+def test_another_campaigns_table_is_refused(pool_rows, tmp_path: Path) -> None:
+    tmp, _ = pool_rows
+    other = load_campaign(_files(tmp_path, TINY.replace("[1, 2, 3]", "[1, 2]")))
+    with pytest.raises(
+        ftcontrol.ConfigError,
+        match=r"holds campaign 'tiny' \(6 runs\), not "
+        r"this one \('tiny', 4 runs\)",
+    ):
+        run_campaign(other, tmp / "out", jobs=1)
+    assert len(pq.read_table(tmp / "out" / "results.parquet").to_pylist()) == 6
