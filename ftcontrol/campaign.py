@@ -573,7 +573,6 @@ class CampaignReport:
     failed: int
     wall_time_s: float
     table: Path
-    interrupted: bool = False
 
 
 class CampaignProgress:
@@ -653,7 +652,6 @@ def run_campaign(
     done = len(c.runs) - len(todo)
     failed = sum(1 for r in table.rows() if r["status"] != "ok")
     start = time.perf_counter()
-    interrupted = False
 
     def finish(row: dict[str, Any]) -> None:
         nonlocal done, failed
@@ -694,10 +692,7 @@ def run_campaign(
                     for f in pending:
                         f.cancel()
                     raise
-    except KeyboardInterrupt:
-        interrupted = True
-        raise
-    finally:
+    finally:  # also when interrupted: every finished row goes into the table
         path = table.compact()
         report = CampaignReport(
             len(c.runs),
@@ -706,9 +701,7 @@ def run_campaign(
             failed,
             time.perf_counter() - start,
             path,
-            interrupted,
         )
-        run_campaign.last_report = report  # type: ignore[attr-defined]
     return report
 
 

@@ -82,8 +82,8 @@ FAULT_NAMES = (
     "unknown",
 )
 
-# FDI state of a joint (I entries)
-ST_IDLE, ST_CLASSIFYING, ST_DIAGNOSED = range(3)
+# FDI state of a joint (I entries): watched, or diagnosed (then left alone)
+ST_IDLE, ST_DIAGNOSED = range(2)
 
 # thresholds of the isolation rules
 #: |k| below this: the drive delivers (almost) none of its command.
@@ -143,12 +143,6 @@ def classify_actuator(stopped, n_s, s_x, s_xx, s_y, s_xy, theta):
     if 0.0 < ratio < K_HEALTHY:
         return F_LOSS_OF_EFFECTIVENESS, ratio
     return F_STUCK, ybar
-
-
-@njit(cache=True)
-def jump_limit(speed_bound, tc, resolution):
-    """Largest change of a reading in one tick that motion can explain [rad]."""
-    return 2.0 * speed_bound * tc + 4.0 * resolution + 1e-9
 
 
 @njit(cache=True)

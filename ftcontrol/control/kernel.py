@@ -36,8 +36,6 @@ from ftcontrol.reach import reach_margin
 KIND_ADAPTIVE, KIND_COMPUTED_TORQUE, KIND_PD = 0, 1, 2
 #: Names of the kinds, by code.
 KIND_NAMES = ("adaptive", "computed_torque", "pd")
-#: Reconfiguration methods, by code.
-METHOD_NAMES = ("closed_form", "jacobian")
 
 # -- W rows ---------------------------------------------------------------------------------
 (
@@ -81,7 +79,6 @@ METHOD_NAMES = ("closed_form", "jacobian")
     C_KO,  # momentum observer gain K_O [1/s]
     C_JUMP,  # largest unexplained change of a reading in one tick [rad]
     C_VSTOP,  # a joint slower than this [rad/s] is "stopped"
-    C_VMOVE,  # unused (kept for the layout)
     C_BLEND,  # blend time of the new references [s]
     C_IKKP,  # CLIK K_p [1/s²]
     C_IKKD,  # CLIK K_d [1/s]
@@ -108,7 +105,6 @@ METHOD_NAMES = ("closed_form", "jacobian")
     D_SY,
     D_SXY,
     D_SAME,  # 1 while the reading has stayed bit-identical through the window
-    D_OTHER,  # largest |ρ_i|/θ_i of the other joints in the window
     D_PARAM,  # estimated fault parameter (k, stuck torque, bias, lock angle)
     D_PHI,  # the estimates φ̂ the observer used last tick [kg]
     D_BASE,  # slow baseline of ρ (the model's own error) [N·m]
@@ -134,7 +130,7 @@ METHOD_NAMES = ("closed_form", "jacobian")
     R_D0,  # blend offset at the switch [rad]
     R_V0,  # blend offset rate at the switch [rad/s]
     D_HIST,  # first of H_ROWS rows: ring buffer of the measured angle [rad]
-) = range(85)
+) = range(83)
 #: Length of the ring buffers of measured and reference angles (the longest stall window).
 H_ROWS = 16
 D_HREF = D_HIST + H_ROWS  # first of H_ROWS rows: ring buffer of the reference angle [rad]
@@ -172,15 +168,14 @@ W_ROWS = D_HREF + H_ROWS  # first of the scratch rows: Y, then M, then Vm (n row
 (
     IB_ADR,  # sensordata address of the joint's position sensor
     IB_ACT,  # actuator id
-    IB_STATE,  # fdi.ST_IDLE / ST_CLASSIFYING / ST_DIAGNOSED
+    IB_STATE,  # fdi.ST_IDLE / ST_DIAGNOSED
     IB_COUNT,  # consecutive ticks above threshold
     IB_DET,  # step of detection (−1: none)
     IB_TYPE,  # diagnosed fault type (fdi.F_*)
     IB_DIAG,  # step of diagnosis (−1: none)
-    IB_WIN,  # tick the isolation window started
     IB_JUMP,  # tick of a candidate encoder step (−1: none)
     IB_COUNT_BLOCKS,
-) = range(10)
+) = range(9)
 
 
 def log_width(n: int) -> int:

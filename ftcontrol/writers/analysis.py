@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PathCollection
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -504,6 +505,56 @@ def _has_locks(cr: CampaignResults) -> bool:
     return any(cr.fault_type(r) == "lock" and _is_fault_run(r) for r in cr.rows)
 
 
+def _scatter_by_redundancy(
+    ax: Axes,
+    cr: CampaignResults,
+    rows: Sequence[dict[str, Any]],
+    redundancies: list[str | None],
+    x: Callable[[dict[str, Any]], float],
+    y: Callable[[dict[str, Any]], float],
+    value: Callable[[dict[str, Any]], float | None],
+    *,
+    cmap: str,
+    norm: Normalize | None,
+) -> PathCollection | None:
+    """Scatter ``rows`` at (x(r), y(r)), one marker shape per redundancy mode, coloured by
+    value(r) on ``cmap``/``norm``; a row whose value is None is a black cross.
+
+    Appends the modes drawn to ``redundancies`` (for the legend). Returns the last coloured
+    collection (for a colour bar), or None when nothing was coloured.
+    """
+    points = None
+    for red in dict.fromkeys(cr.redundancy(r) for r in rows):
+        if red not in redundancies:
+            redundancies.append(red)
+        sel = [(r, value(r)) for r in rows if cr.redundancy(r) == red]
+        valued = [(r, v) for r, v in sel if v is not None]
+        rest = [r for r, v in sel if v is None]
+        if valued:
+            points = ax.scatter(
+                [x(r) for r, _ in valued],
+                [y(r) for r, _ in valued],
+                c=[v for _, v in valued],
+                cmap=cmap,
+                norm=norm,
+                marker=REDUNDANCY_MARKERS.get(red or "paper", "o"),
+                s=60,
+                edgecolors="black",
+                linewidths=0.8,
+                zorder=4,
+            )
+        if rest:
+            ax.scatter(
+                [x(r) for r in rest],
+                [y(r) for r in rest],
+                marker="x",
+                color="black",
+                s=45,
+                zorder=4,
+            )
+    return points
+
+
 def _redundancy_handles(values: Iterable[str | None]) -> list[Line2D]:
     return [
         Line2D(
@@ -585,35 +636,24 @@ def plot_fault_tolerance_map(cr: CampaignResults, geo: _Geometry, path: Path) ->
         )
         rows = _lock_rows(cr, j + 1)
         mine = [r for r in shown if r in rows]
-        for red in dict.fromkeys(cr.redundancy(r) for r in mine):
-            if red not in redundancies:
-                redundancies.append(red)
-            sel = [r for r in mine if cr.redundancy(r) == red]
-            with_rms = [r for r in sel if r.get("after_rms_error_mm") is not None]
-            marker = REDUNDANCY_MARKERS.get(red or "paper", "o")
-            if with_rms and norm is not None:
-                points = ax.scatter(
-                    [r["fault_x_m"] for r in with_rms],
-                    [r["fault_y_m"] for r in with_rms],
-                    c=[max(float(r["after_rms_error_mm"]), norm.vmin) for r in with_rms],
-                    cmap=cmap_err,
-                    norm=norm,
-                    marker=marker,
-                    s=70,
-                    edgecolors="black",
-                    linewidths=0.9,
-                    zorder=4,
-                )
-            rest = [r for r in sel if r not in with_rms]
-            if rest:
-                ax.scatter(
-                    [r["fault_x_m"] for r in rest],
-                    [r["fault_y_m"] for r in rest],
-                    marker="x",
-                    color="black",
-                    s=50,
-                    zorder=4,
-                )
+
+        def error_mm(r: dict[str, Any]) -> float | None:
+            # Clipped to the colour scale's floor: a zero error has no place on a log scale.
+            v = r.get("after_rms_error_mm")
+            return None if v is None or norm is None else max(float(v), norm.vmin)
+
+        drawn = _scatter_by_redundancy(
+            ax,
+            cr,
+            mine,
+            redundancies,
+            lambda r: r["fault_x_m"],
+            lambda r: r["fault_y_m"],
+            error_mm,
+            cmap=cmap_err,
+            norm=norm,
+        )
+        points = drawn if drawn is not None else points
         failed = sum(
             1
             for r in cr.rows
@@ -700,35 +740,18 @@ def plot_lock_angle_map(cr: CampaignResults, geo: _Geometry, path: Path) -> Path
             visited = (float(q[:, j].min()), float(q[:, j].max()))
             top.axvspan(*visited, color="0.85", zorder=0)
         rows = [r for r in _lock_rows(cr, j + 1) if r.get("fault_joint_angle_rad") is not None]
-        for red in dict.fromkeys(cr.redundancy(r) for r in rows):
-            if red not in redundancies:
-                redundancies.append(red)
-            sel = [r for r in rows if cr.redundancy(r) == red]
-            with_f = [r for r in sel if r.get("path_reachable_fraction") is not None]
-            marker = REDUNDANCY_MARKERS.get(red or "paper", "o")
-            if with_f:
-                points = ax.scatter(
-                    [r["fault_joint_angle_rad"] for r in with_f],
-                    [cr.fault_time(r) for r in with_f],
-                    c=[r["path_reachable_fraction"] for r in with_f],
-                    cmap="RdYlGn",
-                    norm=norm,
-                    marker=marker,
-                    s=60,
-                    edgecolors="black",
-                    linewidths=0.8,
-                    zorder=4,
-                )
-            rest = [r for r in sel if r not in with_f]
-            if rest:
-                ax.scatter(
-                    [r["fault_joint_angle_rad"] for r in rest],
-                    [cr.fault_time(r) for r in rest],
-                    marker="x",
-                    color="black",
-                    s=40,
-                    zorder=4,
-                )
+        drawn = _scatter_by_redundancy(
+            ax,
+            cr,
+            rows,
+            redundancies,
+            lambda r: r["fault_joint_angle_rad"],
+            cr.fault_time,
+            lambda r: r.get("path_reachable_fraction"),
+            cmap="RdYlGn",
+            norm=norm,
+        )
+        points = drawn if drawn is not None else points
         ax.set_xlim(lo, hi)
         ax.set_ylim(0.0, float(geo.t[-1]))
         ax.set_xlabel(f"lock angle θ{j + 1} [rad]")
