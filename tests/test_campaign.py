@@ -111,7 +111,7 @@ def test_same_file_and_seed_give_the_same_rows(pool_rows, tmp_path: Path) -> Non
     assert _comparable(again) == _comparable(rows)
 
 
-def test_an_interrupted_campaign_keeps_its_rows_and_resumes(tmp_path: Path) -> None:
+def test_an_interrupted_campaign_keeps_its_rows_and_resumes(pool_rows, tmp_path: Path) -> None:
     c = load_campaign(_files(tmp_path, TINY))
     out = tmp_path / "out"
     seen: list[int] = []
@@ -129,6 +129,10 @@ def test_an_interrupted_campaign_keeps_its_rows_and_resumes(tmp_path: Path) -> N
     assert report.skipped == 3 and report.done == 6
     rows = pq.read_table(out / "results.parquet").to_pylist()
     assert sorted(r["run_id"] for r in rows) == sorted(r.run_id for r in c.runs)
+    # The resumed table holds what one uninterrupted campaign gives, row for row.
+    _, whole = pool_rows
+    by_id = sorted(_comparable(rows), key=lambda r: r["run_id"])
+    assert by_id == sorted(_comparable(whole), key=lambda r: r["run_id"])
 
 
 def test_a_run_that_fails_is_a_row_and_the_campaign_goes_on(tmp_path: Path) -> None:
@@ -144,7 +148,8 @@ def test_a_run_that_fails_is_a_row_and_the_campaign_goes_on(tmp_path: Path) -> N
 
 
 def test_the_same_campaign_on_a_dask_local_cluster(pool_rows, tmp_path: Path) -> None:
-    distributed = pytest.importorskip("distributed")
+    import distributed  # in the test extra: a missing one fails here, it is not skipped
+
     tmp, rows = pool_rows
     c = load_campaign(tmp / "camp.toml")
     with distributed.LocalCluster(
@@ -157,7 +162,8 @@ def test_the_same_campaign_on_a_dask_local_cluster(pool_rows, tmp_path: Path) ->
 
 
 def test_an_unreachable_scheduler_is_a_clear_error_and_nothing_starts(tmp_path: Path) -> None:
-    pytest.importorskip("distributed")
+    import distributed  # noqa: F401  (the error below comes from it)
+
     c = load_campaign(_files(tmp_path, TINY))
     out = tmp_path / "out"
     with pytest.raises(
