@@ -4,16 +4,19 @@
 
 N runs of the nominal SCARA scenario (3 s simulated each, different seeds) are run
 
-* sequentially, in this process (:func:`ftcontrol.campaign.run_one` in a loop);
+* sequentially, in this process (:func:`ftcontrol.campaign.run_one` in a loop), and on a pool
+  of one worker process;
 * on the local process pool with W workers (:func:`ftcontrol.campaign.run_campaign`);
 * on a Dask ``LocalCluster`` of W single-threaded worker processes (``--scheduler``).
 
-Each parallel path runs a campaign of N and one of 2N runs; the difference over N is its time
-per run at steady state (the start-up of the pool, the connection to the scheduler and the
-table's compaction cancel), and the rest is its fixed cost. Parallel efficiency = (sequential
-time per run) / (parallel time per run) / W. The Dask overhead per run is its time per run
-minus the pool's, against the mean run time. This is a benchmark, not a test: nothing here
-asserts a time.
+Each pool and cluster path runs a campaign of N and one of 2N runs; the difference over N is
+its time per run at steady state (the start-up of the pool, the connection to the scheduler and
+the table's compaction cancel), and the rest is its fixed cost. Parallel efficiency = (time per
+run of the one-worker pool) / (time per run of W workers) / W: the same measurement on both
+sides (a run in this process measured up to 20 % slower than in a worker, which made the
+efficiency read above 100 %). The Dask overhead per run is its time per run minus the pool's,
+against the one-worker time per run. This is a benchmark, not a test: nothing here asserts a
+time.
 """
 
 from __future__ import annotations
@@ -61,6 +64,8 @@ def main() -> None:
             run_campaign(campaign, tmp / out, **kw)
             return time.perf_counter() - start
 
+        one_small = timed(small, "one_s", jobs=1)
+        one_big = timed(big, "one_b", jobs=1)
         pool_small = timed(small, "pool_s", jobs=w)
         pool_big = timed(big, "pool_b", jobs=w)
 
@@ -76,7 +81,7 @@ def main() -> None:
             with (
                 dask.config.set({"distributed.worker.profile.enabled": profiler}),
                 LocalCluster(
-                    n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None
+                    n_workers=w, threads_per_worker=1, processes=True, dashboard_address=":0"
                 ) as cluster,
             ):
                 addr = cluster.scheduler_address
@@ -87,25 +92,29 @@ def main() -> None:
                     timed(big, f"dask_b{profiler}", scheduler=addr),
                 )
 
-    per_run = seq / n
-    pool_run = (pool_big - pool_small) / n  # the slope: start-up cancels
+    per_run = (one_big - one_small) / n  # the slope: start-up cancels
+    pool_run = (pool_big - pool_small) / n
     print(f"scara_nominal runs (3 s simulated each), {w} workers on {os.cpu_count()} cores")
     print(
-        f"  sequential, {n} runs: {seq:.2f} s, {n / seq:.1f} runs/s, {1e3 * per_run:.1f} ms a run"
+        f"  in this process, {n} runs: {seq:.2f} s, {n / seq:.1f} runs/s, "
+        f"{1e3 * seq / n:.1f} ms a run"
     )
-    rows = [("local pool", pool_small, pool_run)]
+    rows = [("pool, 1 worker", one_small, per_run), (f"pool, {w} workers", pool_small, pool_run)]
     for profiler, (d_small, d_big) in dask_times.items():
         rows.append(
             (f"Dask, profiler {'on' if profiler else 'off'}", d_small, (d_big - d_small) / n)
         )
     for name, small_t, run in rows:
         fixed = small_t - n * run
+        efficiency = (
+            "" if run is per_run else f", parallel efficiency {100 * per_run / run / w:5.1f} %"
+        )
         print(
             f"  {name:18s} {n} runs {small_t:5.2f} s, {2 * n} runs {(small_t + n * run):5.2f} s:"
-            f" {1e3 * run:5.1f} ms a run ({1 / run:5.1f} runs/s), parallel efficiency "
-            f"{100 * per_run / run / w:5.1f} %, fixed cost {fixed:4.2f} s"
+            f" {1e3 * run:5.1f} ms a run ({1 / run:5.1f} runs/s){efficiency},"
+            f" fixed cost {fixed:4.2f} s"
         )
-        if name != "local pool":
+        if name.startswith("Dask"):
             print(
                 f"    overhead per run against the pool: {1e3 * (run - pool_run):+.1f} ms = "
                 f"{100 * (run - pool_run) / per_run:+.1f} % of a run"

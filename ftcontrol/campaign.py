@@ -405,14 +405,13 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
         row["fault_joint_angle_rad"] = angle
         row["fault_x_m"], row["fault_y_m"] = (float(v) for v in result.x[k])
         if fault["type"] == "lock" and result.n in (2, 3):
-            from ftcontrol.reach import reach_margin
+            from ftcontrol.reach import REACHABLE_MARGIN, reach_margins
 
             later = result.x_des[k:]
-            margins = np.array(
-                [reach_margin(result.link_lengths, fault["joint"], angle, x, y) for x, y in later]
-            )
-            tol = 0.005 if result.n == 3 else -0.005
-            row["path_reachable_fraction"] = float(np.mean(margins >= tol))
+            margins = reach_margins(
+                result.link_lengths, fault["joint"], angle, later[:, 0], later[:, 1]
+            )[0]
+            row["path_reachable_fraction"] = float(np.mean(margins >= REACHABLE_MARGIN[result.n]))
     else:
         row["fault_joint_angle_rad"] = row["fault_x_m"] = row["fault_y_m"] = None
     return row

@@ -159,7 +159,11 @@ def _summary(result: SimResult, metrics: dict) -> str:
     for dg in faults.get("diagnoses", []):
         name = result.joint_names[dg["joint"]]
         if dg["false_alarm"]:
-            lines.append(f"  FALSE ALARM on {name} at {dg['detected_at']:.3f} s: {dg['type']}")
+            when = dg.get("diagnosed_at")
+            lines.append(
+                f"  FALSE ALARM on {name}: detected at {dg['detected_at']:.3f} s, diagnosed "
+                f"{dg['type']}" + (f" at {when:.3f} s" if when is not None else " (not yet)")
+            )
             continue
         verdict = "right" if dg["correct"] else "WRONG"
         diag = dg["diagnosis_delay_s"]

@@ -88,22 +88,6 @@ class PlanarChainParams:
             self.frictionloss,
         )
 
-    def as_table(self) -> list[dict[str, float | str]]:
-        """One row a link, for printing and for the README parameter tables."""
-        return [
-            {
-                "joint": self.joint_names[i],
-                "l [m]": float(self.length[i]),
-                "lc [m]": float(self.com[i]),
-                "m [kg]": float(self.mass[i]),
-                "Izz [kg·m²]": float(self.izz[i]),
-                "armature [kg·m²]": float(self.armature[i]),
-                "damping [N·m·s/rad]": float(self.damping[i]),
-                "frictionloss [N·m]": float(self.frictionloss[i]),
-            }
-            for i in range(self.n)
-        ]
-
 
 def link_bodies(model: mujoco.MjModel) -> list[list[int]]:
     """Body ids of each link: for joint i, every body whose nearest jointed ancestor holds it.

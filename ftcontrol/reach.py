@@ -15,7 +15,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
+
+#: Least reach margin [m] at which a point counts as reachable with a joint locked, by number
+#: of joints: for a 3R arm 5 mm inside the reduced workspace (the default
+#: ``reconfiguration.reach_margin``, inside which the controller follows the path unclamped);
+#: a 2R arm with a locked joint is left with a circle of zero width, so within 5 mm of it.
+REACHABLE_MARGIN = {3: 0.005, 2: -0.005}
 
 
 @njit(cache=True)
@@ -43,3 +50,19 @@ def reach_margin(l, locked, theta, x, y):
     cx, cy, r_in, r_out = reduced_annulus(l, locked, theta)
     r = math.hypot(x - cx, y - cy)
     return min(r - r_in, r_out - r)
+
+
+def reach_margins(
+    l: np.ndarray, locked: int, thetas: np.ndarray, x: np.ndarray, y: np.ndarray
+) -> np.ndarray:
+    """:func:`reach_margin` [m] for many lock angles ``thetas`` [rad] and points (x, y) [m] at
+    once: shape (len(thetas), *x.shape)."""
+    l = np.asarray(l, dtype=float)
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    thetas = np.atleast_1d(np.asarray(thetas, dtype=float))
+    out = np.empty((len(thetas), *x.shape))
+    for k, th in enumerate(thetas):
+        cx, cy, r_in, r_out = reduced_annulus(l, locked, float(th))
+        r = np.hypot(x - cx, y - cy)
+        out[k] = np.minimum(r - r_in, r_out - r)
+    return out

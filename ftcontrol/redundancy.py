@@ -13,8 +13,8 @@ zero (the arm starts where the paper's does), chosen to maximise the **path surv
         arm reaches with joint j locked at q_j(t_l) (at least ``margin`` inside; ftcontrol.reach)
 
 minus penalties for leaving the joint ranges and for accelerations beyond 1.5 times the base
-trajectory's, by a seeded cross-entropy search. q̇, q̈ come from 5-point differences of the
-closed-form q on a 1 ms grid; the path is followed exactly (FK(q) = x_d).
+trajectory's, by a seeded cross-entropy search. q̇, q̈ come from second-order differences
+(``np.gradient``) of the closed-form q on a 1 ms grid; the path is followed exactly (FK(q) = x_d).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ftcontrol.reach import reduced_annulus
+from ftcontrol.reach import reach_margins
 from ftcontrol.trajectory import Trajectory, cartesian_reference
 
 #: Lock times of the survival objective: this many, evenly over the run.
@@ -60,9 +60,8 @@ def survival(l: np.ndarray, q: np.ndarray, x: np.ndarray, t: np.ndarray, margin:
     for k in idx:
         later = xs[k // step :]
         for j in range(3):
-            cx, cy, r_in, r_out = reduced_annulus(l, j, q[k, j])
-            r = np.hypot(later[:, 0] - cx, later[:, 1] - cy)
-            total += float(np.mean((r >= r_in + margin) & (r <= r_out - margin)))
+            m = reach_margins(l, j, q[k, j], later[:, 0], later[:, 1])[0]
+            total += float(np.mean(m >= margin))
     return total / (3 * len(idx))
 
 

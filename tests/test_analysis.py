@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,19 +13,14 @@ import pytest
 
 import ftcontrol
 from ftcontrol.campaign import load_campaign, run_campaign
-from ftcontrol.reach import reach_margin
+from ftcontrol.reach import REACHABLE_MARGIN, reach_margin
 from ftcontrol.writers.analysis import (
     ANALYSIS_FILES,
     path_reach_fraction,
     workspace_reach_fraction,
     write_analysis,
 )
-from tests.conftest import TINY_LOCKS, campaign_files
-
-SCENARIOS = Path(__file__).parents[1] / "scenarios"
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-LOCKS = TINY_LOCKS
+from tests.conftest import PNG_SIGNATURE, campaign_files, cli
 
 NO_FAULT = """
 [grid]
@@ -43,9 +37,9 @@ def _campaign(tmp: Path, body: str, name: str) -> Path:
 
 
 @pytest.fixture(scope="module")
-def locks(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def locks(tiny_locks: Path) -> Path:
     """A real 6-run campaign: each joint locks at 0.5 s, classic and fault-tolerant."""
-    return _campaign(tmp_path_factory.mktemp("locks"), LOCKS, "tiny_locks")
+    return tiny_locks / "out"
 
 
 def _table_rows(summary: str) -> list[list[str]]:
@@ -55,12 +49,7 @@ def _table_rows(summary: str) -> list[list[str]]:
 
 
 def _analyze(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "ftcontrol.cli", "analyze", *args],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    return cli("analyze", *args)
 
 
 def test_the_four_files_of_a_lock_campaign(locks: Path) -> None:
@@ -71,7 +60,7 @@ def test_the_four_files_of_a_lock_campaign(locks: Path) -> None:
         assert path.read_bytes()[:8] == PNG_SIGNATURE
         assert path.stat().st_size > 20_000  # a drawn figure, not an empty canvas
     summary = written[3].read_text()
-    assert "# Campaign tiny_locks" in summary
+    assert "# Campaign tiny" in summary
     assert "signature: `" in summary and "6 in the table" in summary
     rows = _table_rows(summary)
     # one row per (fault type, controller), no redundancy column: the axis is not used
@@ -140,6 +129,7 @@ def test_the_maps_are_the_reach_margins() -> None:
     arm = ftcontrol.load_arm("scara_3dof")
     l = np.asarray(arm.params.length, dtype=float)
     rng = np.random.default_rng(0)
+    tol = REACHABLE_MARGIN[3]  # the same definition as the campaign's path_reachable_fraction
     for joint in range(3):
         lo, hi = arm.model.jnt_range[joint]
         xs, ys, frac = workspace_reach_fraction(l, joint, (lo, hi), grid=21, angles=12)
@@ -150,12 +140,12 @@ def test_the_maps_are_the_reach_margins() -> None:
             if np.hypot(x, y) > l.sum():
                 assert np.isnan(frac[i, k])
                 continue
-            expect = np.mean([reach_margin(l, joint, th, x, y) >= 0.0 for th in thetas])
+            expect = np.mean([reach_margin(l, joint, th, x, y) >= tol for th in thetas])
             assert frac[i, k] == pytest.approx(expect)
         path = rng.uniform(-0.6, 0.6, (30, 2))
         got = path_reach_fraction(l, joint, thetas[:3], path)
         expect = [
-            np.mean([reach_margin(l, joint, th, x, y) >= 0 for x, y in path]) for th in thetas[:3]
+            np.mean([reach_margin(l, joint, th, x, y) >= tol for x, y in path]) for th in thetas[:3]
         ]
         np.testing.assert_allclose(got, expect)
 
@@ -163,7 +153,7 @@ def test_the_maps_are_the_reach_margins() -> None:
 def test_cli_analyze_prints_the_table_and_the_files(locks: Path, tmp_path: Path) -> None:
     res = _analyze(str(locks), "--out", str(tmp_path / "a"))
     assert res.returncode == 0, res.stderr
-    assert "tiny_locks: 6 runs, signature" in res.stdout
+    assert "tiny: 6 runs, signature" in res.stdout
     assert "| lock | classic | 3 | 0 |" in res.stdout
     for name in ANALYSIS_FILES:
         assert str(tmp_path / "a" / name) in res.stdout

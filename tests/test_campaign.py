@@ -11,8 +11,6 @@ import ftcontrol
 from ftcontrol.campaign import load_campaign, run_campaign
 from tests.conftest import TINY_LOCKS, campaign_files
 
-SCENARIOS = Path(__file__).parents[1] / "scenarios"
-
 
 def _files(tmp_path: Path, body: str, base_extra: str = "") -> Path:
     return campaign_files(tmp_path, body, base_extra=base_extra)
@@ -81,12 +79,8 @@ def test_more_runs_than_the_cap_with_confirmation(tmp_path: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def pool_rows(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dict]]:
-    tmp = tmp_path_factory.mktemp("pool")
-    c = load_campaign(_files(tmp, TINY))
-    report = run_campaign(c, tmp / "out", jobs=2)
-    assert report.done == 6 and report.failed == 0 and report.skipped == 0
-    return tmp, pq.read_table(tmp / "out" / "results.parquet").to_pylist()
+def pool_rows(tiny_locks: Path) -> tuple[Path, list[dict]]:
+    return tiny_locks, pq.read_table(tiny_locks / "out" / "results.parquet").to_pylist()
 
 
 def test_a_tiny_campaign_on_the_local_pool(pool_rows) -> None:
@@ -123,6 +117,7 @@ def test_an_interrupted_campaign_keeps_its_rows_and_resumes(pool_rows, tmp_path:
 
     with pytest.raises(KeyboardInterrupt):
         run_campaign(c, out, jobs=2, progress=stop_after_three)
+    assert seen == [1, 2, 3]  # one progress call a finished run
     kept = pq.read_table(out / "results.parquet").to_pylist()
     assert len(kept) == 3
     report = run_campaign(c, out, jobs=2)
@@ -153,7 +148,7 @@ def test_the_same_campaign_on_a_dask_local_cluster(pool_rows, tmp_path: Path) ->
     tmp, rows = pool_rows
     c = load_campaign(tmp / "camp.toml")
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
     ) as cluster:
         report = run_campaign(c, tmp_path / "dask", scheduler=cluster.scheduler_address)
     assert report.done == 6 and report.failed == 0
@@ -185,3 +180,31 @@ def test_another_campaigns_table_is_refused(pool_rows, tmp_path: Path) -> None:
     ):
         run_campaign(other, tmp / "out", jobs=1)
     assert len(pq.read_table(tmp / "out" / "results.parquet").to_pylist()) == 6
+
+
+CAMPAIGNS = sorted((Path(__file__).parents[1] / "campaigns").glob("*.toml"))
+
+
+def test_the_bundled_campaigns_are_found() -> None:
+    assert {p.stem for p in CAMPAIGNS} >= {"lock_sweep", "redundancy_price"}
+
+
+@pytest.mark.parametrize("path", CAMPAIGNS, ids=lambda p: p.stem)
+def test_every_bundled_campaign_expands_and_validates(path: Path) -> None:
+    c = load_campaign(path)
+    assert c.runs  # load_campaign validated every run's scenario and the cap
+
+
+def test_the_price_of_the_lock_tolerant_redundancy(tmp_path: Path) -> None:
+    """Before any fault the lock-tolerant trajectory saturates joint 1 longer and tracks worse
+    (README: 10.6 % against 6.1 %, 5.6 against 4.0 mm)."""
+    c = load_campaign(Path(__file__).parents[1] / "campaigns" / "redundancy_price.toml")
+    run_campaign(c, tmp_path / "out", jobs=1)
+    rows = {
+        r["in.redundancy"]: r
+        for r in pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
+    }
+    paper, tolerant = rows["paper"], rows["fault_tolerant"]
+    assert paper["status"] == tolerant["status"] == "ok"
+    assert tolerant["saturated_fraction.joint1"] > paper["saturated_fraction.joint1"]
+    assert tolerant["cartesian_rms_error_mm"] > paper["cartesian_rms_error_mm"]

@@ -3,20 +3,12 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
-from tests.conftest import DATA
-
-
-def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "ftcontrol.cli", *args], capture_output=True, text=True, check=False
-    )
+from tests.conftest import DATA, cli
 
 
 def test_verify_json_reports_every_check_passing_for_both_models() -> None:
-    res = _run("verify", "--json", "--states", "20")
+    res = cli("verify", "--json", "--states", "20")
     assert res.returncode == 0, res.stderr
     report = json.loads(res.stdout)
     assert report["passed"] is True
@@ -26,13 +18,13 @@ def test_verify_json_reports_every_check_passing_for_both_models() -> None:
 
 
 def test_verify_table_on_a_path_with_skipped_hand_checks() -> None:
-    res = _run("verify", "--model", str(DATA / "spatial_3dof.xml"), "--states", "10")
+    res = cli("verify", "--model", str(DATA / "spatial_3dof.xml"), "--states", "10")
     assert res.returncode == 0, res.stderr
     assert "skipped: joint j2 axis" in res.stdout and "all checks pass" in res.stdout
 
 
 def test_verify_unknown_model_exits_2_and_lists_models() -> None:
-    res = _run("verify", "--model", "nope")
+    res = cli("verify", "--model", "nope")
     assert res.returncode == 2
     assert "unknown model 'nope'" in res.stderr and "scara_3dof" in res.stderr
     assert res.stdout == ""

@@ -31,7 +31,7 @@ def nominal() -> ftcontrol.result.SimResult:
 def test_joint1_saturates_briefly_in_the_nominal_run(nominal) -> None:
     """The paper's Fig. 6: joint 1's drive reaches its limit for a short while, no other."""
     frac = nominal.saturated.mean(axis=0)
-    assert 0.0 < frac[0] < 0.15, frac
+    assert 0.0 < frac[0] < 0.15, frac  # measured 6.1 %; "briefly": under 15 % of the run
     assert frac[1] == 0.0 and frac[2] == 0.0
     assert np.max(np.abs(nominal.tau_applied[:, 0])) == pytest.approx(nominal.tau_limit[0])
     sat = nominal.events_of("saturation")
@@ -41,10 +41,10 @@ def test_joint1_saturates_briefly_in_the_nominal_run(nominal) -> None:
 def test_tracking_error_falls_as_the_estimates_adapt(nominal) -> None:
     ex = np.linalg.norm(nominal.x - nominal.x_des, axis=1)
     first, last = ex[nominal.t < 1.0], ex[nominal.t >= 2.0]
-    assert np.sqrt(np.mean(last**2)) < 0.2 * np.sqrt(np.mean(first**2))
+    assert np.sqrt(np.mean(last**2)) < 0.2 * np.sqrt(np.mean(first**2))  # measured 0.091
     # the estimates moved from the wrong guess (half the true masses)
     np.testing.assert_allclose(nominal.phi_hat[0], 0.5 * nominal.phi_true)
-    assert np.all(np.abs(nominal.phi_hat[-1] - nominal.phi_hat[0]) > 0.1)
+    assert np.all(np.abs(nominal.phi_hat[-1] - nominal.phi_hat[0]) > 0.1)  # kg; measured ≥ 0.41
 
 
 def test_lyapunov_function_does_not_increase_without_saturation() -> None:
@@ -128,7 +128,9 @@ def test_encoder_quantises_and_adds_seeded_noise(scara) -> None:
     r = simulate(parse_scenario(data))
     err = r.q_meas - r.q
     assert np.std(err) == pytest.approx(sigma, rel=0.05)
-    # the speed estimate is the filtered difference quotient: close to the true speed
+    # the speed estimate is the filtered difference quotient: close to the true speed. Its
+    # error is the noise's, √2 σ / 1 ms = 0.14 rad/s before the filter; measured 0.073 rad/s
+    # (0.0046 without noise)
     assert np.sqrt(np.mean((r.qd_est - r.qd) ** 2)) < 0.1
 
 
@@ -162,19 +164,19 @@ def test_the_kernel_law_is_the_analytic_inverse_dynamics(scara) -> None:
 
 
 @pytest.mark.parametrize(
-    ("kind", "extra"),
-    [
-        ("computed_torque", {"kp": 400.0, "kd": 40.0}),
-        ("computed_torque", {"kp": 400.0, "kd": 40.0, "mass_factor": 0.5}),
-        ("pd", {"kp": [3000.0, 1500.0, 200.0], "kd": [120.0, 60.0, 6.0]}),
+    ("kind", "extra", "rms_mm"),
+    [  # bounds: 1.5× the RMS error measured (0.62, 13.2 and 10.0 mm)
+        ("computed_torque", {"kp": 400.0, "kd": 40.0}, 1.0),
+        ("computed_torque", {"kp": 400.0, "kd": 40.0, "mass_factor": 0.5}, 20.0),
+        ("pd", {"kp": [3000.0, 1500.0, 200.0], "kd": [120.0, 60.0, 6.0]}, 15.0),
     ],
 )
-def test_baselines_behind_the_same_interface(kind: str, extra: dict) -> None:
+def test_baselines_behind_the_same_interface(kind: str, extra: dict, rms_mm: float) -> None:
     data = _nominal_data()
     data["controller"] = {"kind": kind, **extra}
     m = compute_metrics(simulate(parse_scenario(data)))
     assert m["run"]["controller"] == kind
-    assert m["tracking"]["cartesian_rms_error_mm"] < 25.0  # every baseline still tracks
+    assert m["tracking"]["cartesian_rms_error_mm"] < rms_mm
 
 
 def test_computed_torque_with_the_true_model_beats_a_wrong_one() -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftcontrol import cli
+from ftcontrol import cli as ftcli
 from ftcontrol.metrics import compute_metrics
 from ftcontrol.result import TIME_SERIES_FIELDS, Event, SimResult, synthetic_result
 from ftcontrol.writers.compare import (
@@ -22,10 +22,10 @@ from ftcontrol.writers.compare import (
     comparison_table,
     write_comparison,
 )
+from tests.conftest import PNG_SIGNATURE, cli, with_lock
 
 ROOT = Path(__file__).parents[1]
 SCENARIO = ROOT / "scenarios" / "planar_2dof_nominal.toml"
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FAULT_T = 0.4
 
 
@@ -33,37 +33,17 @@ def faulty_result(n: int = 3) -> SimResult:
     """The synthetic result with joint 2 (0-based 1) locking at ``FAULT_T``, detected,
     diagnosed and reconfigured: q_ref differs from q_des from the reconfiguration on, and the
     arm drifts off the path after the fault."""
-    r = synthetic_result(n=n)
-    t_rec = FAULT_T + 0.015
-    after = r.t >= t_rec
-    q_ref = r.q_des.copy()
-    q_ref[after, 1] = q_ref[np.argmax(after), 1]
-    q_ref[after, 0] += 0.15
+    r = with_lock(synthetic_result(n=n), 1, FAULT_T)
     x = r.x.copy()
     x[r.t >= FAULT_T] += 0.05 * (r.t[r.t >= FAULT_T, None] - FAULT_T)
-    events = [
-        *r.events,
-        Event(FAULT_T, "fault", "joint2 locked", joint=1),
-        Event(FAULT_T + 0.005, "detection", "joint2: residual beyond threshold", joint=1),
-        Event(t_rec, "diagnosis", "joint2: lock", joint=1),
-        Event(t_rec, "reconfiguration", "references recomputed around joint2", joint=1),
-        Event(0.7, "detection", "joint1: residual beyond threshold (false alarm)", joint=0),
-    ]
+    alarm = Event(0.7, "detection", "joint1: residual beyond threshold (false alarm)", joint=0)
     return dataclasses.replace(
         r,
         scenario={**r.scenario, "name": "synthetic_fault", "reconfiguration": {"enabled": True}},
-        q_ref=q_ref,
         x=x,
-        events=sorted(events, key=lambda e: e.t),
-        faults=[{"joint": 1, "type": "lock", "time": FAULT_T, "value": 0.0}],
+        events=sorted([*r.events, alarm], key=lambda e: e.t),
         diagnoses=[
-            {
-                "joint": 1,
-                "detected_at": FAULT_T + 0.005,
-                "diagnosed_at": t_rec,
-                "type": "lock",
-                "parameter": float(q_ref[-1, 1]),
-            },
+            *r.diagnoses,
             {  # a false alarm: no fault on joint 1 (0-based 0)
                 "joint": 0,
                 "detected_at": 0.7,
@@ -220,12 +200,6 @@ def test_no_pyplot(tmp_path: Path) -> None:
 # --- ftcontrol compare --------------------------------------------------------------------------
 
 
-def _ftcontrol(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "ftcontrol.cli", *args], capture_output=True, text=True, check=False
-    )
-
-
 def _scenario(tmp: Path, name: str, extra: str) -> Path:
     text = SCENARIO.read_text()
     assert "duration = 3.0" in text and 'name = "planar_2dof_nominal"' in text
@@ -252,7 +226,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     }
     out = {}
     for key, scenario in scenarios.items():
-        res = _ftcontrol("run", str(scenario), "--out", str(tmp / key), "--no-rerun")
+        res = cli("run", str(scenario), "--out", str(tmp / key), "--no-rerun")
         assert res.returncode == 0, res.stderr
         assert (tmp / key / "result.npz").is_file()
         out[key] = tmp / key
@@ -261,7 +235,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 def test_cli_compare_two_real_runs(runs: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "cmp"
-    res = _ftcontrol("compare", str(runs["ft"]), str(runs["classic"]), "--out", str(out))
+    res = cli("compare", str(runs["ft"]), str(runs["classic"]), "--out", str(out))
     assert res.returncode == 0, res.stderr
     _assert_outputs([out / name for name in COMPARE_FILES], out)
     assert "| metric | ft | classic |" in res.stdout  # labels: the directory names
@@ -279,10 +253,10 @@ def test_cli_compare_labels_and_overwrite(runs: dict[str, Path], tmp_path: Path)
     (out / "comparison.md").write_text("old")
     (out / "notes.txt").write_text("mine")
     args = ["compare", str(runs["ft"]), str(runs["classic"]), "--out", str(out)]
-    res = _ftcontrol(*args, "--labels", "fault-tolerant, classic")
+    res = cli(*args, "--labels", "fault-tolerant, classic")
     assert res.returncode == 2 and "is not empty" in res.stderr and "--overwrite" in res.stderr
     assert (out / "comparison.md").read_text() == "old"
-    res = _ftcontrol(*args, "--labels", "fault-tolerant, classic", "--overwrite")
+    res = cli(*args, "--labels", "fault-tolerant, classic", "--overwrite")
     assert res.returncode == 0, res.stderr
     assert "| metric | fault-tolerant | classic |" in (out / "comparison.md").read_text()
     assert (out / "notes.txt").read_text() == "mine"  # not one of the outputs: kept
@@ -291,7 +265,7 @@ def test_cli_compare_labels_and_overwrite(runs: dict[str, Path], tmp_path: Path)
 def test_cli_compare_bad_input_exits_2(
     runs: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    # In process (cli.main, as the console script calls it): many cases, no interpreter start-up.
+    # In process (ftcli.main, as the console script calls it): many cases, no interpreter start-up.
     ft, classic = str(runs["ft"]), str(runs["classic"])
     out = tmp_path / "cmp"
     empty = tmp_path / "empty_run"
@@ -309,15 +283,28 @@ def test_cli_compare_bad_input_exits_2(
         ((ft, ft), ["distinct"]),
     ]
     for args, words in cases:
-        assert cli.main(["compare", *args, "--out", str(out)]) == 2, args
+        assert ftcli.main(["compare", *args, "--out", str(out)]) == 2, args
         err = capsys.readouterr().err
         assert err.startswith("ftcontrol compare: error: "), err
         for w in words:
             assert w in err, (args, w, err)
         assert not out.exists(), args
     with pytest.raises(SystemExit) as exc:  # argparse: at least one RUN_DIR
-        cli.main(["compare", "--out", str(out)])
+        ftcli.main(["compare", "--out", str(out)])
     assert exc.value.code == 2 and "RUN_DIR" in capsys.readouterr().err
-    assert cli.main(["compare", ft, classic, "--out", ft, "--overwrite"]) == 2
+    assert ftcli.main(["compare", ft, classic, "--out", ft, "--overwrite"]) == 2
     assert "is one of the runs compared" in capsys.readouterr().err
     assert (runs["ft"] / "result.npz").is_file()  # not deleted by --overwrite
+
+
+def test_the_run_summary_names_detection_and_diagnosis_times() -> None:
+    """``ftcontrol run``'s printed summary gives both instants, as the comparison table does."""
+    from ftcontrol.cli import _summary
+
+    r = faulty_result()
+    text = _summary(r, compute_metrics(r))
+    assert (
+        "fault on joint2 at 0.400 s: detected after 5 ms, diagnosed lock (right) after 15 ms"
+        in text
+    )
+    assert "FALSE ALARM on joint1: detected at 0.700 s, diagnosed unknown at 0.710 s" in text

@@ -75,6 +75,7 @@ def test_mdot_minus_2vm_is_skew_symmetric(arm, dyn) -> None:
     hand, _, mj = dyn
     for q, qd, *_ in _states(arm)[:30]:
         m_dot = _fd(lambda h, q=q, qd=qd: mj.mass_matrix(q + h * qd))
+        np.testing.assert_allclose(hand.mass_matrix_dot(q, qd), m_dot, atol=1e-10)
         n_mat = m_dot - 2.0 * hand.coriolis_matrix(q, qd)
         np.testing.assert_allclose(n_mat + n_mat.T, 0.0, atol=1e-10)
         x = np.random.default_rng(0).normal(size=arm.n)

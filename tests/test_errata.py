@@ -48,50 +48,70 @@ def _worst_rel(pairs) -> float:
     return max(float(np.max(np.abs(a - b)) / np.max(np.abs(b))) for a, b in pairs)
 
 
+def _y13(p, q, qd, Q, Qd, *, sign_q2=-1.0, two_c=2.0, two_d=2.0, a3_qd3=True) -> float:
+    """Y13 (link 3's column, row 1) term by term as eq. 43/117 print it; the keywords are the
+    printed defects (eq. 117: sign_q2=+1, two_c=two_d=1, a3_qd3=False; eq. 43: a3_qd3=False)
+    and their defaults the corrected form."""
+    t = _terms(p, q)
+    a3, lc3 = p.izz_per_mass[2], p.com[2]
+    l1, l2 = p.length[:2]
+    bd, cd = t["yb"] + t["yd"], t["yc"] + t["yd"]
+    return (
+        -(bd * qd[1] + cd * qd[2]) * Q[0]
+        - bd * (qd[0] + qd[1]) * Q[1]
+        + sign_q2 * cd * qd[2] * Q[1]
+        - cd * (qd[0] + qd[1] + qd[2]) * Q[2]
+        + (a3 + l1**2 + l2**2 + lc3**2 + 2 * t["yB"] + two_c * t["yC"] + two_d * t["yD"]) * Qd[0]
+        + (a3 + l2**2 + lc3**2 + t["yB"] + 2 * t["yC"] + t["yD"]) * Qd[1]
+        + ((a3 if a3_qd3 else 0.0) + lc3**2 + t["yC"] + t["yD"]) * Qd[2]
+    )
+
+
+def _y23(p, q, qd, Q, Qd, *, qd3_length: float) -> float:
+    """Y23 (link 3's column, row 2) term by term as eq. 120 prints it, with the length whose
+    square stands in the Q̇3 term given (printed: l2; correct: lc3)."""
+    t = _terms(p, q)
+    a3, lc3, l2 = p.izz_per_mass[2], p.com[2], p.length[1]
+    return (
+        ((t["yb"] + t["yd"]) * qd[0] - t["yc"] * qd[2]) * Q[0]
+        - t["yc"] * qd[2] * Q[1]
+        - t["yc"] * (qd[0] + qd[1] + qd[2]) * Q[2]
+        + (a3 + l2**2 + lc3**2 + t["yB"] + 2 * t["yC"] + t["yD"]) * Qd[0]
+        + (a3 + l2**2 + lc3**2 + 2 * t["yC"]) * Qd[1]
+        + (a3 + qd3_length**2 + t["yC"]) * Qd[2]
+    )
+
+
+def _against_pinocchio(setup, row: int, form) -> float:
+    """Worst relative error of ``form(p, q, qd, Q, Qd)`` against Pinocchio's Y[row, 2]."""
+    p, _, ref, states = setup
+    return _worst_rel(
+        (np.array(form(p, *s)), np.array(ref.mass_regressor(*s)[row, 2])) for s in states
+    )
+
+
 def test_eq43_y13_needs_i3zz_over_m3_in_the_qdot3_term(setup) -> None:
     """Printed: (l_c3² + y_C + y_D) Q̇3. Correct: (I_3zz/m_3 + l_c3² + y_C + y_D) Q̇3."""
-    p, hand, ref, states = setup
-    printed, correct = [], []
-    for q, qd, Q, Qd in states:
-        y_ref = ref.mass_regressor(q, qd, Q, Qd)[0, 2]
-        y_hand = hand.regressor(q, qd, Q, Qd)[0, 2]
-        correct.append((np.array(y_hand), np.array(y_ref)))
-        printed.append((np.array(y_hand - p.izz_per_mass[2] * Qd[2]), np.array(y_ref)))
-    assert _worst_rel(correct) < 1e-12
-    assert _worst_rel(printed) > 1e-3
+    assert _against_pinocchio(setup, 0, _y13) < 1e-12  # the corrected form (measured 1e-14)
+    assert _against_pinocchio(setup, 0, lambda *a: _y13(*a, a3_qd3=False)) > 1e-3
 
 
 def test_eq117_sign_and_factors(setup) -> None:
     """Eq. 117 as printed: +(y_c + y_d) θ̇3 Q2, a single factor 2 on l1 l2 cos θ2 only, and no
-    I_3zz/m_3 in the Q̇3 term; eq. 43 has all three right."""
-    p, _, ref, states = setup
-    a3, lc3 = p.izz_per_mass[2], p.com[2]
-    l1, l2 = p.length[:2]
-    pairs = []
-    for q, qd, Q, Qd in states:
-        t = _terms(p, q)
-        printed = (
-            -((t["yb"] + t["yd"]) * qd[1] + (t["yc"] + t["yd"]) * qd[2]) * Q[0]
-            - (t["yb"] + t["yd"]) * (qd[0] + qd[1]) * Q[1]
-            + (t["yc"] + t["yd"]) * qd[2] * Q[1]
-            - (t["yc"] + t["yd"]) * (qd[0] + qd[1] + qd[2]) * Q[2]
-            + (a3 + l1**2 + l2**2 + lc3**2 + 2 * t["yB"] + t["yC"] + t["yD"]) * Qd[0]
-            + (a3 + l2**2 + lc3**2 + t["yB"] + 2 * t["yC"] + t["yD"]) * Qd[1]
-            + (lc3**2 + t["yC"] + t["yD"]) * Qd[2]
-        )
-        pairs.append((np.array(printed), np.array(ref.mass_regressor(q, qd, Q, Qd)[0, 2])))
-    assert _worst_rel(pairs) > 1e-2
+    I_3zz/m_3 in the Q̇3 term; eq. 43 has the first two right. Each defect alone is an error,
+    and with all three corrected the form agrees with Pinocchio to round-off."""
+    printed = {"sign_q2": 1.0, "two_c": 1.0, "two_d": 1.0, "a3_qd3": False}
+    assert _against_pinocchio(setup, 0, lambda *a: _y13(*a, **printed)) > 1e-2
+    for key, value in printed.items():
+        assert _against_pinocchio(setup, 0, lambda *a, k=key, v=value: _y13(*a, **{k: v})) > 1e-3
+    assert _against_pinocchio(setup, 0, _y13) < 1e-12
 
 
 def test_eq120_y23_qdot3_term_has_lc3_squared_not_l2_squared(setup) -> None:
     """Printed: (I_3zz/m_3 + l_2² + l_2 l_c3 cos θ3) Q̇3. Correct: l_c3² (eq. 46 has it)."""
-    p, hand, ref, states = setup
-    pairs = []
-    for q, qd, Q, Qd in states:
-        y = hand.regressor(q, qd, Q, Qd)[1, 2]
-        printed = y + (p.length[1] ** 2 - p.com[2] ** 2) * Qd[2]
-        pairs.append((np.array(printed), np.array(ref.mass_regressor(q, qd, Q, Qd)[1, 2])))
-    assert _worst_rel(pairs) > 1e-2
+    p = setup[0]
+    assert _against_pinocchio(setup, 1, lambda *a: _y23(*a, qd3_length=p.com[2])) < 1e-12
+    assert _against_pinocchio(setup, 1, lambda *a: _y23(*a, qd3_length=p.length[1])) > 1e-2
 
 
 def test_eq69_recipe_must_remove_the_whole_inertia_of_the_other_links(scara) -> None:
@@ -168,14 +188,22 @@ def test_eq62_denominator_is_x2_plus_y2() -> None:
         locked_joint2_ik(*L, THETA2, 1.0, x + h * xd, y + h * yd, xd, yd, 0.0, 0.0, o)
         return np.array(o[0])
 
-    fd = float(_fd(theta1, 1e-4))
-    assert out[2] == pytest.approx(fd, rel=1e-9)
+    def v_along(h: float) -> np.ndarray:  # v of eq. 58 at the IK's own θ3 (FK-checked below)
+        o = np.empty(7)
+        locked_joint2_ik(*L, THETA2, 1.0, x + h * xd, y + h * yd, xd, yd, 0.0, 0.0, o)
+        return np.array(_v(o[1] + gamma, lv, L[2]))
+
     from ftcontrol.locked_ik import virtual_link
 
     lv, _, gamma = virtual_link(L[0], L[1], THETA2)
-    v = _v(out[1] + gamma, lv, L[2])
-    vd = out[2] - (x * yd - xd * y) / (x * x + y * y)  # = −v̇/(1+v²)
-    printed = (x * yd - xd * y) / (x * x + y * y + v * v) + vd
+    fd = float(_fd(theta1, 1e-4))
+    assert out[2] == pytest.approx(fd, rel=1e-9)
+    # eq. 62 term by term, v̇ by finite differences: only the first denominator differs
+    v, vd = float(v_along(0.0)), float(_fd(v_along, 1e-4))
+    cross, r2 = x * yd - xd * y, x * x + y * y
+    printed = cross / (r2 + v * v) - vd / (1.0 + v * v)
+    corrected = cross / r2 - vd / (1.0 + v * v)
+    assert corrected == pytest.approx(fd, rel=1e-9)
     assert abs(printed - fd) > 1e-3 * abs(fd)
 
 

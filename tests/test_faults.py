@@ -110,7 +110,7 @@ def test_estimated_fault_parameters() -> None:
     r = _run({"joint": 2, "type": "encoder_bias", "time": 0.5, "bias": 0.01})
     assert r.diagnoses[0]["parameter"] == pytest.approx(0.01, abs=2e-5)  # the step, ± counts
     r = _run({"joint": 3, "type": "stuck", "time": 1.0, "torque": -4.0})
-    assert r.diagnoses[0]["parameter"] == pytest.approx(-4.0, rel=0.1)
+    assert r.diagnoses[0]["parameter"] == pytest.approx(-4.0, rel=0.05)  # measured 1.8 % off
     r = _run({"joint": 2, "type": "lock", "time": 0.5}, reconfigure_=True)
     t_f = round(0.5 / 0.001)
     assert r.diagnoses[0]["parameter"] == pytest.approx(r.q[t_f, 1], abs=1e-4)  # locked angle
@@ -169,7 +169,8 @@ def test_the_switch_is_bumpless(lock2) -> None:
     blend then moves the references smoothly onto the path (no step after the switch)."""
     ft = lock2[1]
     k = int(np.searchsorted(ft.t, ft.events_of("reconfiguration")[0].t)) + 1
-    np.testing.assert_allclose(ft.q_ref[k, [0, 2]], ft.q_meas[k - 1, [0, 2]], atol=0.01)
+    # one tick apart: at most one millisecond of motion (2.8e-3 rad nominal; measured 2.9e-3)
+    np.testing.assert_allclose(ft.q_ref[k, [0, 2]], ft.q_meas[k - 1, [0, 2]], atol=5e-3)
     step = np.abs(np.diff(ft.q_ref[k : k + 80], axis=0))
     assert np.max(step[:, [0, 2]]) < 0.006  # rad per ms, against 2.8e-3 of nominal motion
 
@@ -182,8 +183,9 @@ def test_locks_of_joints_1_and_3_through_the_jacobian(joint: int) -> None:
     ft_r = simulate(load_scenario(SCENARIOS / f"scara_lock{joint}_ft.toml"))
     ft = compute_metrics(ft_r)
     assert "Jacobian" in ft_r.events_of("reconfiguration")[0].message
+    # the goal: at most a tenth of the classic controller's error (measured 23× and 64×)
     assert (
-        ft["faults"]["after"]["cartesian_rms_error_mm"] * 5
+        ft["faults"]["after"]["cartesian_rms_error_mm"] * 10
         < (classic["faults"]["after"]["cartesian_rms_error_mm"])
     )
     assert np.all(np.isfinite(ft_r.q_ref)) and np.all(np.isfinite(ft_r.tau_cmd))
@@ -197,6 +199,7 @@ def test_jacobian_method_also_handles_joint_2() -> None:
     )
     m = compute_metrics(r)["faults"]
     assert "Jacobian" in r.events_of("reconfiguration")[0].message
+    # measured 1.52 mm: the CLIK references lag the path (the closed form gives 0.75 mm)
     assert m["steady"]["cartesian_rms_error_mm"] < 2.0
 
 
@@ -205,7 +208,7 @@ def test_unreachable_path_is_followed_at_the_nearest_point_and_reported() -> Non
     fault is beyond it. No NaN, events and metrics say so."""
     r = simulate(load_scenario(SCENARIOS / "scara_lock1_ft.toml"))
     m = compute_metrics(r)["faults"]
-    assert 0.05 < m["unreachable_fraction"] < 0.5
+    assert 0.15 < m["unreachable_fraction"] < 0.22  # measured 0.181
     assert r.events_of("unreachable")
     assert np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.q_ref))
 

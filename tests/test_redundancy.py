@@ -40,18 +40,23 @@ def test_the_path_is_the_same_and_more_of_it_survives_a_lock(scara, resolved) ->
     np.testing.assert_allclose(q[0], qb[0], atol=1e-12)  # it starts where the paper's does
     # at rest, up to the one-sided difference at the grid's edge (measured 7e-5 rad/s)
     np.testing.assert_allclose(qd[0], 0.0, atol=1e-3)
+    # the search penalises accelerations beyond 1.5× the base's (a soft bound: 1 % slack);
+    # measured 1.09×
     assert np.max(np.abs(qdd)) <= 1.5 * np.max(np.abs(base.evaluate(t)[2])) * 1.01
 
 
 def test_its_rates_are_the_derivatives_of_its_angles(resolved) -> None:
     _, lt = resolved
+    # q̇, q̈ are second-order differences of q on the 1 ms grid, and evaluate() interpolates
+    # the table linearly: both agree with a difference of the interpolated q to O(dt²).
+    # Measured 2.1e-5 rad/s and 2.6e-4 rad/s² (|q̇| ≤ 4 rad/s, |q̈| ≤ 14 rad/s²); 5× margin.
     for t in (0.4, 1.3, 2.2):
         _, qd, qdd = (a[0] for a in lt.evaluate(np.array([t])))
         np.testing.assert_allclose(
-            qd, _fd(lambda h, t=t: lt.evaluate(np.array([t + h]))[0][0], 1e-3), atol=1e-3
+            qd, _fd(lambda h, t=t: lt.evaluate(np.array([t + h]))[0][0], 1e-3), atol=1e-4
         )
         np.testing.assert_allclose(
-            qdd, _fd(lambda h, t=t: lt.evaluate(np.array([t + h]))[1][0], 1e-3), atol=2e-2
+            qdd, _fd(lambda h, t=t: lt.evaluate(np.array([t + h]))[1][0], 1e-3), atol=1.5e-3
         )
 
 

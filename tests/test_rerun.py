@@ -14,7 +14,7 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from ftcontrol.result import Event, SimResult, synthetic_result
+from ftcontrol.result import SimResult, synthetic_result
 from ftcontrol.writers.rerun_writer import (
     APPLICATION_ID,
     EVENT_LEVELS,
@@ -24,6 +24,7 @@ from ftcontrol.writers.rerun_writer import (
     recording_id,
     write_recording,
 )
+from tests.conftest import with_lock
 
 RERUN_CLI = Path(sys.executable).parent / "rerun"
 FAULT_T = 0.4
@@ -33,18 +34,7 @@ FAULT_JOINT = 2
 def faulty_result() -> SimResult:
     """The synthetic result with joint 2 (0-based) locking at ``FAULT_T``: detected, diagnosed,
     and the reference recomputed (q_ref differs from q_des from the reconfiguration on)."""
-    r = synthetic_result()
-    events = [
-        Event(FAULT_T, "fault", "joint3 locked", joint=FAULT_JOINT),
-        Event(FAULT_T + 0.005, "detection", "joint3: residual beyond threshold", joint=FAULT_JOINT),
-        Event(FAULT_T + 0.015, "diagnosis", "joint3: lock", joint=FAULT_JOINT),
-        Event(FAULT_T + 0.015, "reconfiguration", "references recomputed", joint=FAULT_JOINT),
-    ]
-    q_ref = r.q_des.copy()
-    after = r.t >= FAULT_T + 0.015
-    q_ref[after, FAULT_JOINT] = q_ref[np.argmax(after), FAULT_JOINT]
-    q_ref[after, 0] += 0.1
-    return replace(r, events=sorted([*r.events, *events], key=lambda e: e.t), q_ref=q_ref, seed=7)
+    return replace(with_lock(synthetic_result(), FAULT_JOINT, FAULT_T, ref_shift=0.1), seed=7)
 
 
 def old_result() -> SimResult:

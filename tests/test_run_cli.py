@@ -4,26 +4,20 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 
 from ftcontrol.result import SimResult
+from tests.conftest import cli
 
 ROOT = Path(__file__).parents[1]
 SCENARIO = ROOT / "scenarios" / "planar_2dof_nominal.toml"
 
 
 def _run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "ftcontrol.cli", "run", *args],
-        capture_output=True,
-        text=True,
-        check=False,
-        cwd=cwd,
-    )
+    return cli("run", *args, cwd=cwd)
 
 
 def test_run_writes_every_output(tmp_path: Path) -> None:
@@ -45,7 +39,7 @@ def test_run_writes_every_output(tmp_path: Path) -> None:
         assert (out / name).is_file(), name
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["run"]["complete"] is True and metrics["run"]["steps"] == 3000
-    assert metrics["tracking"]["cartesian_rms_error_mm"] < 5.0
+    assert metrics["tracking"]["cartesian_rms_error_mm"] < 1.5  # measured 0.75 mm
     result = SimResult.load(out / "result.npz")
     assert len(result.t) == 3000
     # the recording reads back, with one row per step in a joint angle series

@@ -17,8 +17,8 @@ from ftcontrol.writers.timeseries import (
     timeseries_columns,
     write_timeseries_csv,
 )
+from tests.conftest import PNG_SIGNATURE, with_lock
 
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FIGURES = ["joints.png", "cartesian.png", "torques.png", "parameters.png", "residuals.png"]
 TIME_SERIES = TIME_SERIES_FIELDS  # every one of them is a CSV column
 
@@ -37,35 +37,9 @@ def _faulty(result: SimResult) -> SimResult:
     )
 
 
-def _diagnosed(result: SimResult, t_fault: float = 0.3) -> SimResult:
-    """``result`` with joint 2 (0-based 1) locking at ``t_fault``: detected, diagnosed and the
-    reference recomputed (q_ref held at the locked angle for that joint from then on)."""
-    k = int(np.searchsorted(result.t, t_fault + 0.02))
-    q_ref = result.q_des.copy()
-    q_ref[k:, 1] = q_ref[k, 1]
-    q_ref[k:, 0] += 0.2
-    events = [
-        *result.events,
-        Event(t_fault, "fault", "joint2 locked", joint=1),
-        Event(t_fault + 0.005, "detection", "joint2: residual beyond threshold", joint=1),
-        Event(t_fault + 0.015, "diagnosis", "joint2: lock", joint=1),
-        Event(t_fault + 0.015, "reconfiguration", "references recomputed", joint=1),
-    ]
-    return dataclasses.replace(
-        result,
-        q_ref=q_ref,
-        events=sorted(events, key=lambda e: e.t),
-        faults=[{"joint": 1, "type": "lock", "time": t_fault, "value": 0.0}],
-        diagnoses=[
-            {
-                "joint": 1,
-                "detected_at": t_fault + 0.005,
-                "diagnosed_at": t_fault + 0.015,
-                "type": "lock",
-                "parameter": float(q_ref[k, 1]),
-            }
-        ],
-    )
+def _diagnosed(result: SimResult) -> SimResult:
+    """``result`` with joint 2 (0-based 1) locking at 0.3 s (:func:`tests.conftest.with_lock`)."""
+    return with_lock(result, 1, 0.3, ref_shift=0.2)
 
 
 def _first_rows(result: SimResult, rows: int) -> SimResult:
@@ -98,8 +72,7 @@ def test_write_figures_renders_an_incomplete_run_with_a_fault(tmp_path: Path, n:
 
 def test_write_figures_on_a_run_that_stopped_after_one_row(tmp_path: Path) -> None:
     r = synthetic_result()
-    for p in write_figures(_first_rows(_faulty(r), 1), tmp_path):
-        assert p.read_bytes()[:8] == PNG_SIGNATURE
+    _assert_pngs(write_figures(_first_rows(_faulty(r), 1), tmp_path), tmp_path)
 
 
 @pytest.mark.parametrize("n", [3, 2])

@@ -178,29 +178,47 @@ W_ROWS = D_HREF + H_ROWS  # first of the scratch rows: Y, then M, then Vm (n row
 ) = range(9)
 
 
+# -- log layout ------------------------------------------------------------------------------
+# Row k: column 0 the time, then one block of n columns per name below (block b of joint j at
+# column 1 + b·n + j; φ̂ has n entries, one mass per link), then one column "reachable".
+LOG_BLOCKS = (
+    "q",
+    "qd",
+    "q_meas",
+    "qd_est",
+    "tau_cmd",
+    "tau_applied",
+    "saturated",
+    "phi_hat",
+    "residual",
+    "q_ref",
+)
+(
+    L_Q,
+    L_QD,
+    L_QMEAS,
+    L_QDEST,
+    L_TAU_CMD,
+    L_TAU_APPLIED,
+    L_SAT,
+    L_PHI,
+    L_RESIDUAL,
+    L_QREF,
+    L_REACHABLE,  # not a block: the single column after them
+) = range(len(LOG_BLOCKS) + 1)
+
+
 def log_width(n: int) -> int:
     """Columns of the log (see :func:`log_columns`)."""
-    return 1 + 10 * n + 1
+    return 1 + L_REACHABLE * n + 1
 
 
 def log_columns(n: int) -> dict[str, slice]:
-    """Column slice of each logged quantity (the inverse of the layout written below)."""
-    names = (
-        "q",
-        "qd",
-        "q_meas",
-        "qd_est",
-        "tau_cmd",
-        "tau_applied",
-        "saturated",
-        "phi_hat",
-        "residual",
-        "q_ref",
-    )
+    """Column slice of each logged quantity (the layout :func:`physics_step` writes)."""
     cols: dict[str, slice] = {"t": slice(0, 1)}
-    for i, name in enumerate(names):
-        cols[name] = slice(1 + i * n, 1 + (i + 1) * n)
-    cols["reachable"] = slice(1 + 10 * n, 2 + 10 * n)
+    for b, name in enumerate(LOG_BLOCKS):
+        cols[name] = slice(1 + b * n, 1 + (b + 1) * n)
+    cols["reachable"] = slice(1 + L_REACHABLE * n, 2 + L_REACHABLE * n)
     return cols
 
 
@@ -557,20 +575,22 @@ def physics_step(sd, qvel, act_force, ctrl, W, I, ref, log):
     """
     n = I[I_N]
     k = I[I_STEP]
-    base_sat = 1 + 6 * n
+    c_sat = 1 + L_SAT * n
+    c_reach = 1 + L_REACHABLE * n
     reachable = 1.0
     # the drive's output of the previous step, now known
     if k > 0:
         for j in range(n):
             f = act_force[I[_ib(I, IB_ACT, j)]]
-            log[k - 1, 1 + 5 * n + j] = f * W[P_GEAR, j]
+            log[k - 1, 1 + L_TAU_APPLIED * n + j] = f * W[P_GEAR, j]
             if abs(f) >= W[P_TPEAK, j] * (1.0 - 1e-9):
-                log[k - 1, base_sat + j] = 1.0
+                log[k - 1, c_sat + j] = 1.0
     row = ref[k]
     if k % I[I_DECIM] == 0:
         tick = k // I[I_DECIM]
         qm, qprev, v = W[S_QM], W[S_QPREV], W[S_V]
         same = W[X_SAME]
+        watch = I[I_FDI] == 1 and I[I_SUSPENDED] == 0
         for j in range(n):
             # the sensor: truth, then the plant's encoder faults, noise, counts
             x = sd[I[_ib(I, IB_ADR, j)]] + W[PF_BIAS, j]
@@ -586,7 +606,6 @@ def physics_step(sd, qvel, act_force, ctrl, W, I, ref, log):
             # the controller's side: a reading that jumped further than motion explains is an
             # encoder bias, diagnosed at once (the speed estimate is still last tick's)
             same[j] = 1.0 if x == W[D_QLAST, j] else 0.0
-            watch = I[I_FDI] == 1 and I[I_SUSPENDED] == 0
             if watch and tick > 1 and I[_ib(I, IB_STATE, j)] != fdi.ST_DIAGNOSED:
                 if I[_ib(I, IB_JUMP, j)] >= 0:
                     # a bias is a step: the next difference continues at the old speed. A stop
@@ -699,23 +718,23 @@ def physics_step(sd, qvel, act_force, ctrl, W, I, ref, log):
             W[S_CTRL, j] = cmd
             ctrl[I[_ib(I, IB_ACT, j)]] = cmd
     else:
-        reachable = log[k - 1, 1 + 10 * n] if k > 0 else 1.0
+        reachable = log[k - 1, c_reach] if k > 0 else 1.0
     # log row k: state at the start of this step and the command held during it
     log[k, 0] = k * W[C_DT, 0]
     for j in range(n):
-        log[k, 1 + j] = sd[I[_ib(I, IB_ADR, j)]]
-        log[k, 1 + n + j] = qvel[j]
-        log[k, 1 + 2 * n + j] = W[S_QM, j]
-        log[k, 1 + 3 * n + j] = W[S_V, j]
-        log[k, 1 + 4 * n + j] = W[S_TAU, j]
+        log[k, 1 + L_Q * n + j] = sd[I[_ib(I, IB_ADR, j)]]
+        log[k, 1 + L_QD * n + j] = qvel[j]
+        log[k, 1 + L_QMEAS * n + j] = W[S_QM, j]
+        log[k, 1 + L_QDEST * n + j] = W[S_V, j]
+        log[k, 1 + L_TAU_CMD * n + j] = W[S_TAU, j]
         # driver voltage v = (R/K) τ_m + K ω_m beyond its clamp: voltage-saturated
         volt = W[P_ROK, j] * W[S_CTRL, j] + W[P_K, j] * W[P_GEAR, j] * qvel[j]
         if abs(volt) > W[P_VMAX, j]:
-            log[k, base_sat + j] = 1.0
-        log[k, 1 + 7 * n + j] = W[A_PHI, j]
-        log[k, 1 + 8 * n + j] = W[D_RHO, j] - W[D_BASE, j]
-        log[k, 1 + 9 * n + j] = W[R_Q, j]
-    log[k, 1 + 10 * n] = reachable
+            log[k, c_sat + j] = 1.0
+        log[k, 1 + L_PHI * n + j] = W[A_PHI, j]
+        log[k, 1 + L_RESIDUAL * n + j] = W[D_RHO, j] - W[D_BASE, j]
+        log[k, 1 + L_QREF * n + j] = W[R_Q, j]
+    log[k, c_reach] = reachable
     I[I_STEP] = k + 1
 
 

@@ -43,6 +43,7 @@ from matplotlib.patches import Patch
 from matplotlib.transforms import blended_transform_factory
 
 from ftcontrol.errors import ConfigError, FtcontrolError
+from ftcontrol.reach import REACHABLE_MARGIN, reach_margins
 from ftcontrol.writers.plots import DPI
 
 __all__ = [
@@ -73,9 +74,6 @@ CONTROLLER_LABELS = {"classic": "classic controller", "fault_tolerant": "fault-t
 #: One marker per redundancy resolution, in every figure.
 REDUNDANCY_MARKERS = {"paper": "o", "fault_tolerant": "D"}
 REDUNDANCY_LABELS = {"paper": "paper's trajectory", "fault_tolerant": "fault-tolerant redundancy"}
-#: A point counts as reachable at this reach margin [m] or more: inside the reduced annulus of
-#: a 3R arm; within 5 mm of the circle a 2R arm with a locked joint is left with.
-REACH_TOLERANCE = {3: 0.0, 2: -0.005}
 #: Grid of the workspace heat map (per axis) and lock angles per joint.
 MAP_GRID = 200
 MAP_ANGLES = 90
@@ -363,10 +361,6 @@ class _Geometry:
     def n(self) -> int:
         return len(self.lengths)
 
-    @property
-    def tolerance(self) -> float:
-        return REACH_TOLERANCE[self.n]
-
 
 def _geometry(cr: CampaignResults) -> _Geometry | str:
     """The arm and nominal trajectories of the campaign, or why there are none."""
@@ -380,7 +374,7 @@ def _geometry(cr: CampaignResults) -> _Geometry | str:
         lengths = np.asarray(arm.params.length, dtype=float)
     except FtcontrolError as exc:
         return f"the base scenario's arm cannot be loaded ({exc})"
-    if len(lengths) not in REACH_TOLERANCE:
+    if len(lengths) not in REACHABLE_MARGIN:
         return f"{arm.name} has {len(lengths)} joints; the reach maps are for planar 2R and 3R arms"
     ranges = np.array(arm.model.jnt_range, dtype=float).reshape(-1, 2)
     for j in range(len(lengths)):
@@ -410,21 +404,6 @@ def _geometry(cr: CampaignResults) -> _Geometry | str:
     return _Geometry(lengths, ranges, t, path, qs)
 
 
-def _annulus_hits(
-    lengths: np.ndarray, joint: int, thetas: np.ndarray, x: np.ndarray, y: np.ndarray, tol: float
-) -> np.ndarray:
-    """(len(thetas), *x.shape) booleans: reach margin ≥ ``tol`` of (x, y) with ``joint``
-    (0-based) locked at each θ (vectorised :func:`ftcontrol.reach.reach_margin`)."""
-    from ftcontrol.reach import reduced_annulus
-
-    out = np.empty((len(thetas), *np.shape(x)), dtype=bool)
-    for k, th in enumerate(thetas):
-        cx, cy, r_in, r_out = reduced_annulus(lengths, joint, float(th))
-        r = np.hypot(x - cx, y - cy)
-        out[k] = np.minimum(r - r_in, r_out - r) >= tol
-    return out
-
-
 def workspace_reach_fraction(
     lengths: np.ndarray,
     joint: int,
@@ -442,21 +421,21 @@ def workspace_reach_fraction(
         joint_range: Its range [rad]; the lock angles are ``angles`` values uniform over it
             (bin centres).
         grid: Points per axis of the square grid over ±(l1 + … + ln).
-        tol: Least reach margin [m] (default :data:`REACH_TOLERANCE` of the arm).
+        tol: Least reach margin [m] (default :data:`ftcontrol.reach.REACHABLE_MARGIN`).
 
     Returns:
         x (grid,), y (grid,) [m] and the fraction, (grid, grid) indexed [y, x], NaN beyond
         the full arm's reach.
     """
     lengths = np.asarray(lengths, dtype=float)
-    tol = REACH_TOLERANCE[len(lengths)] if tol is None else tol
+    tol = REACHABLE_MARGIN[len(lengths)] if tol is None else tol
     reach = float(lengths.sum())
     xs = np.linspace(-1.05 * reach, 1.05 * reach, grid)
     ys = xs.copy()
     gx, gy = np.meshgrid(xs, ys)
     lo, hi = joint_range
     thetas = lo + (np.arange(angles) + 0.5) * (hi - lo) / angles
-    frac = _annulus_hits(lengths, joint, thetas, gx, gy, tol).mean(axis=0)
+    frac = (reach_margins(lengths, joint, thetas, gx, gy) >= tol).mean(axis=0)
     frac[np.hypot(gx, gy) > reach] = np.nan
     return xs, ys, frac
 
@@ -465,13 +444,11 @@ def path_reach_fraction(
     lengths: np.ndarray, joint: int, thetas: np.ndarray, path: np.ndarray, tol: float | None = None
 ) -> np.ndarray:
     """For each lock angle θ of ``joint`` (0-based), the fraction of ``path`` (T, 2) [m]
-    within reach (reach margin ≥ ``tol``, default :data:`REACH_TOLERANCE`)."""
+    within reach (reach margin ≥ ``tol``, default :data:`ftcontrol.reach.REACHABLE_MARGIN`)."""
     lengths = np.asarray(lengths, dtype=float)
-    tol = REACH_TOLERANCE[len(lengths)] if tol is None else tol
+    tol = REACHABLE_MARGIN[len(lengths)] if tol is None else tol
     path = np.asarray(path, dtype=float)
-    return _annulus_hits(lengths, joint, np.asarray(thetas), path[:, 0], path[:, 1], tol).mean(
-        axis=1
-    )
+    return (reach_margins(lengths, joint, thetas, path[:, 0], path[:, 1]) >= tol).mean(axis=1)
 
 
 # --- figures ----------------------------------------------------------------------------------

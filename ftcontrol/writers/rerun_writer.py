@@ -179,6 +179,29 @@ def _send_scalar(
     )
 
 
+def _send_band(
+    rec: rr.RecordingStream,
+    entity: str,
+    time: rr.TimeColumn,
+    num_rows: int,
+    bound: float,
+    *,
+    name: str,
+    color: _RGBA,
+) -> None:
+    """A constant ±``bound`` pair as ``{entity}_upper`` and ``{entity}_lower``, thin lines."""
+    for side, sign in (("upper", 1.0), ("lower", -1.0)):
+        _send_scalar(
+            rec,
+            f"{entity}_{side}",
+            time,
+            np.full(num_rows, sign * bound),
+            name=f"{name} {side}",
+            color=color,
+            width=1.0,
+        )
+
+
 def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn) -> None:
     """Joint angles and references, torques and limits, Cartesian error, parameters and the
     fault detector's residuals and thresholds, every row."""
@@ -223,16 +246,15 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
                 color=hue,
             )
         if np.isfinite(thresholds[i]):
-            for side, sign in (("upper", 1.0), ("lower", -1.0)):
-                _send_scalar(
-                    rec,
-                    f"fdi/{joint}/threshold_{side}",
-                    time,
-                    np.full(num_rows, sign * float(thresholds[i])),
-                    name=f"{joint} threshold {side}",
-                    color=_THRESHOLD_COLOR,
-                    width=1.0,
-                )
+            _send_band(
+                rec,
+                f"fdi/{joint}/threshold",
+                time,
+                num_rows,
+                float(thresholds[i]),
+                name=f"{joint} threshold",
+                color=_THRESHOLD_COLOR,
+            )
         base = f"torques/{joint}"
         _send_scalar(
             rec,
@@ -250,17 +272,15 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
             name=f"{joint} applied",
             color=_APPLIED_COLOR,
         )
-        limit = float(result.tau_limit[i])
-        for side, sign in (("upper", 1.0), ("lower", -1.0)):
-            _send_scalar(
-                rec,
-                f"{base}/limit_{side}",
-                time,
-                np.full(num_rows, sign * limit),
-                name=f"{joint} limit {side}",
-                color=_LIMIT_COLOR,
-                width=1.0,
-            )
+        _send_band(
+            rec,
+            f"{base}/limit",
+            time,
+            num_rows,
+            float(result.tau_limit[i]),
+            name=f"{joint} limit",
+            color=_LIMIT_COLOR,
+        )
     error = np.linalg.norm(result.x - result.x_des, axis=1)
     _send_scalar(rec, "cartesian/error", time, error, name="‖x − x_des‖", color=_ERROR_COLOR)
     for j, param in enumerate(result.param_names):
