@@ -12,8 +12,6 @@ number for all. Units: SI (s, rad, N·m, kg).
 
 from __future__ import annotations
 
-import functools
-import json
 import math
 import tomllib
 from collections.abc import Mapping
@@ -24,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from ftcontrol.arm import Arm, load_arm
-from ftcontrol.control.fdi import FAULT_NAMES
+from ftcontrol.blocks.protocol import FAULT_NAMES
 from ftcontrol.errors import ConfigError, FtcontrolError
-from ftcontrol.trajectory import QuinticSpline, Sinusoids, Trajectory, minimum_jerk
+from ftcontrol.trajectory import QuinticSpline
 
 CONTROLLER_KINDS = ("adaptive", "computed_torque", "pd")
 #: The fault types a scenario may inject (the detector's names, without "none" and "unknown").
@@ -83,12 +81,21 @@ class _Table:
             raise ConfigError(f"{self.where}.{key} must be ≥ {minimum}, got {val!r}")
         return float(val)
 
-    def integer(self, key: str, default: int) -> int:
-        val = self._get(key, False)
+    def integer(
+        self,
+        key: str,
+        default: int | None = None,
+        *,
+        required: bool = False,
+        minimum: float | None = None,
+    ) -> int:
+        val = self._get(key, required)
         if val is None:
-            return default
+            return default  # type: ignore[return-value]
         if isinstance(val, bool) or not isinstance(val, int):
             raise ConfigError(f"{self.where}.{key} must be an integer, got {val!r}")
+        if minimum is not None and val < minimum:
+            raise ConfigError(f"{self.where}.{key} must be ≥ {minimum:g}, got {val!r}")
         return val
 
     def string(
@@ -108,8 +115,8 @@ class _Table:
             raise ConfigError(f"{self.where}.{key} = {val!r} is not one of: {', '.join(choices)}")
         return val
 
-    def boolean(self, key: str, default: bool) -> bool:
-        val = self._get(key, False)
+    def boolean(self, key: str, default: bool | None = None, *, required: bool = False) -> bool:
+        val = self._get(key, required)
         if val is None:
             return default
         if not isinstance(val, bool):
@@ -194,56 +201,20 @@ class TrajectoryConfig:
     kind: str
     spec: dict[str, Any]
 
-    def build(self, arm: Arm | None = None) -> Trajectory:
-        """The trajectory object (``fault_tolerant_redundancy`` needs the arm)."""
-        s = self.spec
-        if self.kind == "fault_tolerant_redundancy":
-            if arm is None:
-                raise ConfigError("a fault_tolerant_redundancy trajectory needs the arm")
-            return _lock_tolerant(json.dumps(s, sort_keys=True), str(arm.path))
-        if self.kind == "quintic":
-            return QuinticSpline(np.array(s["times"]), np.array(s["waypoints"]), s["via_velocity"])
-        if self.kind == "minimum_jerk":
-            return minimum_jerk(np.array(s["start"]), np.array(s["goal"]), s["duration"], s["t0"])
-        return Sinusoids(
-            np.array(s["center"]),
-            np.array(s["amplitudes"]),
-            np.array(s["frequencies"]),
-            np.array(s["phases"]),
-            s["ramp"],
-            s["length"],
-        )
-
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Controller kind and gains (diagonals, shape (n,)).
+    """The controller: a kind (bundled name or plug-in import path) and its parameters.
 
     Attributes:
-        kind: ``adaptive`` (Slotine–Li, eq. 8, 20, 21), ``computed_torque`` or ``pd``.
-        lam: Λ [1/s] (adaptive).
-        kv: K_v [N·m·s/rad] (adaptive).
-        gamma: Γ [kg²/J] (adaptive), one per link mass.
-        kp, kd: PD gains [N·m/rad, N·m·s/rad] (pd), or the error dynamics
-            ë + K_d ė + K_p e = 0 [1/s², 1/s] (computed_torque).
-        masses: The link masses the controller starts from (adaptive) or uses
-            (computed_torque) [kg], (n,).
-        known_drive: Compensate the drives' armature and friction, read from the model.
-        min_mass: Projection floor of the estimates [kg].
-        adapt_while_saturated: Keep adapting while a commanded torque exceeds its drive's
-            limit (the paper's law, which winds up); false (the default) freezes φ̂ then.
+        kind: ``adaptive`` (Slotine–Li, eq. 8, 20, 21), ``computed_torque``, ``pd``
+            (:mod:`ftcontrol.blocks.controllers`) or ``"module:Class"`` (a plug-in).
+        params: The ``[controller]`` table's other keys, validated against the class's
+            declaration (:class:`ftcontrol.blocks.Param`); absent keys hold their defaults.
     """
 
     kind: str
-    lam: np.ndarray
-    kv: np.ndarray
-    gamma: np.ndarray
-    kp: np.ndarray
-    kd: np.ndarray
-    masses: np.ndarray
-    known_drive: bool
-    min_mass: float
-    adapt_while_saturated: bool = False
+    params: dict[str, Any]
 
 
 @dataclass(frozen=True)
@@ -312,34 +283,17 @@ class FaultConfig:
 
 @dataclass(frozen=True)
 class FdiConfig:
-    """Fault detection and isolation (see :mod:`ftcontrol.control.fdi`).
+    """The fault detector: a kind and its parameters.
 
     Attributes:
         enabled: Run the detector.
-        observer_gain: K_O of the momentum observer [1/s].
-        thresholds: θ_j [N·m], (n,); empty: set from the drives and the sensors when the run
-            is prepared (:func:`ftcontrol.sim.default_thresholds`).
-        confirm: Control ticks above threshold before a detection.
-        window: Isolation window after a detection [s].
-        jump_tolerance: Largest change of a reading in one tick, beyond what the estimated
-            speed explains, before it is an encoder bias [rad].
-        stop_speed: A joint slower than this [rad/s] at the end of the isolation window is
-            stopped (a lock, or a frozen encoder).
-        stall_window: How long [s] a joint's angle must stay put while its reference moves
-            for a stall (≤ 16 control periods).
-        baseline_time: Time constant [s] of the residual's slow baseline: detection compares
-            ρ with it, so that the model's own error (slow) is not taken for a fault (abrupt).
+        kind: ``momentum`` (:mod:`ftcontrol.blocks.detector`) or ``"module:Class"``.
+        params: The ``[fdi]`` table's other keys, validated against the class's declaration.
     """
 
     enabled: bool = True
-    observer_gain: float = 50.0
-    thresholds: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    confirm: int = 2
-    window: float = 0.01
-    jump_tolerance: float = 1e-3
-    stop_speed: float = 0.02
-    stall_window: float = 0.006
-    baseline_time: float = 0.02
+    kind: str = "momentum"
+    params: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -414,24 +368,6 @@ class Scenario:
         return plain(asdict(self))
 
 
-@functools.lru_cache(maxsize=32)
-def _lock_tolerant(spec_json: str, arm_path: str) -> Trajectory:
-    """Build (once per process) the lock-tolerant resolution of a base trajectory."""
-    from ftcontrol.redundancy import LockTolerantTrajectory
-
-    spec = json.loads(spec_json)
-    base = TrajectoryConfig(spec["base"]["kind"], spec["base"]["spec"]).build()
-    arm = load_arm(arm_path)
-    return LockTolerantTrajectory(
-        base,
-        arm.params.length,
-        arm.model.jnt_range,
-        knots=spec["knots"],
-        margin=spec["margin"],
-        seed=spec["seed"],
-    )
-
-
 def _trajectory(t: _Table, n: int) -> TrajectoryConfig:
     kind = t.string("kind", required=True, choices=TRAJECTORY_KINDS)
     spec: dict[str, Any] = {}
@@ -479,34 +415,17 @@ def _trajectory(t: _Table, n: int) -> TrajectoryConfig:
     return TrajectoryConfig(kind, spec)
 
 
-def _controller(t: _Table, arm: Arm) -> ControllerConfig:
-    n = arm.n
-    kind = t.string("kind", required=True, choices=CONTROLLER_KINDS)
-    zeros = np.zeros(n)
-    lam = kv = gamma = kp = kd = zeros
-    if kind == "adaptive":
-        lam = t.array("lambda", (n,), required=True, positive=True, scalar_ok=True)
-        kv = t.array("kv", (n,), required=True, positive=True, scalar_ok=True)
-        gamma = t.array("gamma", (n,), required=True, positive=True, scalar_ok=True)
-    else:
-        kp = t.array("kp", (n,), required=True, positive=True, scalar_ok=True)
-        kd = t.array("kd", (n,), required=True, positive=True, scalar_ok=True)
-    true_masses = arm.params.mass
-    masses = true_masses.copy()
-    if kind != "pd":
-        given = t.array("initial_masses", (n,), positive=True)
-        factor = t.number("mass_factor", None, positive=True)
-        if given is not None and factor is not None:
-            raise ConfigError(f"{t.where}: give initial_masses or mass_factor, not both")
-        if given is not None:
-            masses = given
-        elif factor is not None:
-            masses = factor * true_masses
-    known = t.boolean("known_drive", True)
-    min_mass = t.number("min_mass", 0.01, positive=True)
-    adapt_sat = t.boolean("adapt_while_saturated", False)
-    t.finish()
-    return ControllerConfig(kind, lam, kv, gamma, kp, kd, masses, known, min_mass, adapt_sat)
+def _block(t: _Table, role: str, default: str | None, n: int) -> tuple[str, dict[str, Any]]:
+    """The kind of a block's table and its parameters, validated by the block's declaration."""
+    from ftcontrol.blocks import registry
+    from ftcontrol.blocks.protocol import validate_params
+
+    reg = registry(role)
+    kind = t.string("kind", default, required=default is None)
+    cls = reg.resolve(kind, f"{t.where}.kind")
+    params = validate_params(cls.params, t, n)
+    cls.check(params, n, t.where)
+    return kind, params
 
 
 def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenario:
@@ -543,7 +462,9 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
     simulation = SimulationConfig(dt, tc, max_speed)
 
     trajectory = _trajectory(top.table("trajectory"), n)
-    controller = _controller(top.table("controller"), arm)
+    ct = top.table("controller")
+    controller = ControllerConfig(*_block(ct, "controller", None, n))
+    ct.finish()
 
     dr = top.table("drives")
     drives = DriveConfig(dr.boolean("saturation", True), dr.boolean("electrical", True))
@@ -568,35 +489,17 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
 
     limit = DriveParams.from_model(arm).joint_torque_limit
     ft = top.table("fdi")
-    frac = ft.number("threshold_fraction", None, positive=True)
-    thresholds = ft.array("thresholds", (n,), positive=True, scalar_ok=True)
-    if frac is not None and thresholds is not None:
-        raise ConfigError("fdi: give thresholds or threshold_fraction, not both")
-    if thresholds is None and frac is not None:
-        thresholds = frac * limit
-    if thresholds is None:
-        thresholds = np.zeros(0)  # automatic: see ftcontrol.sim.default_thresholds
-    elif not np.all(np.isfinite(thresholds)):
+    fdi_on = ft.boolean("enabled", True)
+    fdi_cfg = FdiConfig(fdi_on, *_block(ft, "detector", "momentum", n))
+    window = fdi_cfg.params.get("window")
+    if window is not None and window < tc:
+        raise ConfigError(f"fdi.window = {window} s is shorter than one control period ({tc} s)")
+    frac = fdi_cfg.params.get("threshold_fraction")
+    if frac is not None and not np.all(np.isfinite(frac * limit)):
         raise ConfigError(
             "fdi: a drive has no torque limit, so threshold_fraction cannot apply; give "
             "fdi.thresholds [N·m]"
         )
-    window = ft.number("window", 0.01, positive=True)
-    if window < tc:
-        raise ConfigError(f"fdi.window = {window} s is shorter than one control period ({tc} s)")
-    fdi_cfg = FdiConfig(
-        enabled=ft.boolean("enabled", True),
-        observer_gain=ft.number("observer_gain", 50.0, positive=True),
-        thresholds=thresholds,
-        confirm=ft.integer("confirm", 2),
-        window=window,
-        jump_tolerance=ft.number("jump_tolerance", 1e-3, positive=True),
-        stop_speed=ft.number("stop_speed", 0.02, positive=True),
-        stall_window=ft.number("stall_window", 0.006, positive=True),
-        baseline_time=ft.number("baseline_time", 0.02, positive=True),
-    )
-    if fdi_cfg.confirm < 1:
-        raise ConfigError(f"fdi.confirm must be ≥ 1 tick, got {fdi_cfg.confirm}")
     ft.finish()
 
     rc = top.table("reconfiguration")

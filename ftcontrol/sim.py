@@ -1,8 +1,10 @@
 """``simulate()``: one closed-loop run of a scenario, returning data and writing nothing.
 
-The control law runs inside MuJoCo's control callback (``mujoco.set_mjcb_control``), which
-calls the Numba kernel :func:`ftcontrol.control.kernel.physics_step` once per physics step. The
-callback is process-wide, so it is always removed when the run ends, also when it raises.
+:func:`prepare` builds the blocks of :mod:`ftcontrol.blocks` for a scenario and wires them
+(:mod:`ftcontrol.blocks.diagram`); :func:`run` installs the diagram as MuJoCo's control callback
+(native when every block is Numba-compiled, Python otherwise), steps the model, injects the
+scenario's faults into the plant at their times, and collects the result. The callback is
+process-wide, so it is always removed when the run ends, also when it raises.
 """
 
 from __future__ import annotations
@@ -11,13 +13,31 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
 
-from ftcontrol.arm import Arm, engage_lock, load_arm
-from ftcontrol.control import fdi
-from ftcontrol.control import kernel as kn
+from ftcontrol.arm import Arm, load_arm
+from ftcontrol.blocks import diagram as dg
+from ftcontrol.blocks import logger as lg
+from ftcontrol.blocks import registry
+from ftcontrol.blocks.plant import inject, plant_state
+from ftcontrol.blocks.protocol import (
+    DG_COLS,
+    DG_DETECTED,
+    DG_DIAGNOSED,
+    DG_PARAM,
+    DG_TYPE,
+    FAULT_NAMES,
+    Controller,
+    Detector,
+    Nominal,
+    PluginError,
+    Supervisor,
+)
+from ftcontrol.blocks.reference import RI_ACTIVE, RI_JOINT, build_trajectory, reference_state
+from ftcontrol.blocks.sensors import encoder_state, estimator_state
 from ftcontrol.drives import DriveParams
 from ftcontrol.errors import ConfigError, SimulationDiverged
 from ftcontrol.kinematics import forward_kinematics_batch
@@ -28,38 +48,26 @@ from ftcontrol.trajectory import cartesian_reference
 
 #: Physics steps between two checks for divergence (and progress reports).
 CHUNK = 100
-
-
-def _warm_up() -> None:
-    """Compile the kernel (or load it from Numba's cache) outside the timed loop."""
-    n = 2
-    W, I = kn.empty_state(n)
-    I[kn.I_N], I[kn.I_DECIM] = n, 1
-    kn.block(I, kn.IB_ADR, n)[:] = np.arange(n)
-    kn.block(I, kn.IB_ACT, n)[:] = np.arange(n)
-    W[kn.P_GEAR] = 1.0
-    W[kn.P_TPEAK] = W[kn.P_VMAX] = np.inf
-    W[kn.P_L] = W[kn.P_LC] = 0.1
-    W[kn.C_DT] = W[kn.C_TC] = 1e-3
-    z = np.zeros(n)
-    kn.physics_step(
-        z.copy(),
-        z.copy(),
-        z.copy(),
-        z.copy(),
-        W,
-        I,
-        np.zeros((1, 4 * n)),
-        np.zeros((1, kn.log_width(n))),
-    )
+#: How long a run waits for another run of this process to release MuJoCo's callback [s].
+LOCK_TIMEOUT = 600.0
 
 
 @dataclass
 class ClosedLoop:
-    """Everything one run needs, ready to step: the model copy, its data and the kernel arrays.
+    """One run, ready to step: the plant (model copy, data, faults), the blocks and the wiring.
 
     Built by :func:`prepare`; :func:`run` steps it and returns the result. The benchmark uses
     the same object to time the closed loop against the bare model.
+
+    Attributes:
+        scenario, arm: What is run.
+        model, data: The plant's MuJoCo model copy and data (the truth).
+        drives: The simulated drives.
+        truth: The plant's link parameters (a payload included).
+        nominal: What the deciding blocks know (:class:`ftcontrol.blocks.Nominal`).
+        controller, detector, supervisor: The deciding blocks.
+        arrays: The diagram's arguments after MuJoCo's four (``make_step``'s order).
+        steps: Physics steps of the run.
     """
 
     scenario: Scenario
@@ -68,58 +76,110 @@ class ClosedLoop:
     data: mujoco.MjData
     drives: DriveParams
     truth: PlanarChainParams
-    W: np.ndarray
-    I: np.ndarray
-    ref: np.ndarray
-    log: np.ndarray
+    nominal: Nominal
+    controller: Controller
+    detector: Detector
+    supervisor: Supervisor
+    arrays: dict[str, Any]
     steps: int
 
-    def callback(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
-        """The function to install with ``mujoco.set_mjcb_control``."""
+    @property
+    def functions(self) -> tuple[Callable, ...]:
+        """The block functions the diagram calls, in ``make_step``'s order."""
+        c, d, s = type(self.controller), type(self.detector), type(self.supervisor)
+        fns = (c.compute, c.update, d.read, d.update, s.on_read, s.on_diagnosis, s.allocate)
+        if dg.all_native(fns):
+            return fns
+        ctl, det, sup = self.controller, self.detector, self.supervisor
+        return (
+            _python_compute(ctl, self.nominal.n),
+            ctl.update,
+            det.read,
+            det.update,
+            _python_on_read(sup),
+            sup.on_diagnosis,
+            sup.allocate,
+        )
+
+    @property
+    def native(self) -> bool:
+        """Whether the loop runs as a native callback (every block Numba-compiled)."""
+        c, d, s = type(self.controller), type(self.detector), type(self.supervisor)
+        fns = (c.compute, c.update, d.read, d.update, s.on_read, s.on_diagnosis, s.allocate)
+        return dg.all_native(fns)
+
+    def args(self) -> tuple:
+        """The diagram's arguments, MuJoCo's arrays first."""
         d = self.data
-        args = (d.sensordata, d.qvel, d.actuator_force, d.ctrl, self.W, self.I, self.ref, self.log)
-        step = kn.physics_step
+        return (d.sensordata, d.qvel, d.actuator_force, d.ctrl, *self.arrays.values())
 
-        def callback(_m: mujoco.MjModel, _d: mujoco.MjData, step=step, args=args) -> None:
-            step(*args)
+    def callback(self) -> Any:
+        """What to install with ``mujoco.set_mjcb_control``: a native cfunc's ``ctypes``, or
+        a :class:`~ftcontrol.blocks.diagram.PythonCallback`."""
+        if self.native:
+            return dg.native_callback(self.functions, self.args()).ctypes
+        return dg.PythonCallback(dg.make_step(*self.functions), self.args(), self.arrays["L"])
 
-        return callback
-
-
-#: Default detection threshold, as a fraction of each drive's torque limit, before noise.
-THRESHOLD_FRACTION = 0.15
-#: Standard deviations of the noise-driven residual added to it.
-THRESHOLD_SIGMAS = 6.0
-
-
-def default_thresholds(sc: Scenario, arm: Arm, drives: DriveParams) -> np.ndarray:
-    """θ_j = 0.15 N τ_peak,j + 6 σ_ρ,j [N·m], (n,).
-
-    The first term covers the model's own error (measured below 0.09 of the limit on the
-    bundled scenarios once φ̂ is frozen in saturation); the second, the residual that encoder
-    noise alone makes: ρ carries K_O M q̇_est, and white noise σ_q on the readings gives q̇_est a
-    standard deviation σ_v = σ_q √(2(1 − α)/(1 + α)) / T_c through the difference quotient and
-    the filter, so σ_ρ,j = K_O Σ_k |M_jk| σ_v,k (M of the initial guess, at the start).
-    """
-    limit = drives.joint_torque_limit
-    tc = sc.simulation.control_period
-    sigma_q = sc.sensors.noise_std if sc.sensors.kind == "encoder" else np.zeros(arm.n)
-    alpha = math.exp(-2.0 * math.pi * sc.sensors.velocity_cutoff * tc)
-    sigma_v = sigma_q * math.sqrt(2.0 * (1.0 - alpha) / (1.0 + alpha)) / tc
-    guess = arm.params.with_masses(sc.controller.masses)
-    from ftcontrol.dynamics.analytic import AnalyticDynamics
-
-    q0 = sc.trajectory.build(arm).evaluate(np.zeros(1))[0][0] + sc.initial_offset
-    m0 = np.abs(AnalyticDynamics(guess).mass_matrix(q0))
-    sigma_rho = sc.fdi.observer_gain * (m0 @ sigma_v)
-    return THRESHOLD_FRACTION * limit + THRESHOLD_SIGMAS * sigma_rho
+    @property
+    def step_count(self) -> int:
+        """Physics steps done so far."""
+        return int(self.arrays["L"][dg.LP_STEP])
 
 
-def prepare(scenario: Scenario) -> ClosedLoop:
-    """Build the model copy, the data and the kernel arrays of one run.
+def _python_compute(ctl: Controller, n: int) -> Callable:
+    """A Python ``compute`` that may return the torque instead of writing it."""
+    fn = ctl.compute
+    name = type(ctl).__qualname__
+
+    def compute(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau) -> None:
+        out = fn(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau)
+        if out is not None:
+            arr = np.asarray(out, dtype=float)
+            if arr.shape != (n,):
+                raise PluginError(
+                    f"{name}.compute returned shape {arr.shape}; expected ({n},), the joint "
+                    "torques [N·m]"
+                )
+            tau[:] = arr
+
+    return compute
+
+
+def _python_on_read(sup: Supervisor) -> Callable:
+    fn = sup.on_read
+
+    def on_read(k, tick, diag, state, est) -> float:
+        out = fn(k, tick, diag, state, est)
+        return 0.0 if out is None else float(out)
+
+    return on_read
+
+
+def _instantiate(role: str, kind: str, nominal: Nominal, params: dict[str, Any]) -> Any:
+    cls = registry(role).resolve(kind, f"{role}.kind")
+    try:
+        return cls(nominal, params)
+    except (ConfigError, PluginError):
+        raise
+    except Exception as exc:
+        raise PluginError(
+            f"{role} {kind!r} could not be built: {type(exc).__name__}: {exc}"
+        ) from exc
+
+
+def prepare(scenario: Scenario, *, controller: Controller | None = None,
+            detector: Detector | None = None,
+            supervisor: Supervisor | None = None) -> ClosedLoop:  # fmt: skip
+    """Build the plant, the blocks and the wiring of one run.
+
+    Args:
+        scenario: A validated scenario.
+        controller, detector, supervisor: Blocks built by the caller (Python API), in place of
+            the scenario's ``[controller]`` / ``[fdi]`` kinds / the bundled supervisor.
 
     Raises:
         ConfigError: The model's integrator is RK4 (it calls the callback 4 times a step).
+        PluginError: A block could not be built.
     """
     sc = scenario
     arm = load_arm(sc.model)
@@ -138,82 +198,105 @@ def prepare(scenario: Scenario) -> ClosedLoop:
         m.actuator_dynprm[act, 0] = 1e-9 * m.opt.timestep  # current follows within one step
     params = arm.params  # what the controller knows: the nominal model
     truth = params
+    drives = DriveParams.from_model(arm, m)  # before the payload: the drives' data sheet
     if sc.plant.payload_mass is not None:
         body = m.body("payload").id
         if m.body_mass[body] > 0:
             m.body_inertia[body] *= sc.plant.payload_mass / m.body_mass[body]
         m.body_mass[body] = sc.plant.payload_mass
         truth = planar_chain_params(m, f"{arm.path} with a {sc.plant.payload_mass} kg payload")
-    drives = DriveParams.from_model(arm, m)
     n = arm.n
-    ctl = sc.controller
-
     dt = m.opt.timestep
+    tc = sc.simulation.control_period
     steps = round(sc.duration / dt)
     t = np.arange(steps) * dt
-    q_des, qd_des, qdd_des = sc.trajectory.build(arm).evaluate(t)
+    trajectory = build_trajectory(sc.trajectory.kind, sc.trajectory.spec, arm)
+    q_des, qd_des, qdd_des = trajectory.evaluate(t)
     encoder = sc.sensors.kind == "encoder"
+    quantized = encoder and sc.sensors.quantize
     noise = np.random.default_rng(sc.seed).normal(0.0, 1.0, (steps, n))
     noise *= sc.sensors.noise_std if encoder else 0.0
     x_des = cartesian_reference(params.length, q_des, qd_des, qdd_des)
-    ref = np.ascontiguousarray(np.hstack([q_des, qd_des, qdd_des, noise, *x_des]))
+    table = np.ascontiguousarray(np.hstack([q_des, qd_des, qdd_des, *x_des]))
 
-    W, I = kn.empty_state(n)
-    W[kn.P_L], W[kn.P_LC], W[kn.P_IPM] = params.length, params.com, params.izz_per_mass
-    W[kn.P_ARM], W[kn.P_DAMP], W[kn.P_FC] = params.armature, params.damping, params.frictionloss
-    W[kn.P_LAMBDA], W[kn.P_KV] = ctl.lam, ctl.kv
-    W[kn.P_KP], W[kn.P_KD] = ctl.kp, ctl.kd
-    W[kn.P_GEAR] = drives.gear
-    if encoder and sc.sensors.quantize:
-        W[kn.P_RES] = drives.encoder_resolution
-    W[kn.P_ROK] = drives.resistance / drives.motor_constant
-    W[kn.P_K] = drives.motor_constant
-    W[kn.P_VMAX] = drives.vmax
-    W[kn.P_TPEAK] = drives.torque_peak
-    W[kn.A_PHI] = ctl.masses
-    W[kn.A_GAMMA] = ctl.gamma if ctl.kind == "adaptive" else 0.0
-    W[kn.A_MIN] = ctl.min_mass
-    W[kn.C_DT] = dt
-    W[kn.C_TC] = sc.simulation.control_period
-    W[kn.C_ALPHA] = math.exp(-2.0 * math.pi * sc.sensors.velocity_cutoff * W[kn.C_TC, 0])
-    tau_e = np.maximum(drives.time_constant, 1e-12)
-    W[kn.P_LAG] = 1.0 - np.exp(-sc.simulation.control_period / tau_e)
-    f, rc = sc.fdi, sc.reconfiguration
-    W[kn.D_THETA] = f.thresholds if len(f.thresholds) else default_thresholds(sc, arm, drives)
-    W[kn.C_KO] = f.observer_gain
-    W[kn.C_BASE] = min(1.0, sc.simulation.control_period / f.baseline_time)
-    W[kn.C_JUMP] = f.jump_tolerance
-    W[kn.C_VSTOP] = f.stop_speed
-    res = drives.encoder_resolution if (encoder and sc.sensors.quantize) else np.zeros(n)
-    noise_std = sc.sensors.noise_std if encoder else np.zeros(n)
-    W[kn.D_STOP] = np.maximum.reduce([4.0 * res, 6.0 * noise_std, np.full(n, 1e-6)])
-    I[kn.I_STALL] = min(kn.H_ROWS, max(2, round(f.stall_window / sc.simulation.control_period)))
-    W[kn.C_BLEND] = rc.blend_time
-    W[kn.C_IKKP], W[kn.C_IKKD] = rc.ik_gains
-    W[kn.C_IKDAMP] = rc.ik_damping
-    W[kn.C_MARGIN] = rc.reach_margin
-    I[kn.I_FDI] = int(f.enabled)
-    I[kn.I_CONFIRM] = f.confirm
-    I[kn.I_REFRACTORY] = max(1, round(2.5 / f.observer_gain / sc.simulation.control_period))
-    I[kn.I_WINDOW] = max(1, round(f.window / sc.simulation.control_period))
-    I[kn.I_RECONF] = int(rc.enabled)
-    I[kn.I_METHOD] = 0 if rc.method == "auto" else 1
-    I[kn.I_DECIM] = sc.simulation.decimation
-    I[kn.I_KIND] = kn.KIND_NAMES.index(ctl.kind)
-    I[kn.I_ENCODER] = int(encoder)
-    I[kn.I_KNOWN_DRIVE] = int(ctl.known_drive)
-    I[kn.I_N] = n
-    I[kn.I_ADAPT] = int(ctl.kind == "adaptive")
-    I[kn.I_FREEZE] = int(not ctl.adapt_while_saturated)
-    kn.block(I, kn.IB_ADR, n)[:] = arm.position_sensor_adr
-    kn.block(I, kn.IB_ACT, n)[:] = act
-
+    nominal = Nominal(
+        arm_name=arm.name,
+        joint_names=arm.joint_names,
+        params=params,
+        model=arm.model.__copy__(),
+        torque_limit=drives.joint_torque_limit,
+        rated_torque_limit=DriveParams.from_model(arm).joint_torque_limit,
+        gear=drives.gear.copy(),
+        torque_peak=drives.torque_peak.copy(),
+        drive_time_constant=drives.time_constant.copy(),
+        encoder_resolution=drives.encoder_resolution if quantized else np.zeros(n),
+        noise_std=sc.sensors.noise_std.copy() if encoder else np.zeros(n),
+        timestep=dt,
+        control_period=tc,
+        velocity_cutoff=sc.sensors.velocity_cutoff,
+        ideal_sensors=not encoder,
+        q_start=q_des[0].copy(),
+    )
+    if controller is None:
+        controller = _instantiate("controller", sc.controller.kind, nominal, sc.controller.params)
+    if detector is None:
+        detector = _instantiate("detector", sc.fdi.kind, nominal, sc.fdi.params)
+    if supervisor is None:
+        supervisor = _instantiate(
+            "supervisor", "reconfigure", nominal, {"enabled": sc.reconfiguration.enabled}
+        )
+    for role, blk, base in (
+        ("controller", controller, Controller),
+        ("detector", detector, Detector),
+        ("supervisor", supervisor, Supervisor),
+    ):
+        if not isinstance(blk, base):
+            raise PluginError(f"the {role} must be a ftcontrol.blocks.{base.__name__}, got {blk!r}")
+    rc = sc.reconfiguration
+    ref_f, ref_i = reference_state(
+        params.length,
+        tc,
+        method=rc.method,
+        blend_time=rc.blend_time,
+        ik_gains=rc.ik_gains,
+        ik_damping=rc.ik_damping,
+        reach_margin=rc.reach_margin,
+    )
+    pl, idx = plant_state(drives, arm.position_sensor_adr, act)
+    sig = np.zeros((dg.SIG_ROWS, n))
+    sig[dg.SIG_ENABLED] = 1.0
+    sig[dg.SIG_MASSES] = np.asarray(controller.initial_masses(), dtype=float)
+    diag = np.full((n, DG_COLS), -1.0)
+    diag[:, DG_TYPE] = 0.0
+    L = np.zeros(dg.LP_ROWS, dtype=np.int64)
+    L[dg.LP_DECIM] = sc.simulation.decimation
+    L[dg.LP_FDI] = int(sc.fdi.enabled)
+    L[dg.LP_REACH] = 1
+    arrays = {
+        "L": L,
+        "clock": np.array([dt]),
+        "pl": pl,
+        "idx": idx,
+        "enc": encoder_state(n, nominal.encoder_resolution, encoder),
+        "noise": noise,
+        "est": estimator_state(n, tc, sc.sensors.velocity_cutoff, not encoder),
+        "sig": sig,
+        "ref_f": ref_f,
+        "ref_i": ref_i,
+        "table": table,
+        "ctl": controller.state(),
+        "det": detector.state(),
+        "diag": diag,
+        "sup": supervisor.state(),
+        "log": np.zeros((steps, lg.log_width(n))),
+    }
     d = mujoco.MjData(m)
     d.qpos[:] = q_des[0] + sc.initial_offset
     d.qvel[:] = 0.0
     mujoco.mj_forward(m, d)
-    log = np.zeros((steps, kn.log_width(n)))
-    return ClosedLoop(sc, arm, m, d, drives, truth, W, I, ref, log, steps)
+    return ClosedLoop(
+        sc, arm, m, d, drives, truth, nominal, controller, detector, supervisor, arrays, steps
+    )
 
 
 def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = None) -> SimResult:
@@ -238,66 +321,90 @@ def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = N
 
 
 def run(loop: ClosedLoop, *, progress: Callable[[float], None] | None = None) -> SimResult:
-    """Step a prepared loop to the end (or to divergence) and collect the result."""
+    """Step a prepared loop to the end (or to divergence, or a block's failure) and collect
+    the result.
+
+    Raises:
+        SimulationDiverged: See :func:`simulate`.
+        PluginError: A block failed in a step (it raised, or wrote a non-finite torque or
+            residual, or an unknown fault code); ``.result`` holds the rows before that step.
+    """
     sc, m, d = loop.scenario, loop.model, loop.data
     steps = loop.steps
-    _warm_up()
     message = ""
     bad = mujoco.mjtWarning.mjWARN_BADQACC
-    if progress is not None:
-        progress(0.0)
-    start = time.perf_counter()
-    mujoco.set_mjcb_control(loop.callback())
-    pending = sorted(sc.faults, key=lambda f: f.time)
-    fault_steps = [round(f.time / m.opt.timestep) for f in pending]
+    if not dg.RUN_LOCK.acquire(timeout=LOCK_TIMEOUT):
+        raise PluginError(
+            f"another closed-loop run of this process held MuJoCo's control callback for "
+            f"{LOCK_TIMEOUT:g} s; runs of one process go one at a time"
+        )
     try:
-        done = 0
-        while done < steps:
-            while pending and fault_steps[0] <= done:
-                _inject(loop, pending.pop(0))
-                fault_steps.pop(0)
-            chunk = min(CHUNK, steps - done, *(fault_steps[:1] and [fault_steps[0] - done]))
-            mujoco.mj_step(m, d, chunk)
-            done += chunk
-            speed = float(np.max(np.abs(d.qvel)))
-            if d.warning[bad].number > 0 or not math.isfinite(speed):
-                message = f"simulation diverged near t = {d.time:.4f} s (non-finite acceleration)"
-            elif speed > sc.simulation.max_speed:
-                message = (
-                    f"simulation diverged near t = {d.time:.4f} s: a joint reached {speed:.1f} "
-                    f"rad/s, beyond simulation.max_speed = {sc.simulation.max_speed} rad/s"
-                )
-            if message:
-                break
-            if progress is not None:
-                progress(done / steps)
+        cb = loop.callback()  # compiled (once per process) before the clock starts
+        if progress is not None:
+            progress(0.0)
+        start = time.perf_counter()
+        mujoco.set_mjcb_control(cb)
+        pending = sorted(sc.faults, key=lambda f: f.time)
+        fault_steps = [round(f.time / m.opt.timestep) for f in pending]
+        L = loop.arrays["L"]
+        try:
+            done = 0
+            while done < steps:
+                while pending and fault_steps[0] <= done:
+                    inject(pending.pop(0), loop.arm, m, d, loop.arrays["pl"], loop.arrays["enc"])
+                    fault_steps.pop(0)
+                chunk = min(CHUNK, steps - done, *(fault_steps[:1] and [fault_steps[0] - done]))
+                mujoco.mj_step(m, d, chunk)
+                done += chunk
+                if L[dg.LP_STATUS] != dg.STATUS_OK:
+                    break
+                speed = float(np.max(np.abs(d.qvel)))
+                if d.warning[bad].number > 0 or not math.isfinite(speed):
+                    message = (
+                        f"simulation diverged near t = {d.time:.4f} s (non-finite acceleration)"
+                    )
+                elif speed > sc.simulation.max_speed:
+                    message = (
+                        f"simulation diverged near t = {d.time:.4f} s: a joint reached "
+                        f"{speed:.1f} rad/s, beyond simulation.max_speed = "
+                        f"{sc.simulation.max_speed} rad/s"
+                    )
+                if message:
+                    break
+                if progress is not None:
+                    progress(done / steps)
+        finally:
+            mujoco.set_mjcb_control(None)
+        wall = time.perf_counter() - start
     finally:
-        mujoco.set_mjcb_control(None)
-    wall = time.perf_counter() - start
-    result = _collect(loop, wall, message)
+        dg.RUN_LOCK.release()
+    failure = _failure(loop, cb)
+    result = _collect(loop, wall, failure or message)
+    if failure:
+        raise PluginError(failure, result)
     if message:
         raise SimulationDiverged(message, result)
     return result
 
 
-def _inject(loop: ClosedLoop, fault: FaultConfig) -> None:
-    """Apply a fault to the plant now (the controller is not told)."""
-    j, W = fault.joint, loop.W
-    if fault.type == "lock":
-        engage_lock(loop.arm, loop.model, loop.data, j)
-    elif fault.type == "free_swing":
-        W[kn.PF_EFF, j] = 0.0
-    elif fault.type == "loss_of_effectiveness":
-        W[kn.PF_EFF, j] = fault.value
-    elif fault.type == "stuck":
-        W[kn.PF_STUCK_ON, j] = 1.0
-        W[kn.PF_STUCK, j] = fault.value
-    elif fault.type == "encoder_bias":
-        W[kn.PF_BIAS, j] += fault.value
-    elif fault.type == "encoder_frozen":
-        W[kn.PF_FROZEN_ON, j] = 1.0
-    else:  # the scenario validated the type; this is a programming error
-        raise AssertionError(fault.type)
+def _failure(loop: ClosedLoop, cb: Any) -> str:
+    """What a failed step did, naming the block (empty: no failure)."""
+    L = loop.arrays["L"]
+    status = int(L[dg.LP_STATUS])
+    if status == dg.STATUS_OK:
+        return ""
+    k = int(L[dg.LP_STATUS_STEP])
+    t = k * loop.model.opt.timestep
+    tail = "; the callback was removed and the result holds the steps before it"
+    if status == dg.STATUS_EXCEPTION:
+        exc = cb.error
+        return f"a block failed at t = {t:.4f} s (step {k}): {type(exc).__name__}: {exc}{tail}"
+    who = (
+        f"controller {loop.scenario.controller.kind!r}"
+        if status == dg.STATUS_TORQUE
+        else f"detector {loop.scenario.fdi.kind!r}"
+    )
+    return f"{who} failed at t = {t:.4f} s (step {k}): {dg.STATUS_TEXT[status]}{tail}"
 
 
 def _fault_text(f: FaultConfig, name: str) -> str:
@@ -315,16 +422,17 @@ def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
     arm, d, drives = loop.arm, loop.data, loop.drives
     n = arm.n
     act = arm.actuator_of_joint
-    rows = int(loop.I[kn.I_STEP])
-    cols = kn.log_columns(n)
-    log = loop.log[:rows]
-    # the last step's drive output, computed after its callback
-    log[rows - 1, cols["tau_applied"]] = d.actuator_force[act] * drives.gear
-    lim = drives.torque_peak * (1.0 - 1e-9)
-    log[rows - 1, cols["saturated"]] = np.maximum(
-        log[rows - 1, cols["saturated"]], np.abs(d.actuator_force[act]) >= lim
-    )
-    ref = loop.ref[:rows]
+    rows = loop.step_count
+    cols = lg.log_columns(n)
+    log = loop.arrays["log"][:rows]
+    if rows == loop.steps or loop.arrays["L"][dg.LP_STATUS] == dg.STATUS_OK:
+        # the last step's drive output, computed after its callback
+        log[rows - 1, cols["tau_applied"]] = d.actuator_force[act] * drives.gear
+        lim = drives.torque_peak * (1.0 - 1e-9)
+        log[rows - 1, cols["saturated"]] = np.maximum(
+            log[rows - 1, cols["saturated"]], np.abs(d.actuator_force[act]) >= lim
+        )
+    ref = loop.arrays["table"][:rows]
     params = arm.params
     q = log[:, cols["q"]].copy()
     q_des = ref[:, 0:n].copy()
@@ -358,7 +466,7 @@ def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
         q_ref=log[:, cols["q_ref"]].copy(),
         residual=log[:, cols["residual"]].copy(),
         reachable=log[:, cols["reachable"]].ravel() > 0.5,
-        thresholds=loop.W[kn.D_THETA].copy(),
+        thresholds=np.asarray(loop.detector.thresholds, dtype=float).copy(),
         faults=faults,
         diagnoses=diagnoses,
         complete=not message,
@@ -404,9 +512,9 @@ def _diagnosis_events(r: SimResult, loop: ClosedLoop, dg: dict) -> list[Event]:
     if (
         dg["type"] == "lock"
         and loop.scenario.reconfiguration.enabled
-        and (loop.I[kn.I_FT_JOINT] == j)
+        and (loop.arrays["ref_i"][RI_JOINT] == j)
     ):
-        method = "closed form, eq. 50-63" if loop.I[kn.I_METHOD_ACTIVE] == 0 else "Jacobian"
+        method = "closed form, eq. 50-63" if loop.arrays["ref_i"][RI_ACTIVE] == 0 else "Jacobian"
         out.append(
             Event(
                 dg["diagnosed_at"],
@@ -421,10 +529,11 @@ def _diagnosis_events(r: SimResult, loop: ClosedLoop, dg: dict) -> list[Event]:
 
 def _diagnoses(loop: ClosedLoop, rows: int) -> list[dict]:
     """What the detector concluded for each joint it flagged, from the kernel's state."""
-    n, I, W, dt = loop.arm.n, loop.I, loop.W, loop.model.opt.timestep
-    det = kn.block(I, kn.IB_DET, n)
-    diag = kn.block(I, kn.IB_DIAG, n)
-    kinds = kn.block(I, kn.IB_TYPE, n)
+    n, dt = loop.arm.n, loop.model.opt.timestep
+    table = loop.arrays["diag"]
+    det = table[:, DG_DETECTED].astype(np.int64)
+    diag = table[:, DG_DIAGNOSED].astype(np.int64)
+    kinds = table[:, DG_TYPE].astype(np.int64)
     out = []
     for j in range(n):
         if det[j] < 0 or det[j] >= rows:
@@ -435,8 +544,8 @@ def _diagnoses(loop: ClosedLoop, rows: int) -> list[dict]:
                 "joint": j,
                 "detected_at": float(det[j] * dt),
                 "diagnosed_at": float(diag[j] * dt) if done else None,
-                "type": fdi.FAULT_NAMES[kinds[j]] if done else None,
-                "parameter": float(W[kn.D_PARAM, j]) if done else None,
+                "type": FAULT_NAMES[kinds[j]] if done else None,
+                "parameter": float(table[j, DG_PARAM]) if done else None,
             }
         )
     return sorted(out, key=lambda dg: dg["detected_at"])
@@ -458,8 +567,8 @@ def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
     for f in loop.scenario.faults:
         if f.time <= r.t[-1]:
             events.append(Event(f.time, "fault", _fault_text(f, r.joint_names[f.joint]), f.joint))
-    for dg in r.diagnoses:
-        events.extend(_diagnosis_events(r, loop, dg))
+    for diag in r.diagnoses:
+        events.extend(_diagnosis_events(r, loop, diag))
     unreach = (~r.reachable).astype(np.int8)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], unreach, [0]])))
     for a, b in zip(edges[::2], edges[1::2], strict=True):

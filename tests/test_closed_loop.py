@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import ftcontrol
-from ftcontrol.control import kernel as kn
+from ftcontrol.blocks import controllers as ct
 from ftcontrol.metrics import compute_metrics
 from ftcontrol.scenario import load_scenario, parse_scenario
 from ftcontrol.sim import simulate
@@ -150,16 +150,16 @@ def test_the_kernel_law_is_the_analytic_inverse_dynamics(scara) -> None:
     and the analytic API agree (one implementation of the regressor serves both)."""
     hand = ftcontrol.AnalyticDynamics(scara.params)
     p = scara.params
-    W, _ = kn.empty_state(3)
-    W[kn.P_L], W[kn.P_LC], W[kn.P_IPM] = p.length, p.com, p.izz_per_mass
-    W[kn.P_ARM], W[kn.P_DAMP], W[kn.P_FC] = p.armature, p.damping, p.frictionloss
-    W[kn.P_KP], W[kn.P_KD] = 100.0, 20.0
-    W[kn.A_PHI] = p.mass
+    W = np.zeros((ct.C_ROWS + 3, 3))
+    W[ct.P_L], W[ct.P_LC], W[ct.P_IPM] = p.length, p.com, p.izz_per_mass
+    W[ct.P_ARM], W[ct.P_DAMP], W[ct.P_FC] = p.armature, p.damping, p.frictionloss
+    W[ct.P_KP], W[ct.P_KD] = 100.0, 20.0
+    W[ct.A_PHI] = p.mass
     rng = np.random.default_rng(5)
     for _ in range(20):
         q, v, a = rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3), rng.uniform(-5, 5, 3)
         tau = np.empty(3)
-        kn.control_law(kn.KIND_COMPUTED_TORQUE, 1, W, q, v, q, v, a, tau)
+        ct.control_law(ct.KIND_COMPUTED_TORQUE, 1, W, q, v, q, v, a, tau)
         np.testing.assert_allclose(tau, hand.inverse_dynamics(q, v, a), rtol=1e-12, atol=1e-12)
 
 

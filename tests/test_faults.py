@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import ftcontrol
-from ftcontrol.control import reconfigure
+from ftcontrol.blocks import reconfigure
 from ftcontrol.kinematics import forward_kinematics_batch
 from ftcontrol.metrics import compute_metrics
 from ftcontrol.scenario import load_scenario, parse_scenario

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import ftcontrol
+from ftcontrol.blocks.reference import build_trajectory
 from ftcontrol.kinematics import forward_kinematics_batch
 from ftcontrol.redundancy import LockTolerantTrajectory, survival
 from ftcontrol.scenario import load_scenario, parse_scenario
@@ -19,7 +20,8 @@ SCENARIOS = Path(__file__).parents[1] / "scenarios"
 
 @pytest.fixture(scope="module")
 def resolved(scara):
-    base = load_scenario(SCENARIOS / "scara_nominal.toml").trajectory.build()
+    tc = load_scenario(SCENARIOS / "scara_nominal.toml").trajectory
+    base = build_trajectory(tc.kind, tc.spec)
     return base, LockTolerantTrajectory(base, scara.params.length, scara.model.jnt_range)
 
 

@@ -168,7 +168,8 @@ def test_extends_merges_tables_and_replaces_arrays(tmp_path: Path) -> None:
     )
     sc = load_scenario(child)
     assert sc.name == "child" and sc.duration == 1.0  # name is never inherited
-    assert list(sc.controller.kv) == [30.0] * 3 and list(sc.controller.lam) == [20.0] * 3
+    ctl = sc.controller.params
+    assert list(ctl["kv"]) == [30.0] * 3 and list(ctl["lambda"]) == [20.0] * 3
     assert sc.faults[0].joint == 1 and sc.faults[0].type == "lock"
 
 

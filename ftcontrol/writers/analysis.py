@@ -42,6 +42,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.transforms import blended_transform_factory
 
+from ftcontrol.blocks.reference import build_trajectory
 from ftcontrol.errors import ConfigError, FtcontrolError
 from ftcontrol.reach import REACHABLE_MARGIN, reach_margins
 from ftcontrol.writers.plots import DPI
@@ -394,7 +395,8 @@ def _geometry(cr: CampaignResults) -> _Geometry | str:
 
             data = build_scenario(cr.base, {"redundancy": v})
         try:
-            traj = parse_scenario(data, f"{cr.name} ({v})").trajectory.build(arm)
+            tc = parse_scenario(data, f"{cr.name} ({v})").trajectory
+            traj = build_trajectory(tc.kind, tc.spec, arm)
         except (FtcontrolError, ValueError):
             continue
         qs[v] = traj.evaluate(np.clip(t, 0.0, traj.duration))[0]

@@ -1,0 +1,248 @@
+"""The bundled controllers: adaptive-inertia (Slotine–Li), computed torque and PD.
+
+One implementation of the laws (:func:`control_law`, :func:`adapt`), behind the plug-in protocol
+(:class:`ftcontrol.blocks.Controller`): the three classes differ only in their parameters and
+in the kind code their state carries. They see the measurements, the reference and the nominal
+model, nothing else.
+
+State: ``(W, I)`` — W float64 (C_ROWS + n, n): the rows ``P_*`` (nominal model, gains), ``A_*``
+(the estimates φ̂: one link mass per joint, Γ, the projection floor), ``S_*`` (this tick's
+signals), then Y (n rows, scratch); I int64 entries ``CI_*``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from numba import njit
+
+from ftcontrol.blocks.protocol import Controller, Nominal, Param
+from ftcontrol.dynamics.planar import regressor
+from ftcontrol.errors import ConfigError
+
+KIND_ADAPTIVE, KIND_COMPUTED_TORQUE, KIND_PD = 0, 1, 2
+
+(
+    P_L,  # link length l_i [m]
+    P_LC,  # COM distance l_ci [m]
+    P_IPM,  # I_izz/m_i [m²]
+    P_ARM,  # armature [kg·m²]
+    P_DAMP,  # viscous friction [N·m·s/rad]
+    P_FC,  # Coulomb friction [N·m]
+    P_LAMBDA,  # Λ [1/s]
+    P_KV,  # K_v [N·m·s/rad]
+    P_KP,  # K_p [N·m/rad] (PD) or [1/s²] (computed torque)
+    P_KD,  # K_d [N·m·s/rad] (PD) or [1/s] (computed torque)
+    P_LIMIT,  # the drive's joint torque limit N τ_peak [N·m]
+    A_PHI,  # φ̂ [kg]
+    A_GAMMA,  # Γ [kg²/J]
+    A_MIN,  # projection floor [kg]
+    S_E,  # e = q_d − q [rad]
+    S_ED,  # ė [rad/s]
+    S_QREF,  # Q [rad/s]
+    S_QREFD,  # Q̇ [rad/s²]
+    S_R,  # r [rad/s]
+    C_TC,  # control period [s]
+    C_ROWS,  # first of the n scratch rows of Y
+) = range(21)
+CI_KIND, CI_KNOWN_DRIVE, CI_ADAPT, CI_FREEZE, CI_ROWS = range(5)
+
+
+@njit(cache=True)
+def _sign(x):
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@njit(cache=True)
+def control_law(kind, known_drive, W, q, v, qdes, qddes, qdddes, tau):
+    """Joint torque [N·m] of one controller into ``tau`` (n,).
+
+    Args:
+        kind: ``KIND_ADAPTIVE``, ``KIND_COMPUTED_TORQUE`` or ``KIND_PD``.
+        known_drive: Add the known drive term J Q̇ + B Q + F_c sign Q (1) or not (0).
+        W: The state (module docstring); writes e, ė, Q, Q̇, r and Y into it.
+        q, v: Measured angles [rad] and estimated speeds [rad/s], (n,).
+        qdes, qddes, qdddes: Reference q_d, q̇_d, q̈_d, (n,).
+        tau: Output, (n,).
+    """
+    n = q.shape[0]
+    P = W
+    e, ed, qr, qrd, r = W[S_E], W[S_ED], W[S_QREF], W[S_QREFD], W[S_R]
+    for j in range(n):
+        e[j] = qdes[j] - q[j]  # eq. 2
+        ed[j] = qddes[j] - v[j]  # eq. 3
+    Y = W[C_ROWS : C_ROWS + n]
+    phi = W[A_PHI]
+    if kind == KIND_PD:
+        for j in range(n):
+            tau[j] = P[P_KP, j] * e[j] + P[P_KD, j] * ed[j]
+            r[j] = 0.0
+        return
+    if kind == KIND_ADAPTIVE:
+        for j in range(n):
+            lam = P[P_LAMBDA, j]
+            r[j] = lam * e[j] + ed[j]  # eq. 8
+            qr[j] = qddes[j] + lam * e[j]  # Q, eq. 65
+            qrd[j] = qdddes[j] + lam * ed[j]  # Q̇, eq. 67
+    else:  # computed torque: M̂ a + V̂m q̇ = Y(q, q̇, q̇, a) φ̂ with a = q̈_d + K_d ė + K_p e
+        for j in range(n):
+            r[j] = 0.0
+            qr[j] = v[j]
+            qrd[j] = qdddes[j] + P[P_KD, j] * ed[j] + P[P_KP, j] * e[j]
+    regressor(P[P_L], P[P_LC], P[P_IPM], q, v, qr, qrd, Y)
+    for i in range(n):
+        acc = 0.0
+        for k in range(phi.shape[0]):
+            acc += Y[i, k] * phi[k]
+        if known_drive:
+            acc += P[P_ARM, i] * qrd[i] + P[P_DAMP, i] * qr[i] + P[P_FC, i] * _sign(qr[i])
+        if kind == KIND_ADAPTIVE:
+            acc += P[P_KV, i] * r[i]  # eq. 20
+        tau[i] = acc
+
+
+@njit(cache=True)
+def adapt(W, dt):
+    """φ̂ ← max(φ̂ + dt Γ Yᵀ r, φ_min) (eq. 21, explicit Euler at the control rate)."""
+    n = W.shape[1]
+    Y = W[C_ROWS : C_ROWS + n]
+    r = W[S_R]
+    for k in range(n):
+        g = 0.0
+        for i in range(n):
+            g += Y[i, k] * r[i]
+        val = W[A_PHI, k] + dt * W[A_GAMMA, k] * g
+        W[A_PHI, k] = val if val > W[A_MIN, k] else W[A_MIN, k]
+
+
+@njit(cache=True)
+def _compute(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
+    W, I = state
+    control_law(I[CI_KIND], I[CI_KNOWN_DRIVE], W, q, v, q_ref, qd_ref, qdd_ref, tau)
+
+
+@njit(cache=True)
+def _update(k, t, q, v, tau, enabled, state, masses):
+    """Adapt on the command sent: a joint given up adapts nothing (r = 0), and φ̂ is frozen
+    while a command exceeds its drive's limit (anti-windup) unless asked otherwise."""
+    W, I = state
+    n = tau.shape[0]
+    beyond = False
+    for j in range(n):
+        if enabled[j] < 0.5:
+            W[S_R, j] = 0.0
+        if abs(tau[j]) > W[P_LIMIT, j]:
+            beyond = True
+    if I[CI_ADAPT] == 1 and not (I[CI_FREEZE] == 1 and beyond):
+        adapt(W, W[C_TC, 0])
+    for j in range(n):
+        masses[j] = W[A_PHI, j]
+
+
+_MASSES = {
+    "initial_masses": Param("vector", positive=True, doc="link masses to start from [kg]"),
+    "mass_factor": Param(
+        "number", positive=True, doc="start from this fraction of the nominal masses"
+    ),
+}
+_KNOWN = {
+    "known_drive": Param(
+        "bool", True, doc="compensate the drives' armature and friction read from the model"
+    ),
+}
+
+
+class _Bundled(Controller):
+    """The three bundled laws: one state layout, one pair of step functions."""
+
+    code: int = KIND_ADAPTIVE
+    compute = staticmethod(_compute)
+    update = staticmethod(_update)
+
+    @classmethod
+    def check(cls, params: dict[str, Any], nominal_n: int, where: str) -> None:
+        if params.get("initial_masses") is not None and params.get("mass_factor") is not None:
+            raise ConfigError(f"{where}: give initial_masses or mass_factor, not both")
+
+    def __init__(self, nominal: Nominal, params: dict[str, Any]) -> None:
+        super().__init__(nominal, params)
+        p = nominal.params
+        n = nominal.n
+        zeros = np.zeros(n)
+        W = np.zeros((C_ROWS + n, n))
+        W[P_L], W[P_LC], W[P_IPM] = p.length, p.com, p.izz_per_mass
+        W[P_ARM], W[P_DAMP], W[P_FC] = p.armature, p.damping, p.frictionloss
+        W[P_LAMBDA] = params.get("lambda", zeros)
+        W[P_KV] = params.get("kv", zeros)
+        W[P_KP] = params.get("kp", zeros)
+        W[P_KD] = params.get("kd", zeros)
+        W[P_LIMIT] = nominal.torque_limit
+        W[A_PHI] = self.initial_masses()
+        W[A_GAMMA] = params.get("gamma", zeros)
+        W[A_MIN] = params.get("min_mass", 0.01)
+        W[C_TC] = nominal.control_period
+        I = np.zeros(CI_ROWS, dtype=np.int64)
+        I[CI_KIND] = self.code
+        I[CI_KNOWN_DRIVE] = int(params.get("known_drive", False))
+        I[CI_ADAPT] = int(self.code == KIND_ADAPTIVE)
+        I[CI_FREEZE] = int(not params.get("adapt_while_saturated", False))
+        self._state = (W, I)
+
+    def initial_masses(self) -> np.ndarray:
+        given = self.config.get("initial_masses")
+        if given is not None:
+            return np.array(given, dtype=float)
+        factor = self.config.get("mass_factor")
+        nominal = self.nominal.params.mass
+        return factor * nominal if factor is not None else nominal.copy()
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._state
+
+
+class Adaptive(_Bundled):
+    """Slotine–Li adaptive inertia: r = Λe + ė, τ = Y(q, q̇, Q, Q̇) φ̂ + Y_d φ_d + K_v r,
+    φ̂̇ = Γ Yᵀ r (eq. 8, 20, 21), φ̂ the link masses."""
+
+    kind = "adaptive"
+    code = KIND_ADAPTIVE
+    params: ClassVar[dict[str, Param]] = {
+        "lambda": Param("vector", required=True, positive=True, doc="Λ [1/s]"),
+        "kv": Param("vector", required=True, positive=True, doc="K_v [N·m·s/rad]"),
+        "gamma": Param("vector", required=True, positive=True, doc="Γ [kg²/J]"),
+        **_MASSES,
+        **_KNOWN,
+        "min_mass": Param("number", 0.01, positive=True, doc="projection floor of φ̂ [kg]"),
+        "adapt_while_saturated": Param(
+            "bool", False, doc="keep adapting while a command exceeds its drive's limit"
+        ),
+    }
+
+
+class ComputedTorque(_Bundled):
+    """M̂(q)(q̈_d + K_d ė + K_p e) + V̂m q̇ + F̂ with fixed masses (nominal, or given)."""
+
+    kind = "computed_torque"
+    code = KIND_COMPUTED_TORQUE
+    params: ClassVar[dict[str, Param]] = {
+        "kp": Param("vector", required=True, positive=True, doc="K_p [1/s²]"),
+        "kd": Param("vector", required=True, positive=True, doc="K_d [1/s]"),
+        **_MASSES,
+        **_KNOWN,
+    }
+
+
+class PD(_Bundled):
+    """τ = K_p e + K_d ė."""
+
+    kind = "pd"
+    code = KIND_PD
+    params: ClassVar[dict[str, Param]] = {
+        "kp": Param("vector", required=True, positive=True, doc="K_p [N·m/rad]"),
+        "kd": Param("vector", required=True, positive=True, doc="K_d [N·m·s/rad]"),
+    }
+
+
+#: The bundled controllers, by the name a scenario uses.
+BUNDLED: dict[str, type[Controller]] = {c.kind: c for c in (Adaptive, ComputedTorque, PD)}

@@ -1,0 +1,611 @@
+"""Fault detection and isolation on the controller's side, in Numba.
+
+The controller sees its encoders, its own commands and its model (M, Vm, F with the current
+mass estimates φ̂, and the drives' limits and L/R lag from the MJCF). From these alone:
+
+**Detection, 1: a generalised-momentum residual** (De Luca's observer). With p = M(q) q̇ and
+ṗ = τ + Vmᵀ(q, q̇) q̇ − G − F(q̇) (since Ṁ = Vm + Vmᵀ),
+
+    ρ(t) = K_O [ p(t) − p(0) − ∫₀ᵗ (τ̂ + Vmᵀ q̇ − G − F(q̇) + ρ) dt ],
+
+a first-order filtered estimate of the torque that acts on each joint but that the controller
+did not expect: ρ̇ = K_O (τ_ext − ρ). τ̂ is the torque the controller expects its drive to
+deliver (its command through the known L/R lag, clipped to the drive's limit), and the momentum
+change that re-estimating φ̂ causes is not counted. The residual also carries the model's own
+error (M(φ̂) ≠ M while φ̂ adapts), which varies with the motion, while a fault changes it
+within a tick or two: the statistic is therefore ρ minus a slow baseline of itself (time
+constant ``baseline_time``, frozen while anything looks wrong).
+
+**Detection, 2: a stall.** Over the last ``stall_window`` the measured angle of joint j stayed
+within δ_stop while its reference moved by more than 5 δ_stop and its drive pushed with more
+than twice the model's Coulomb friction (static friction may hold a healthy joint for a moment
+at the start of a slow move) and its residual shows at least 30 % of θ_j (a joint held still by
+the others' coupling is explained by the model): a locked joint on a slow move
+builds its residual too gently for the first test, but it stalls at once. δ_stop is set above
+what the sensor alone can show: four encoder counts, or six standard deviations of the noise.
+(A joint reversing its motion still moves by ½ a t² over the window, and the test looks at the
+range of the angle, not its net change.)
+
+Joint j is *detected* when either holds for ``confirm`` consecutive control ticks.
+
+Detection is global: it opens an isolation window of ``window`` seconds, during which no other
+detection starts (one fault at a time); after a diagnosis the detector stays quiet for 2.5/K_O
+while the observer settles, and it models the diagnosed fault from then on (a stuck, weak or
+lost actuator's torque), so that the other joints' residuals stay consistent.
+
+**Isolation**, over the window:
+
+* ``encoder_bias`` — checked at every tick, outside the window: a reading that moved more than
+  ``jump_tolerance`` beyond what the estimated speed explains, and whose next difference
+  continues at the old speed (a step); a stop (lock, frozen reading) or a jolt (the coupling of
+  another joint) does not continue. The step estimates the bias.
+* which joint, and whether its actuator or its speed is wrong: the weighted residual vector
+  d = (ρ − baseline)/θ is fitted over the window by a torque on joint j (d ∝ e_j: a lock's
+  constraint, a lost, weak or stuck actuator act on their own dof only) and by a wrong speed of
+  joint j (d ∝ M e_j: a frozen reading shows as a momentum error on every joint through M); the
+  best of the 2n fits wins.
+* a wrong speed with a bit-identical reading through the window is ``encoder_frozen`` (then
+  every residual is built on that reading and detection stops);
+* a torque on a joint whose speed is near zero at the end of the window is a ``lock``;
+* otherwise :func:`classify_actuator`: the torque the joint got, τ_est = τ̂ + d (d undoing the
+  observer's lag), against the torque the controller expected, τ̂: ``free_swing`` (it got almost
+  none), ``stuck`` (a constant torque), ``loss_of_effectiveness`` (a fraction k), ``unknown``.
+
+State: ``(W, I)`` — W float64 (rows ``D_*`` etc., one column per joint, then M and Vm as
+scratch, n rows each), I int64 (entries ``DI_*``, then per-joint blocks ``DB_*`` of n); the
+diagnoses are written in the shared diagnosis table (:class:`ftcontrol.blocks.Detector`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+from numba import njit
+
+from ftcontrol.blocks.protocol import (
+    DG_DETECTED,
+    DG_DIAGNOSED,
+    DG_PARAM,
+    DG_TYPE,
+    F_ENCODER_BIAS,
+    F_ENCODER_FROZEN,
+    F_FREE_SWING,
+    F_LOCK,
+    F_LOSS_OF_EFFECTIVENESS,
+    F_STUCK,
+    F_UNKNOWN,
+    Detector,
+    Nominal,
+    Param,
+)
+from ftcontrol.dynamics.planar import coriolis_matrix, mass_matrix
+from ftcontrol.errors import ConfigError
+
+# thresholds of the isolation rules
+#: |k| below this: the drive delivers (almost) none of its command.
+K_NONE = 0.2
+#: k above this: no loss of effectiveness worth reporting.
+K_HEALTHY = 0.9
+
+
+@njit(cache=True)
+def regression(n_s, s_x, s_xx, s_y, s_xy):
+    """Least-squares line y = k x + c from the sums (n, Σx, Σx², Σy, Σxy); (k, c)."""
+    den = n_s * s_xx - s_x * s_x
+    if n_s < 2.0 or abs(den) < 1e-12 * max(1.0, n_s * s_xx):
+        c = s_y / n_s if n_s > 0 else 0.0
+        return 0.0, c
+    k = (n_s * s_xy - s_x * s_y) / den
+    return k, (s_y - k * s_x) / n_s
+
+
+@njit(cache=True)
+def classify_actuator(stopped, n_s, s_x, s_xx, s_y, s_xy, theta):
+    """Type and parameter of a fault on joint j's actuator, from the window's evidence.
+
+    x = τ̂ (the torque the controller expected to apply), y = τ̂ + d (the torque the joint got,
+    d the lag-corrected residual), summed over the window.
+
+    Args:
+        stopped: The joint's speed estimate at the end of the window is near zero.
+        n_s, s_x, s_xx, s_y, s_xy: n, Σx, Σx², Σy, Σxy [–, N·m, N²·m², N·m, N²·m²].
+        theta: The joint's threshold [N·m].
+
+    Returns:
+        (code, parameter): the parameter is k for a loss of effectiveness, the stuck torque
+        [N·m] for stuck, else 0.
+
+    Rules: a stopped joint is locked; a joint that got almost none of its torque (|ȳ| below
+    0.2 |x̄| and below θ) swings freely; otherwise the line y = k x + c decides (k ≈ 0: stuck at
+    c; 0 < k < 0.9: loss of effectiveness k) when x varied over the window (std > 0.1 θ), and
+    the ratio ȳ/x̄ when it did not (a saturated command: a stuck torque and a lost gain then
+    look alike, and a ratio in (0, 0.9) is read as a loss of effectiveness).
+    """
+    if stopped:
+        return F_LOCK, 0.0
+    xbar = s_x / n_s
+    ybar = s_y / n_s
+    if abs(ybar) < 0.2 * abs(xbar) and abs(ybar) < theta:
+        return F_FREE_SWING, 0.0
+    var_x = max(s_xx / n_s - xbar * xbar, 0.0)
+    if var_x > (0.1 * theta) ** 2:
+        k, _ = regression(n_s, s_x, s_xx, s_y, s_xy)
+        if abs(k) < K_NONE:
+            return F_STUCK, ybar
+        if k < K_HEALTHY:
+            return F_LOSS_OF_EFFECTIVENESS, k
+        return F_UNKNOWN, k
+    ratio = ybar / xbar if xbar != 0.0 else 0.0
+    if 0.0 < ratio < K_HEALTHY:
+        return F_LOSS_OF_EFFECTIVENESS, ratio
+    return F_STUCK, ybar
+
+
+@njit(cache=True)
+def momentum_residual(M, V, q, v, tau_hat, friction, dp, acc, p0, rho, k_o, tc, first):
+    """One tick of the momentum observer, in place.
+
+    Args:
+        M, V: M(q) and Vm(q, q̇) of the controller's model, (n, n).
+        q, v: Measured angles and estimated speeds, (n,).
+        tau_hat: Expected applied torque over the last tick [N·m], (n,).
+        friction: F(q̇) the controller assumes [N·m], (n,).
+        dp: Change of the model momentum M(φ̂) q̇ due to the estimates changing since the last
+            tick, M(Δφ̂) q̇ [N·m·s], (n,): no torque caused it, so it is not a residual.
+        acc: Integral of ṗ̂ so far (updated), (n,).
+        p0: Momentum at the first tick (written when ``first``), (n,).
+        rho: Residual (updated) [N·m], (n,).
+        k_o: Observer gain K_O [1/s]; tc: control period [s]; first: initial tick.
+    """
+    n = q.shape[0]
+    for i in range(n):
+        p = 0.0
+        for j in range(n):
+            p += M[i, j] * v[j]
+        if first:
+            p0[i] = p
+            acc[i] = 0.0
+            rho[i] = 0.0
+            continue
+        vt = 0.0  # (Vmᵀ q̇)_i
+        for j in range(n):
+            vt += V[j, i] * v[j]
+        acc[i] += (tau_hat[i] + vt - friction[i] + rho[i]) * tc + dp[i]
+        rho[i] = k_o * (p - p0[i] - acc[i])
+
+
+# -- the bundled detector's state -------------------------------------------------------------
+(
+    P_L,  # link length l_i [m] (nominal)
+    P_LC,  # COM distance l_ci [m]
+    P_IPM,  # I_izz/m_i [m²]
+    P_ARM,  # armature [kg·m²]
+    P_DAMP,  # viscous friction [N·m·s/rad]
+    P_FC,  # Coulomb friction [N·m]
+    P_LIMIT,  # the drive's joint torque limit N τ_peak [N·m]
+    P_LAG,  # 1 − exp(−T_c/τ_e): the drive's L/R lag per control period
+    C_TC,  # control period [s]
+    C_KO,  # observer gain K_O [1/s]
+    C_JUMP,  # largest unexplained change of a reading in one tick [rad]
+    C_VSTOP,  # a joint slower than this [rad/s] is "stopped"
+    C_BASE,  # T_c / T_b: the baseline's low-pass step
+    D_RHO,  # momentum residual ρ [N·m]
+    D_ACC,  # observer integral [N·m·s]
+    D_P0,  # initial momentum [N·m·s]
+    D_TAUHAT,  # torque the controller expects its drive to deliver [N·m]
+    D_THETA,  # threshold θ [N·m]
+    D_QLAST,  # previous raw reading [rad] (for the jump test)
+    D_NS,  # isolation window sums: n, Σx, Σx², Σy, Σxy (x = τ̂, y = τ̂ + ρ)
+    D_SX,
+    D_SXX,
+    D_SY,
+    D_SXY,
+    D_SAME,  # 1 while the reading has stayed bit-identical through the window
+    D_PHI,  # the estimates φ̂ the observer used last tick [kg]
+    D_BASE,  # slow baseline of ρ (the model's own error) [N·m]
+    D_STOP,  # δ_stop: a measured angle that stays within this [rad] has not moved
+    D_RHOPREV,  # ρ of the previous tick [N·m] (to undo the observer's lag)
+    D_JUMP,  # a candidate encoder step [rad], confirmed or dropped on the next tick
+    D_VOLD,  # the speed estimate before the candidate step [rad/s]
+    D_EACT,  # isolation: weighted misfit of "a torque on joint j" (ρ ∝ e_j)
+    D_ESEN,  # isolation: weighted misfit of "joint j's speed is wrong" (ρ ∝ M e_j)
+    # scratch vectors of one tick (rows, so that the tick allocates nothing)
+    X_IZZ,
+    X_FRIC,
+    X_DPHI,
+    X_DP,
+    X_SAME,
+    X_D,
+    X_ACTIVE,
+    X_ZERO,  # always 0
+    D_HIST,  # first of H_ROWS rows: ring buffer of the measured angle [rad]
+) = range(42)
+#: Length of the ring buffers of measured and reference angles (the longest stall window).
+H_ROWS = 16
+D_HREF = D_HIST + H_ROWS  # first of H_ROWS rows: ring buffer of the reference angle [rad]
+D_ROWS = D_HREF + H_ROWS  # first of the scratch rows: M, then Vm (n rows each)
+(
+    DI_DECIM,  # physics steps per control tick
+    DI_CONFIRM,  # ticks above threshold to detect
+    DI_WINDOW,  # ticks of the isolation window
+    DI_STALL,  # ticks of the stall window (≤ H_ROWS)
+    DI_SUSPENDED,  # 1: detection stopped (a sensor the residuals need was diagnosed bad)
+    DI_QUIET,  # no new detection before this tick (the observer settles after a diagnosis)
+    DI_REFRACTORY,  # ticks of that settling (2.5 / K_O)
+    DI_OPEN,  # tick the isolation window opened (−1: closed)
+    DI_OPEN_STEP,  # step of that detection
+    DI_HEADER,
+) = range(10)
+# per-joint blocks after the header: I[DI_HEADER + b * n + j]
+DB_COUNT, DB_JUMP, DB_BLOCKS = range(3)
+
+
+@njit(cache=True)
+def _sign(x):
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@njit(cache=True)
+def _diagnosed(diag, j):
+    return diag[j, DG_DIAGNOSED] >= 0.0
+
+
+@njit(cache=True)
+def _settle(I, n, tick):
+    """After a diagnosis: the others' counts restart and no detection starts for a while."""
+    for i in range(n):
+        I[DI_HEADER + DB_COUNT * n + i] = 0
+    I[DI_QUIET] = tick + I[DI_REFRACTORY]
+
+
+@njit(cache=True)
+def _read(k, tick, y, v, diag, state):
+    """The encoder-step test on the raw readings (see the module docstring, ``encoder_bias``).
+
+    A reading that jumped further than motion explains is a candidate; on the next tick it is
+    an encoder bias when the difference continues at the old speed (a step), and dropped when
+    it does not (a stop, or a jolt from the others' coupling).
+    """
+    W, I = state
+    n = y.shape[0]
+    same = W[X_SAME]
+    watch = I[DI_SUSPENDED] == 0
+    for j in range(n):
+        x = y[j]
+        same[j] = 1.0 if x == W[D_QLAST, j] else 0.0
+        if watch and tick > 1 and not _diagnosed(diag, j):
+            jb = DI_HEADER + DB_JUMP * n + j
+            if I[jb] >= 0:
+                step = x - W[D_QLAST, j] - W[D_VOLD, j] * W[C_TC, j]
+                if abs(step) < 0.5 * W[C_JUMP, j]:
+                    if diag[j, DG_DETECTED] < 0.0:
+                        diag[j, DG_DETECTED] = I[jb] * I[DI_DECIM]
+                    diag[j, DG_DIAGNOSED] = I[jb] * I[DI_DECIM]
+                    diag[j, DG_TYPE] = F_ENCODER_BIAS
+                    diag[j, DG_PARAM] = W[D_JUMP, j]
+                    _settle(I, n, I[jb])
+                I[jb] = -1
+            else:
+                jump = x - W[D_QLAST, j] - v[j] * W[C_TC, j]
+                if abs(jump) > W[C_JUMP, j]:
+                    I[jb] = tick
+                    W[D_JUMP, j] = jump
+                    W[D_VOLD, j] = v[j]
+        W[D_QLAST, j] = x
+
+
+@njit(cache=True)
+def _stalled(W, I, n, j, tick):
+    """A stall of joint j: over the last DI_STALL ticks its measured angle stayed within
+    δ_stop while its reference moved by more than 5 δ_stop (a reversing joint still moves) and
+    its drive pushed with more than twice the Coulomb friction (static friction holds a healthy
+    joint at the start of a slow move until the push exceeds it), and the residual shows at
+    least 30 % of the threshold of unexplained torque (a joint held still by the coupling of the
+    others is explained by the model)."""
+    m = I[DI_STALL]
+    if tick < m or abs(W[D_TAUHAT, j]) <= 2.0 * W[P_FC, j]:
+        return False
+    if abs(W[D_RHO, j] - W[D_BASE, j]) < 0.3 * W[D_THETA, j]:
+        return False
+    lo = hi = W[D_HIST + tick % H_ROWS, j]
+    for i in range(1, m + 1):
+        x = W[D_HIST + (tick - i) % H_ROWS, j]
+        lo = min(lo, x)
+        hi = max(hi, x)
+    moved = abs(W[D_HREF + tick % H_ROWS, j] - W[D_HREF + (tick - m) % H_ROWS, j])
+    return hi - lo < W[D_STOP, j] and moved > 5.0 * W[D_STOP, j]
+
+
+@njit(cache=True)
+def _detect(W, I, diag, k, tick, q, v):
+    """One tick of residual detection and isolation (after the residual update).
+
+    Detection is global: any joint whose statistic |ρ − baseline| exceeds θ, or that stalls,
+    for ``confirm`` ticks opens the isolation window. Over the window every joint not yet
+    diagnosed is a candidate under two hypotheses, fitted to the weighted residual vector
+    d = (ρ − baseline)/θ: a torque on joint j (d ∝ e_j: a lock's constraint, a lost, weak or stuck
+    actuator) or a wrong speed of joint j (d ∝ M e_j: a frozen reading). The best fit names the
+    joint and the kind; that joint's own evidence then names the fault.
+    """
+    n = q.shape[0]
+    if I[DI_SUSPENDED] == 1:
+        return
+    d = W[X_D]
+    active = W[X_ACTIVE]
+    for i in range(n):
+        active[i] = 0.0 if _diagnosed(diag, i) else 1.0
+        d[i] = (W[D_RHO, i] - W[D_BASE, i]) / W[D_THETA, i] if active[i] > 0.5 else 0.0
+    if I[DI_OPEN] < 0:
+        trigger = False
+        for j in range(n):
+            if active[j] < 0.5:
+                continue
+            cb = DI_HEADER + DB_COUNT * n + j
+            suspect = abs(d[j]) > 1.0 or _stalled(W, I, n, j, tick)
+            if suspect and tick >= I[DI_QUIET]:
+                I[cb] += 1
+                if I[cb] >= I[DI_CONFIRM]:
+                    trigger = True
+            else:
+                I[cb] = 0
+                if not suspect:  # the model's own error: let the baseline follow it
+                    W[D_BASE, j] += (W[D_RHO, j] - W[D_BASE, j]) * W[C_BASE, j]
+        if not trigger:
+            return
+        I[DI_OPEN] = tick
+        I[DI_OPEN_STEP] = k
+        for j in range(n):
+            W[D_NS, j] = W[D_SX, j] = W[D_SXX, j] = W[D_SY, j] = W[D_SXY, j] = 0.0
+            W[D_EACT, j] = W[D_ESEN, j] = 0.0
+            W[D_SAME, j] = 1.0
+    # the window is open: gather the evidence of every candidate
+    M = W[D_ROWS : D_ROWS + n]
+    same = W[X_SAME]
+    for j in range(n):
+        if active[j] < 0.5:
+            continue
+        # ρ lags the torque it estimates by the observer's 1/K_O: undo it, ρ + ρ̇/K_O
+        x = W[D_TAUHAT, j]
+        lagless = W[D_RHO, j] + (W[D_RHO, j] - W[D_RHOPREV, j]) / (W[C_KO, j] * W[C_TC, j])
+        y = x + lagless - W[D_BASE, j]
+        W[D_NS, j] += 1.0
+        W[D_SX, j] += x
+        W[D_SXX, j] += x * x
+        W[D_SY, j] += y
+        W[D_SXY, j] += x * y
+        if same[j] < 0.5:
+            W[D_SAME, j] = 0.0
+        # misfit of the two hypotheses for joint j
+        e_act = 0.0
+        num = 0.0
+        den = 0.0
+        for i in range(n):
+            if active[i] > 0.5:
+                if i != j:
+                    e_act += d[i] * d[i]
+                m_ij = M[i, j] / W[D_THETA, i]
+                num += m_ij * d[i]
+                den += m_ij * m_ij
+        b = num / den if den > 0.0 else 0.0
+        e_sen = 0.0
+        for i in range(n):
+            if active[i] > 0.5:
+                r_i = d[i] - b * M[i, j] / W[D_THETA, i]
+                e_sen += r_i * r_i
+        W[D_EACT, j] += e_act
+        W[D_ESEN, j] += e_sen
+    if tick - I[DI_OPEN] < I[DI_WINDOW]:
+        return
+    # close the window: the best hypothesis
+    best = -1
+    sensor = False
+    err = np.inf
+    for j in range(n):
+        if active[j] < 0.5:
+            continue
+        if W[D_EACT, j] < err:
+            err, best, sensor = W[D_EACT, j], j, False
+        if W[D_ESEN, j] < err:
+            err, best, sensor = W[D_ESEN, j], j, True
+    j = best
+    if sensor:
+        code = F_ENCODER_FROZEN if W[D_SAME, j] > 0.5 else F_UNKNOWN
+        param = 0.0
+    else:
+        stopped = abs(v[j]) < W[C_VSTOP, j]
+        code, param = classify_actuator(
+            stopped,
+            W[D_NS, j],
+            W[D_SX, j],
+            W[D_SXX, j],
+            W[D_SY, j],
+            W[D_SXY, j],
+            W[D_THETA, j],
+        )
+        if code == F_LOCK:
+            param = q[j]  # locked where it was measured
+    diag[j, DG_DETECTED] = I[DI_OPEN_STEP]
+    diag[j, DG_TYPE] = code
+    diag[j, DG_DIAGNOSED] = k
+    diag[j, DG_PARAM] = param
+    I[DI_OPEN] = -1
+    _settle(I, n, tick)
+    if code == F_ENCODER_FROZEN or (code == F_UNKNOWN and sensor):
+        I[DI_SUSPENDED] = 1  # every residual uses that reading: detection stops
+
+
+@njit(cache=True)
+def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
+    """One tick of the observer, the detection and isolation, and the expected drive torque."""
+    W, I = state
+    n = q.shape[0]
+    for j in range(n):
+        W[D_HIST + tick % H_ROWS, j] = q[j]
+        W[D_HREF + tick % H_ROWS, j] = q_ref[j]
+    M = W[D_ROWS : D_ROWS + n]
+    V = W[D_ROWS + n : D_ROWS + 2 * n]
+    izz, fric, dphi, dp = W[X_IZZ], W[X_FRIC], W[X_DPHI], W[X_DP]
+    moved = False
+    for j in range(n):
+        dphi[j] = masses[j] - W[D_PHI, j]
+        izz[j] = W[P_IPM, j] * dphi[j]
+        fric[j] = W[P_DAMP, j] * v[j] + W[P_FC, j] * _sign(v[j])
+        dp[j] = 0.0
+        moved = moved or dphi[j] != 0.0
+    if tick > 0 and moved:  # M is linear in the masses: what the re-estimate added
+        mass_matrix(W[P_L], W[P_LC], dphi, izz, W[X_ZERO], q, M)
+        for i in range(n):
+            for j in range(n):
+                dp[i] += M[i, j] * v[j]
+    for j in range(n):
+        izz[j] = W[P_IPM, j] * masses[j]
+        W[D_PHI, j] = masses[j]
+    mass_matrix(W[P_L], W[P_LC], masses, izz, W[P_ARM], q, M)
+    coriolis_matrix(W[P_L], W[P_LC], masses, q, v, V)
+    for j in range(n):
+        W[D_RHOPREV, j] = W[D_RHO, j]
+    restart = tick == 0 or rebased > 0.5
+    momentum_residual(
+        M,
+        V,
+        q,
+        v,
+        W[D_TAUHAT],
+        fric,
+        dp,
+        W[D_ACC],
+        W[D_P0],
+        W[D_RHO],
+        W[C_KO, 0],
+        W[C_TC, 0],
+        restart,
+    )
+    if rebased > 0.5:
+        for j in range(n):
+            W[D_BASE, j] = 0.0
+            W[D_RHOPREV, j] = 0.0
+    if tick > 0:
+        _detect(W, I, diag, k, tick, q, v)
+    for j in range(n):
+        # what the controller expects its drive to deliver next: the L/R lag, the limit,
+        # and a diagnosed actuator fault (so that the others' residuals stay consistent)
+        lim = W[P_LIMIT, j]
+        kind = diag[j, DG_TYPE] if _diagnosed(diag, j) else 0.0
+        target = tau[j]
+        if kind == F_LOSS_OF_EFFECTIVENESS:
+            target = tau[j] * diag[j, DG_PARAM]
+        elif kind == F_FREE_SWING:
+            target = 0.0
+        th = W[D_TAUHAT, j] + (target - W[D_TAUHAT, j]) * W[P_LAG, j]
+        W[D_TAUHAT, j] = min(max(th, -lim), lim)
+        if kind == F_STUCK:
+            W[D_TAUHAT, j] = diag[j, DG_PARAM]
+        residual[j] = W[D_RHO, j] - W[D_BASE, j]
+
+
+#: Default detection threshold, as a fraction of each drive's torque limit, before noise.
+THRESHOLD_FRACTION = 0.15
+#: Standard deviations of the noise-driven residual added to it.
+THRESHOLD_SIGMAS = 6.0
+
+
+def default_thresholds(nominal: Nominal, observer_gain: float, q_start: np.ndarray) -> np.ndarray:
+    """θ_j = 0.15 N τ_peak,j + 6 σ_ρ,j [N·m], (n,).
+
+    The first term covers the model's own error (measured below 0.09 of the limit on the
+    bundled scenarios once φ̂ is frozen in saturation); the second, the residual that encoder
+    noise alone makes: ρ carries K_O M q̇_est, and white noise σ_q on the readings gives q̇_est a
+    standard deviation σ_v = σ_q √(2(1 − α)/(1 + α)) / T_c through the difference quotient and
+    the filter, so σ_ρ,j = K_O Σ_k |M_jk| σ_v,k, with the nominal M at the reference's start.
+    """
+    from ftcontrol.dynamics.analytic import AnalyticDynamics
+
+    tc = nominal.control_period
+    sigma_q = np.zeros(nominal.n) if nominal.ideal_sensors else nominal.noise_std
+    alpha = math.exp(-2.0 * math.pi * nominal.velocity_cutoff * tc)
+    sigma_v = sigma_q * math.sqrt(2.0 * (1.0 - alpha) / (1.0 + alpha)) / tc
+    m0 = np.abs(AnalyticDynamics(nominal.params).mass_matrix(q_start))
+    sigma_rho = observer_gain * (m0 @ sigma_v)
+    return THRESHOLD_FRACTION * nominal.torque_limit + THRESHOLD_SIGMAS * sigma_rho
+
+
+class Momentum(Detector):
+    """The bundled detector: generalised-momentum residual, baseline, stall test, isolation
+    (the module docstring)."""
+
+    kind = "momentum"
+    params: ClassVar[dict[str, Param]] = {
+        "thresholds": Param(
+            "vector", positive=True, doc="θ_j [N·m] (default: from the drives and the noise)"
+        ),
+        "threshold_fraction": Param("number", positive=True, doc="θ_j as a fraction of N τ_peak"),
+        "observer_gain": Param("number", 50.0, positive=True, doc="K_O [1/s]"),
+        "confirm": Param("integer", 2, minimum=1, doc="ticks above threshold to detect"),
+        "window": Param("number", 0.01, positive=True, doc="isolation window [s]"),
+        "jump_tolerance": Param("number", 1e-3, positive=True, doc="encoder step test [rad]"),
+        "stop_speed": Param("number", 0.02, positive=True, doc="a stopped joint [rad/s]"),
+        "stall_window": Param("number", 0.006, positive=True, doc="stall test window [s]"),
+        "baseline_time": Param("number", 0.02, positive=True, doc="baseline time constant [s]"),
+    }
+
+    @classmethod
+    def check(cls, params: dict[str, Any], nominal_n: int, where: str) -> None:
+        if params["thresholds"] is not None and params["threshold_fraction"] is not None:
+            raise ConfigError(f"{where}: give thresholds or threshold_fraction, not both")
+
+    def __init__(self, nominal: Nominal, params: dict[str, Any]) -> None:
+        super().__init__(nominal, params)
+        n = nominal.n
+        tc = nominal.control_period
+        p = nominal.params
+        if params["window"] < tc:
+            raise ConfigError(
+                f"fdi.window = {params['window']} s is shorter than one control period ({tc} s)"
+            )
+        if params["thresholds"] is not None:
+            theta = np.asarray(params["thresholds"], dtype=float)
+        elif params["threshold_fraction"] is not None:
+            theta = params["threshold_fraction"] * nominal.rated_torque_limit
+            if not np.all(np.isfinite(theta)):
+                raise ConfigError(
+                    "fdi: a drive has no torque limit, so threshold_fraction cannot apply; give "
+                    "fdi.thresholds [N·m]"
+                )
+        else:
+            theta = default_thresholds(nominal, params["observer_gain"], nominal.q_start)
+        self.thresholds = theta
+        W = np.zeros((D_ROWS + 2 * n, n))
+        W[P_L], W[P_LC], W[P_IPM] = p.length, p.com, p.izz_per_mass
+        W[P_ARM], W[P_DAMP], W[P_FC] = p.armature, p.damping, p.frictionloss
+        W[P_LIMIT] = nominal.torque_limit
+        tau_e = np.maximum(nominal.drive_time_constant, 1e-12)
+        W[P_LAG] = 1.0 - np.exp(-tc / tau_e)
+        W[C_TC] = tc
+        W[C_KO] = params["observer_gain"]
+        W[C_JUMP] = params["jump_tolerance"]
+        W[C_VSTOP] = params["stop_speed"]
+        W[C_BASE] = min(1.0, tc / params["baseline_time"])
+        W[D_THETA] = theta
+        res = nominal.encoder_resolution
+        W[D_STOP] = np.maximum.reduce([4.0 * res, 6.0 * nominal.noise_std, np.full(n, 1e-6)])
+        I = np.zeros(DI_HEADER + DB_BLOCKS * n, dtype=np.int64)
+        I[DI_DECIM] = round(tc / nominal.timestep)
+        I[DI_CONFIRM] = params["confirm"]
+        I[DI_WINDOW] = max(1, round(params["window"] / tc))
+        I[DI_STALL] = min(H_ROWS, max(2, round(params["stall_window"] / tc)))
+        I[DI_REFRACTORY] = max(1, round(2.5 / params["observer_gain"] / tc))
+        I[DI_OPEN] = -1
+        I[DI_HEADER + DB_JUMP * n : DI_HEADER + (DB_JUMP + 1) * n] = -1
+        self._state = (W, I)
+
+    read = staticmethod(_read)
+    update = staticmethod(_update)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._state
+
+
+#: The bundled detectors, by the name a scenario uses.
+BUNDLED: dict[str, type[Detector]] = {Momentum.kind: Momentum}

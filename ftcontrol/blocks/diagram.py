@@ -1,0 +1,232 @@
+"""The diagram: the blocks of one run, wired, and the control callback that steps them.
+
+Data flow at each control tick (every ``decimation``-th physics step), in this order:
+
+1. plant → **encoders** (simulator side): the readings y [rad];
+2. **detector.read** (y, last speed estimate) → diagnosis table;
+3. **supervisor.on_read** (diagnoses) → corrections to the speed estimator;
+4. **speed estimator** (y, corrections) → q, v;
+5. **reference** (table, or replanned around a locked joint) → q_ref, q̇_ref, q̈_ref;
+6. **controller.compute** (q, v, reference) → τ;
+7. **supervisor.allocate** (τ) → τ sent, joints enabled;
+8. **controller.update** (τ sent, enabled) → its estimates (the link masses it believes);
+9. **detector.update** (q, v, q_ref, τ sent, masses) → residual, diagnosis table;
+10. **supervisor.on_diagnosis** (diagnoses, q, v) → may replan the reference;
+11. **plant.actuate** (τ sent, through the actuator faults) → MuJoCo's ``ctrl``,
+
+and every physics step the logger writes a row. :func:`make_step` writes that wiring once; it
+runs as one Numba-compiled native MuJoCo callback when every block's step functions are
+Numba-compiled (no Python per physics step), and as a Python callback otherwise. The deciding
+blocks (controller, detector, supervisor) are given only the controller's side of the signals:
+the plant's state, the encoders' faults and MuJoCo's data never enter their calls.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import carray, cfunc, njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from ftcontrol.blocks import logger as lg
+from ftcontrol.blocks.plant import IX_ADR, actuate
+from ftcontrol.blocks.protocol import DG_TYPE, FAULT_NAMES, PluginError, is_native
+from ftcontrol.blocks.reference import RF_Q, RF_QD, RF_QDD, reference_step
+from ftcontrol.blocks.sensors import ES_Q, ES_V, estimate, read_encoders
+
+# -- the loop's own integers ------------------------------------------------------------------
+(
+    LP_STEP,  # next physics step k
+    LP_DECIM,  # physics steps per control tick
+    LP_FDI,  # 1: the detector runs
+    LP_REACH,  # 1: the last tick's reference was reachable
+    LP_STATUS,  # 0 running; else the STATUS_* of a failed step (the loop then stops)
+    LP_STATUS_STEP,  # the step that failed
+    LP_ROWS,
+) = range(7)
+STATUS_OK, STATUS_TORQUE, STATUS_RESIDUAL, STATUS_DIAGNOSIS, STATUS_EXCEPTION = range(5)
+#: What a failed step did, by status.
+STATUS_TEXT = {
+    STATUS_TORQUE: "the controller's torque command is not finite",
+    STATUS_RESIDUAL: "the detector's residual is not finite",
+    STATUS_DIAGNOSIS: f"the detector wrote a fault code outside 0…{len(FAULT_NAMES) - 1}",
+    STATUS_EXCEPTION: "it raised",
+}
+# -- the signals between blocks (rows of one array; none is the plant's truth) -----------------
+SIG_Y, SIG_W, SIG_TAU, SIG_ENABLED, SIG_MASSES, SIG_RESIDUAL, SIG_ROWS = range(7)
+N_FAULTS = len(FAULT_NAMES)
+
+
+def make_step(
+    ctl_compute: Callable,
+    ctl_update: Callable,
+    det_read: Callable,
+    det_update: Callable,
+    sup_on_read: Callable,
+    sup_on_diagnosis: Callable,
+    sup_allocate: Callable,
+) -> Callable:
+    """The closed loop's physics step over the given block functions (not compiled)."""
+
+    def step(sd, qvel, act_force, ctrl, L, clock, pl, idx, enc, noise, est, sig, ref_f, ref_i,
+             table, ctl, det, diag, sup, log):  # fmt: skip
+        if L[LP_STATUS] != 0:
+            return
+        k = L[LP_STEP]
+        dt = clock[0]
+        lg.log_drive_output(k, act_force, pl, idx, log)
+        tau = sig[SIG_TAU]
+        masses = sig[SIG_MASSES]
+        residual = sig[SIG_RESIDUAL]
+        if k % L[LP_DECIM] == 0:
+            tick = k // L[LP_DECIM]
+            row = table[k]
+            y, w, enabled = sig[SIG_Y], sig[SIG_W], sig[SIG_ENABLED]
+            n = y.shape[0]
+            read_encoders(sd, qvel, idx[IX_ADR], noise[k], enc, y, w)  # plant side ends here
+            fdi = L[LP_FDI] == 1
+            if fdi:
+                det_read(k, tick, y, est[ES_V], diag, det)
+            rebased = sup_on_read(k, tick, diag, sup, est)
+            estimate(tick, y, w, est)
+            L[LP_REACH] = 1 if reference_step(tick, row, ref_f, ref_i) else 0
+            q, v = est[ES_Q], est[ES_V]
+            ctl_compute(k, k * dt, q, v, ref_f[RF_Q], ref_f[RF_QD], ref_f[RF_QDD], ctl, tau)
+            for j in range(n):
+                if not math.isfinite(tau[j]):
+                    L[LP_STATUS], L[LP_STATUS_STEP] = STATUS_TORQUE, k
+                    return
+            sup_allocate(tau, enabled, sup)
+            ctl_update(k, k * dt, q, v, tau, enabled, ctl, masses)
+            if fdi:
+                det_update(k, tick, q, v, ref_f[RF_Q], tau, masses, rebased, diag, residual, det)
+                for j in range(n):
+                    if not math.isfinite(residual[j]):
+                        L[LP_STATUS], L[LP_STATUS_STEP] = STATUS_RESIDUAL, k
+                        return
+                    c = diag[j, DG_TYPE]
+                    if not (c >= 0 and c < N_FAULTS and c == math.floor(c)):
+                        L[LP_STATUS], L[LP_STATUS_STEP] = STATUS_DIAGNOSIS, k
+                        return
+                sup_on_diagnosis(k, tick, q, v, diag, sup, (ref_f, ref_i), row)
+            actuate(tau, pl, idx, ctrl)
+        lg.log_row(k, dt, sd, qvel, pl, idx, est[ES_Q], est[ES_V], tau, masses, residual,
+                   ref_f[RF_Q], float(L[LP_REACH]), log)  # fmt: skip
+        L[LP_STEP] = k + 1
+
+    return step
+
+
+# -- the native callback ------------------------------------------------------------------------
+
+
+@intrinsic
+def _ptr(typingctx, addr):
+    """An int64 address as a void pointer (for ``numba.carray``)."""
+    sig = types.voidptr(addr)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return sig, codegen
+
+
+#: Slots per array in the context block: address, then up to three dimensions.
+_SLOTS = 4
+_MAX_ARRAYS = 64
+#: The context block the native callback reads its arrays from (one run at a time per process:
+#: MuJoCo's control callback is process-wide anyway). Its address is compiled into the callback.
+_CTX = np.zeros(_SLOTS * _MAX_ARRAYS, dtype=np.int64)
+_CALLBACKS: dict[Any, Any] = {}
+#: Held while a run's callback is installed.
+RUN_LOCK = threading.Lock()
+
+
+def _flatten(args: tuple) -> tuple[list[np.ndarray], list[Any]]:
+    """The arrays of ``args`` in order, and the nesting (None: an array; n: a tuple of n)."""
+    flat: list[np.ndarray] = []
+    shape: list[Any] = []
+    for a in args:
+        if isinstance(a, tuple):
+            flat.extend(a)
+            shape.append(len(a))
+        else:
+            flat.append(a)
+            shape.append(None)
+    return flat, shape
+
+
+def _layout(flat: list[np.ndarray]) -> tuple[tuple[str, int], ...]:
+    return tuple((a.dtype.name, a.ndim) for a in flat)
+
+
+def native_callback(fns: tuple[Callable, ...], args: tuple) -> Any:
+    """The compiled ``cfunc`` that steps the diagram (built once per process per set of block
+    functions and array layout), with :data:`_CTX` filled for ``args``.
+
+    Returns:
+        The cfunc; install its ``.ctypes`` with ``mujoco.set_mjcb_control``.
+    """
+    flat, nest = _flatten(args)
+    if len(flat) > _MAX_ARRAYS:
+        raise PluginError(f"a diagram of {len(flat)} arrays is more than {_MAX_ARRAYS}")
+    layout = _layout(flat)
+    key = (fns, layout, tuple(nest))
+    for i, a in enumerate(flat):
+        if not a.flags.c_contiguous:
+            raise PluginError(f"array {i} of the diagram is not C-contiguous")
+        _CTX[_SLOTS * i] = a.ctypes.data
+        _CTX[_SLOTS * i + 1 : _SLOTS * i + 1 + a.ndim] = a.shape
+    if key in _CALLBACKS:
+        return _CALLBACKS[key]
+    step = njit(make_step(*fns))
+    lines = ["def cb(m, d):", f"    c = carray(_ptr({_CTX.ctypes.data}), ({_CTX.size},), np.int64)"]
+    for i, (dtype, ndim) in enumerate(layout):
+        dims = ", ".join(f"c[{_SLOTS * i + 1 + d}]" for d in range(ndim))
+        lines.append(f"    a{i} = carray(_ptr(c[{_SLOTS * i}]), ({dims},), np.{dtype})")
+    call, i = [], 0
+    for nst in nest:
+        if nst is None:
+            call.append(f"a{i}")
+            i += 1
+        else:
+            call.append("(" + "".join(f"a{i + t}, " for t in range(nst)) + ")")
+            i += nst
+    lines.append(f"    step({', '.join(call)})")
+    scope: dict[str, Any] = {"carray": carray, "_ptr": _ptr, "np": np, "step": step}
+    exec("\n".join(lines), scope)
+    cb = cfunc(types.void(types.voidptr, types.voidptr), nopython=True)(scope["cb"])
+    _CALLBACKS[key] = cb
+    return cb
+
+
+def all_native(fns: tuple[Callable, ...]) -> bool:
+    """Whether every block function is Numba-compiled (the loop can then run natively)."""
+    return all(is_native(f) for f in fns)
+
+
+@dataclass
+class PythonCallback:
+    """The diagram stepped from a Python callback (a block written in Python); an exception in
+    a step is kept, with the step, and the loop stops (the run raises it afterwards)."""
+
+    step: Callable
+    args: tuple
+    L: np.ndarray
+    error: BaseException | None = None
+
+    def __call__(self, _m: Any, _d: Any) -> None:
+        if self.error is not None:
+            return
+        try:
+            self.step(*self.args)
+        except Exception as exc:  # a plug-in's failure: kept and reported, never swallowed
+            self.error = exc
+            self.L[LP_STATUS] = STATUS_EXCEPTION
+            self.L[LP_STATUS_STEP] = self.L[LP_STEP]
