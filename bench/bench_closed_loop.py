@@ -8,9 +8,14 @@ What is timed, per physics step (median of the repeats):
   commands with ``mujoco.rollout`` (native loop, no Python per step): the cost of the physics
   alone along the same motion (friction and limits active the same way).
 * ``bare mj_step(nstep)`` — the same model stepped natively with its commands held at zero.
-* ``closed loop`` — :func:`ftcontrol.sim.run`: MuJoCo's control callback calling the Numba
-  kernel (sensors, control law, adaptation, drive command, logging) every step.
-* ``kernel alone`` — the kernel called from a Python loop, without MuJoCo.
+* ``closed loop`` — :func:`ftcontrol.sim.run`: the diagram of blocks (encoders, speed
+  estimate, reference, controller, detector, supervisor, drive command, logging) installed as
+  MuJoCo's control callback: native (a compiled ``cfunc``) when every block is Numba-compiled.
+* ``blocks alone`` — the same compiled diagram step called from a compiled loop, without
+  MuJoCo: the blocks' own cost per step; with the detector off, and the controller alone.
+
+Where the bare replay cannot reproduce the run (a fault changes the plant: a lock's active
+equality constraint, which only the closed loop pays for), it says so instead of a ratio.
 
 It prints each cost, the ratios to the bare rollout, and the real-time factor of the scenario.
 This is a benchmark, not a test: nothing here asserts a time.
@@ -26,10 +31,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from mujoco import rollout
+from numba import njit
 
 from ftcontrol import sim
-from ftcontrol.control import kernel as kn
+from ftcontrol.blocks import diagram as dg
 from ftcontrol.scenario import load_scenario
+from ftcontrol.sim import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -90,33 +97,55 @@ def main() -> None:
 
     t_nstep = _median(bare_nstep, args.repeats)
 
-    def kernel_alone() -> float:
+    @njit
+    def _repeat(step, reps, L, args):
+        for _ in range(reps):
+            L[0] = 0
+            step(*args)
+
+    fns = loop.functions
+    native = dg.all_native(fns)
+
+    def blocks_alone(fdi: bool) -> float:
+        if not native:
+            return float("nan")
+        lp = prepare(sc)
         d = mujoco.MjData(m)
         mujoco.mj_forward(m, d)
-        loop.I[kn.I_STEP] = 0
-        args_ = (d.sensordata, d.qvel, d.actuator_force, d.ctrl, loop.W, loop.I, loop.ref, loop.log)
-        step = kn.physics_step
+        lp.arrays["L"][dg.LP_FDI] = int(fdi)
+        args_ = (d.sensordata, d.qvel, d.actuator_force, d.ctrl, *lp.arrays.values())
+        step = njit(dg.make_step(*fns))
+        _repeat(step, 1, lp.arrays["L"], args_)  # compile
         start = time.perf_counter()
-        for _ in range(steps):
-            step(*args_)
+        _repeat(step, steps, lp.arrays["L"], args_)
         return (time.perf_counter() - start) / steps
 
-    t_kernel = _median(kernel_alone, args.repeats)
+    t_blocks = _median(lambda: blocks_alone(True), args.repeats)
+    t_blocks_nofdi = _median(lambda: blocks_alone(False), args.repeats)
 
     us = 1e6
     print(
         f"scenario {sc.name}: {steps} steps of {m.opt.timestep * 1e3:g} ms, "
         f"control every {sc.simulation.control_period * 1e3:g} ms, median of {args.repeats}"
     )
-    print(f"  replay check: rollout ends {np.max(np.abs(q_end - r.q[-1])):.1e} rad from the run")
+    gap = float(np.max(np.abs(q_end - r.q[-1])))
+    locked = any(f.type == "lock" for f in sc.faults)
+    comparable = not locked and gap < 1e-3  # the same motion, to within a milliradian
+    print(f"  replay check: rollout ends {gap:.1e} rad from the run")
+    print(f"  callback: {'native (cfunc)' if native else 'Python (a block is not Numba-compiled)'}")
+    if not comparable:
+        why = "a lock's equality constraint" if locked else "the replay diverges from the run"
+        print(f"  no ratio: the bare replay does not reproduce this run ({why})")
     rows = [
         ("bare rollout (same motion)", t_rollout),
         ("bare mj_step(nstep), at rest", t_nstep),
         ("closed loop", t_closed),
-        ("kernel alone (no MuJoCo)", t_kernel),
+        ("blocks alone (no MuJoCo)", t_blocks),
+        ("blocks alone, detector off", t_blocks_nofdi),
     ]
     for name, t in rows:
-        print(f"  {name:30s} {t * us:7.2f} µs/step   ratio to bare rollout {t / t_rollout:5.2f}")
+        ratio = f"ratio to bare rollout {t / t_rollout:5.2f}" if comparable else ""
+        print(f"  {name:30s} {t * us:7.2f} µs/step   {ratio}")
     print(f"  real-time factor of the closed loop: {sc.simulation.timestep / t_closed:.0f}")
 
 

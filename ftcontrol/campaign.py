@@ -69,6 +69,27 @@ def _scale_gains(data: dict[str, Any], factor: float) -> None:
             ctl[key] = (np.asarray(ctl[key], dtype=float) * factor).tolist()
 
 
+#: Where a campaign's parameter tables of block kinds travel in a run's base data (popped by
+#: :func:`build_scenario`): ``[blocks."<kind>"]`` in the campaign file.
+BLOCKS_KEY = "__blocks__"
+
+
+def _set_kind(section: str) -> Callable[[dict[str, Any], Any], None]:
+    """An axis that swaps the block of a scenario section (``controller``, ``fdi``) for
+    another kind: the base's table when it is of that kind, else the campaign's
+    ``[blocks."<kind>"]`` parameters (or the kind's defaults)."""
+
+    def apply(data: dict[str, Any], kind: str) -> None:
+        old = data.get(section, {})
+        if old.get("kind", "momentum" if section == "fdi" else None) == kind:
+            return
+        params = data.get(BLOCKS_KEY, {}).get(kind, {})
+        keep = {"enabled": old["enabled"]} if "enabled" in old else {}
+        data[section] = keep | {"kind": kind} | dict(params)
+
+    return apply
+
+
 def _set_redundancy(data: dict[str, Any], value: str) -> None:
     if value == "fault_tolerant":
         data["trajectory"] = {"kind": "fault_tolerant_redundancy", "base": data["trajectory"]}
@@ -148,6 +169,20 @@ AXES: dict[str, Axis] = {
             REDUNDANCY,
         ),
         Axis(
+            "controller_kind",
+            str,
+            "the controller: a bundled kind or a plug-in's import path; its parameters from "
+            'the base scenario (same kind) or the campaign\'s [blocks."<kind>"] table',
+            _set_kind("controller"),
+        ),
+        Axis(
+            "detector_kind",
+            str,
+            "the fault detector ([fdi] kind): a bundled kind or a plug-in's import path, "
+            "parameters as for controller_kind",
+            _set_kind("fdi"),
+        ),
+        Axis(
             "noise_std",
             float,
             "encoder noise [rad]",
@@ -219,6 +254,7 @@ def build_scenario(base: dict[str, Any], values: Mapping[str, Any]) -> dict[str,
     data = copy.deepcopy(base)
     for name, value in values.items():
         AXES[name].apply(data, value)
+    data.pop(BLOCKS_KEY, None)
     for f in data.get("faults", []):
         value = f.pop("_value", None)
         key = FAULT_PARAMETER.get(f.get("type", ""))
@@ -301,6 +337,13 @@ def load_campaign(path: str | Path, *, allow_large: bool = False) -> Campaign:
     seed = top.integer("seed", 0)
     max_runs = top.integer("max_runs", DEFAULT_MAX_RUNS)
     base_data = read_scenario_data(path.parent / base_rel)
+    blocks = top.table("blocks")
+    for key in list(blocks.data):
+        if not isinstance(blocks.data[key], Mapping):
+            raise ConfigError(f"blocks.{key} must be a table of that kind's parameters")
+        blocks.used.add(key)
+    if blocks.data:
+        base_data[BLOCKS_KEY] = dict(blocks.data)
     fixed = {}
     ft = top.table("fixed")
     for key in list(ft.data):

@@ -631,10 +631,19 @@ def dump_toml(data: Mapping[str, Any]) -> str:
 
 
 def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    """``over`` on top of ``base``: tables merge key by key, anything else is replaced."""
+    """``over`` on top of ``base``: tables merge key by key, anything else is replaced.
+
+    A table that names another ``kind`` than the base's (a controller, a detector, a
+    trajectory) replaces it whole: the base's keys belong to the other kind.
+    """
     out = dict(base)
     for key, value in over.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+        old = out.get(key)
+        if (
+            isinstance(value, Mapping)
+            and isinstance(old, Mapping)
+            and old.get("kind", value.get("kind")) == value.get("kind", old.get("kind"))
+        ):
             out[key] = merge(out[key], value)
         else:
             out[key] = value

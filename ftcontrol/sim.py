@@ -91,14 +91,18 @@ class ClosedLoop:
         if dg.all_native(fns):
             return fns
         ctl, det, sup = self.controller, self.detector, self.supervisor
+        sc = self.scenario
+        c_name = f"controller {sc.controller.kind!r}"
+        d_name = f"detector {sc.fdi.kind!r}"
+        s_name = f"supervisor {type(sup).__qualname__!r}"
         return (
-            _python_compute(ctl, self.nominal.n),
-            ctl.update,
-            det.read,
-            det.update,
-            _python_on_read(sup),
-            sup.on_diagnosis,
-            sup.allocate,
+            _named(c_name, "compute", _python_compute(ctl, self.nominal.n)),
+            _named(c_name, "update", ctl.update),
+            _named(d_name, "read", det.read),
+            _named(d_name, "update", det.update),
+            _named(s_name, "on_read", _python_on_read(sup)),
+            _named(s_name, "on_diagnosis", sup.on_diagnosis),
+            _named(s_name, "allocate", sup.allocate),
         )
 
     @property
@@ -124,6 +128,18 @@ class ClosedLoop:
     def step_count(self) -> int:
         """Physics steps done so far."""
         return int(self.arrays["L"][dg.LP_STEP])
+
+
+def _named(block: str, name: str, fn: Callable) -> Callable:
+    """``fn`` whose exceptions name the block and the step function they came from."""
+
+    def call(*args: Any) -> Any:
+        try:
+            return fn(*args)
+        except Exception as exc:
+            raise PluginError(f"{block}: {name}() raised {type(exc).__name__}: {exc}") from exc
+
+    return call
 
 
 def _python_compute(ctl: Controller, n: int) -> Callable:
@@ -398,7 +414,7 @@ def _failure(loop: ClosedLoop, cb: Any) -> str:
     tail = "; the callback was removed and the result holds the steps before it"
     if status == dg.STATUS_EXCEPTION:
         exc = cb.error
-        return f"a block failed at t = {t:.4f} s (step {k}): {type(exc).__name__}: {exc}{tail}"
+        return f"at t = {t:.4f} s (step {k}), {exc}{tail}"
     who = (
         f"controller {loop.scenario.controller.kind!r}"
         if status == dg.STATUS_TORQUE

@@ -32,6 +32,8 @@ short names (``adaptive``, ``momentum``, ...).
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -366,6 +368,9 @@ def load_plugin(path: str, role: str, where: str = "kind") -> type[Block]:
     mod_name, _, cls_name = path.partition(":")
     if not mod_name or not cls_name:
         raise PluginError(f"{where} = {path!r}: a plug-in path is 'module.path:ClassName'")
+    cwd = os.getcwd()
+    if cwd not in sys.path:  # a user's package beside the scenarios, as pytest finds tests
+        sys.path.append(cwd)
     try:
         mod = importlib.import_module(mod_name)
     except Exception as exc:  # any import failure is the plug-in's, reported as such

@@ -1,0 +1,238 @@
+"""The closed loop as blocks: the truth stays in the plant, plug-ins run natively or in Python
+through the same wiring, and a plug-in that fails is reported by name with the partial result."""
+
+from __future__ import annotations
+
+import sys
+import tomllib
+from pathlib import Path
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+import pytest
+
+from ftcontrol.blocks import Controller, Detector, Param, PluginError
+from ftcontrol.blocks.controllers import Adaptive
+from ftcontrol.campaign import load_campaign, run_one
+from ftcontrol.metrics import compute_metrics
+from ftcontrol.scenario import load_scenario, parse_scenario, read_scenario_data
+from ftcontrol.sim import prepare, run, simulate
+
+ROOT = Path(__file__).parents[1]
+SCENARIOS = ROOT / "scenarios"
+EXAMPLES = ROOT / "examples"
+sys.path.insert(0, str(ROOT))  # the examples package, as `ftcontrol run` finds it from the root
+
+
+def _nominal(**over) -> dict:
+    data = tomllib.loads((SCENARIOS / "scara_nominal.toml").read_text())
+    data.update(over)
+    return data
+
+
+class Spy(Adaptive):
+    """The bundled adaptive law called from Python methods (so the loop runs the Python path),
+    recording every array it is handed."""
+
+    seen: ClassVar[list] = []
+
+    def compute(self, k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
+        Spy.seen.extend([q, v, q_ref, qd_ref, qdd_ref, *state, tau])
+        Adaptive.compute(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau)
+
+    def update(self, k, t, q, v, tau, enabled, state, masses):
+        Spy.seen.extend([tau, enabled, masses])
+        Adaptive.update(k, t, q, v, tau, enabled, state, masses)
+
+
+class SpyDetector(Detector):
+    """Records what a detector is handed; never diagnoses."""
+
+    seen: ClassVar[list] = []
+
+    def __init__(self, nominal, params) -> None:
+        super().__init__(nominal, params)
+        self.thresholds = np.ones(nominal.n)
+
+    def read(self, k, tick, y, v, diag, state):
+        SpyDetector.seen.extend([y, v, diag])
+
+    def update(self, k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
+        SpyDetector.seen.extend([q, v, q_ref, tau, masses, diag, residual])
+
+
+def _faulty() -> dict:
+    return _nominal(
+        duration=0.3,
+        plant={"payload_mass": 1.5},
+        faults=[
+            {"joint": 1, "type": "stuck", "torque": 3.0, "time": 0.1},
+            {"joint": 3, "type": "encoder_bias", "bias": 0.01, "time": 0.2},
+        ],
+    )
+
+
+def test_the_deciding_blocks_cannot_reach_the_plants_truth() -> None:
+    """Nothing a controller or detector is handed shares memory with the plant's state, the
+    encoders' faults, the noise table, the log or MuJoCo's data; their nominal model is the
+    MJCF's, not the plant's (which carries a payload the controller is not told about)."""
+    Spy.seen.clear()
+    SpyDetector.seen.clear()
+    sc = parse_scenario(_faulty())
+    loop = prepare(sc, controller=None)
+    nominal = loop.nominal
+    loop = prepare(sc, controller=Spy(nominal, sc.controller.params),
+                   detector=SpyDetector(nominal, {}))  # fmt: skip
+    assert not loop.native  # Python methods: the Python path
+    truth = [loop.arrays[k] for k in ("pl", "idx", "enc", "noise", "log")]
+    d = loop.data
+    truth += [d.qpos, d.qvel, d.sensordata, d.actuator_force, d.ctrl, d.qfrc_actuator]
+    run(loop)
+    seen = Spy.seen + SpyDetector.seen
+    assert len(seen) > 1000
+    assert all(isinstance(a, np.ndarray) for a in seen)
+    for a in {id(a): a for a in seen}.values():
+        assert not any(np.shares_memory(a, t) for t in truth)
+    assert not np.array_equal(loop.truth.mass, nominal.params.mass)  # the payload
+    np.testing.assert_array_equal(nominal.params.mass, loop.arm.params.mass)
+    assert nominal.model is not loop.model
+
+
+def test_python_and_native_paths_are_one_wiring() -> None:
+    """The bundled law run through Python methods (Python callback) gives the native run's
+    result bit for bit, faults, detection and reconfiguration included."""
+    data = _faulty() | {"faults": [{"joint": 2, "type": "lock", "time": 0.15}]}
+    sc = parse_scenario(data)
+    native = prepare(sc)
+    assert native.native
+    a = run(native)
+    py = prepare(sc)
+    py = prepare(sc, controller=Spy(py.nominal, sc.controller.params))
+    b = run(py)
+    assert [dg["type"] for dg in a.diagnoses] == ["lock"]
+    for field in ("q", "tau_cmd", "tau_applied", "phi_hat", "residual", "q_ref"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+
+
+def test_a_numba_plugin_runs_natively_from_a_scenario() -> None:
+    loop = prepare(load_scenario(EXAMPLES / "scara_sliding_mode.toml"))
+    assert loop.native
+    r = run(loop)
+    rms = compute_metrics(r)["tracking"]["cartesian_rms_error_mm"]
+    assert rms < 2.5  # measured 1.42 mm on the paper's path (the adaptive law: 4.00 mm)
+
+
+def test_a_python_plugin_controller_runs_from_a_scenario() -> None:
+    sc = load_scenario(EXAMPLES / "scara_python_pd.toml")
+    assert not prepare(sc).native
+    r = simulate(sc)
+    assert compute_metrics(r)["tracking"]["cartesian_rms_error_mm"] < 0.8  # measured 0.52
+
+
+def test_a_plugin_detector_drives_the_bundled_supervisor() -> None:
+    """The stall detector diagnoses the paper's joint-2 lock; the supervisor reconfigures."""
+    r = simulate(load_scenario(EXAMPLES / "scara_lock2_stall_detector.toml"))
+    assert [(d["joint"], d["type"]) for d in r.diagnoses] == [(1, "lock")]
+    assert 0.5 < r.diagnoses[0]["detected_at"] < 0.53  # measured 14 ms after the lock
+    assert r.events_of("reconfiguration")
+    after = r.t > 1.0
+    err = np.linalg.norm(r.x[after] - r.x_des[after], axis=1)
+    assert np.sqrt(np.mean(err**2)) < 2e-3  # back on the path (measured 0.8 mm)
+
+
+def test_plugins_run_in_a_campaign_beside_the_bundled_blocks() -> None:
+    c = load_campaign(EXAMPLES / "detectors_vs_bundled.toml")
+    kinds = {(r.values["detector_kind"], r.values["controller_kind"]) for r in c.runs}
+    assert len(kinds) == 4 and len(c.runs) == 24
+    picked = [r for r in c.runs if r.values["fault_joint"] == 2][:4]
+    rows = [run_one(r) for r in picked]
+    assert {r["status"] for r in rows} == {"ok"}, [r["error"] for r in rows]
+    assert all(r["diagnosed_type"] == "lock" for r in rows)
+    sliding = [r for r in picked if "SlidingMode" in r.values["controller_kind"]]
+    assert sliding and sliding[0].scenario["controller"]["k"] == [8.0, 4.0, 0.5]
+
+
+# -- bad plug-ins -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("kind", "message"),
+    [
+        ("no_such_module_xyz:Ctl", "does not import"),
+        ("examples.controllers:Nope", "has no 'Nope'"),
+        ("examples.detectors:StallDetector", "is not a controller"),
+        ("examples.controllers", "is not one of: adaptive, computed_torque, pd"),
+    ],
+)
+def test_a_bad_plugin_path_is_refused_by_name(kind: str, message: str) -> None:
+    data = _nominal(controller={"kind": kind})
+    with pytest.raises((PluginError, ValueError), match=message) as exc:
+        parse_scenario(data)
+    assert kind in str(exc.value)
+
+
+def test_a_plugins_parameters_are_validated_like_every_key() -> None:
+    data = _nominal(controller={"kind": "examples.controllers:SlidingMode", "lambda": 20.0})
+    with pytest.raises(ValueError, match="controller: missing required key 'k'"):
+        parse_scenario(data)
+    data["controller"] |= {"k": 1.0, "gain": 3.0}
+    with pytest.raises(ValueError, match="unknown key 'gain'; valid keys: boundary, k, kind"):
+        parse_scenario(data)
+
+
+class Broken(Controller):
+    mode = ""
+    params: ClassVar[dict] = {"mode": Param("string", required=True, choices=("shape", "nan", "raise"))}
+
+    def compute(self, k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
+        if k < 50:
+            return np.zeros(len(q))
+        if self.config["mode"] == "shape":
+            return np.zeros(2)
+        if self.config["mode"] == "nan":
+            return np.full(len(q), np.nan)
+        raise RuntimeError("boom")
+
+
+@pytest.mark.parametrize(
+    ("mode", "message"),
+    [
+        ("shape", r"'tests.test_blocks:Broken': compute.*returned shape \(2,\); expected \(3,\)"),
+        ("nan", "controller 'tests.test_blocks:Broken' failed at t = 0.0500 s .* not finite"),
+        ("raise", "controller 'tests.test_blocks:Broken': compute.. raised RuntimeError: boom"),
+    ],
+)
+def test_a_plugin_failing_in_a_step_stops_the_run_with_its_partial_result(mode, message) -> None:
+    data = _nominal(duration=0.2, controller={"kind": "tests.test_blocks:Broken", "mode": mode})
+    with pytest.raises(PluginError, match=message) as exc:
+        simulate(parse_scenario(data))
+    r = exc.value.result
+    assert r is not None and not r.complete and len(r.t) == 50  # the steps before it
+    assert mujoco.get_mjcb_control() is None  # the callback was removed
+
+
+def test_a_native_plugin_writing_nan_is_caught_in_the_native_callback() -> None:
+    from numba import njit
+
+    @njit
+    def nan_after_20(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
+        for j in range(q.shape[0]):
+            tau[j] = np.nan if k >= 20 else 0.0
+
+    class NanCtl(Controller):
+        compute = staticmethod(nan_after_20)
+
+    sc = parse_scenario(_nominal(duration=0.1))
+    loop = prepare(sc)
+    loop = prepare(sc, controller=NanCtl(loop.nominal, {}))
+    assert loop.native
+    with pytest.raises(PluginError, match="not finite") as exc:
+        run(loop)
+    assert len(exc.value.result.t) == 20
+
+
+def test_a_kind_change_in_extends_replaces_the_table(tmp_path: Path) -> None:
+    """A child naming another controller kind does not inherit the base kind's keys."""
+    data = read_scenario_data(EXAMPLES / "scara_sliding_mode.toml")
+    assert set(data["controller"]) == {"kind", "lambda", "k", "kv", "boundary"}
