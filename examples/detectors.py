@@ -3,9 +3,9 @@
 Joint j is diagnosed **locked** when, over the last ``window`` seconds, its measured angle moved
 less than ``stop`` while its reference moved more than 5 ``stop`` and its command pushed after
 the reference harder than ``fraction`` of the drive's limit, for ``confirm`` ticks in a row.
-Its statistic (the residual the figures show) is the command pushing a joint that does not move [N·m], compared
-with θ = fraction · N τ_peak. It knows nothing of the other fault types: a deliberately small
-detector, to show the protocol (Numba, so that the loop stays native).
+Its statistic (the residual the figures show) is the command pushing a joint that does not
+move [N·m], compared with θ = fraction · N τ_peak. It knows nothing of the other fault types:
+a deliberately small detector, to show the protocol (Numba, so that the loop stays native).
 """
 
 from __future__ import annotations

@@ -183,7 +183,9 @@ def test_a_plugins_parameters_are_validated_like_every_key() -> None:
 
 class Broken(Controller):
     mode = ""
-    params: ClassVar[dict] = {"mode": Param("string", required=True, choices=("shape", "nan", "raise"))}
+    params: ClassVar[dict] = {
+        "mode": Param("string", required=True, choices=("shape", "nan", "raise"))
+    }
 
     def compute(self, k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
         if k < 50:
