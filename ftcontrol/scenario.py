@@ -26,7 +26,6 @@ from ftcontrol.blocks.protocol import FAULT_NAMES
 from ftcontrol.errors import ConfigError, FtcontrolError
 from ftcontrol.trajectory import QuinticSpline
 
-CONTROLLER_KINDS = ("adaptive", "computed_torque", "pd")
 #: The fault types a scenario may inject (the detector's names, without "none" and "unknown").
 FAULT_TYPES = tuple(name for name in FAULT_NAMES if name not in ("none", "unknown"))
 #: The parameter key each fault type takes (None: no parameter).

@@ -86,8 +86,7 @@ class ClosedLoop:
     @property
     def functions(self) -> tuple[Callable, ...]:
         """The block functions the diagram calls, in ``make_step``'s order."""
-        c, d, s = type(self.controller), type(self.detector), type(self.supervisor)
-        fns = (c.compute, c.update, d.read, d.update, s.on_read, s.on_diagnosis, s.allocate)
+        fns = self._class_functions()
         if dg.all_native(fns):
             return fns
         ctl, det, sup = self.controller, self.detector, self.supervisor
@@ -108,9 +107,12 @@ class ClosedLoop:
     @property
     def native(self) -> bool:
         """Whether the loop runs as a native callback (every block Numba-compiled)."""
+        return dg.all_native(self._class_functions())
+
+    def _class_functions(self) -> tuple[Callable, ...]:
+        """The blocks' step functions as their classes define them (Numba ones are static)."""
         c, d, s = type(self.controller), type(self.detector), type(self.supervisor)
-        fns = (c.compute, c.update, d.read, d.update, s.on_read, s.on_diagnosis, s.allocate)
-        return dg.all_native(fns)
+        return (c.compute, c.update, d.read, d.update, s.on_read, s.on_diagnosis, s.allocate)
 
     def args(self) -> tuple:
         """The diagram's arguments, MuJoCo's arrays first."""
