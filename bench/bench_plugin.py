@@ -33,9 +33,7 @@ class Zero(Controller):
 def _per_step(sc, make=None, repeats: int = 7) -> tuple[float, bool]:
     times = []
     for _ in range(repeats + 1):  # the first compiles or loads
-        loop = prepare(sc)
-        if make is not None:
-            loop = prepare(sc, controller=make(loop.nominal))
+        loop = prepare(sc, controller=make)
         r = run(loop)
         times.append(r.wall_time / loop.steps)
     return statistics.median(times[1:]), loop.native

@@ -414,16 +414,16 @@ def _trajectory(t: _Table, n: int) -> TrajectoryConfig:
     return TrajectoryConfig(kind, spec)
 
 
-def _block(t: _Table, role: str, default: str | None, n: int) -> tuple[str, dict[str, Any]]:
-    """The kind of a block's table and its parameters, validated by the block's declaration."""
+def _block(t: _Table, role: str, default: str | None, ctx: Any) -> tuple[str, dict[str, Any]]:
+    """The kind of a block's table and its parameters, validated by the block's declaration
+    and its own :meth:`~ftcontrol.blocks.Block.check` (``ctx``: a CheckContext)."""
     from ftcontrol.blocks import registry
     from ftcontrol.blocks.protocol import validate_params
 
-    reg = registry(role)
     kind = t.string("kind", default, required=default is None)
-    cls = reg.resolve(kind, f"{t.where}.kind")
-    params = validate_params(cls.params, t, n)
-    cls.check(params, n, t.where)
+    cls = registry(role).resolve(kind, f"{t.where}.kind")
+    params = validate_params(cls.params, t, ctx.n)
+    cls.check(params, ctx, t.where)
     return kind, params
 
 
@@ -462,7 +462,12 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
 
     trajectory = _trajectory(top.table("trajectory"), n)
     ct = top.table("controller")
-    controller = ControllerConfig(*_block(ct, "controller", None, n))
+    from ftcontrol.blocks.protocol import CheckContext
+    from ftcontrol.drives import DriveParams
+
+    limit = DriveParams.from_model(arm).joint_torque_limit
+    ctx = CheckContext(n, dt, tc, limit)
+    controller = ControllerConfig(*_block(ct, "controller", None, ctx))
     ct.finish()
 
     dr = top.table("drives")
@@ -484,21 +489,8 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
     se.finish()
     sensors = SensorConfig(skind, noise, quantize, cutoff)
 
-    from ftcontrol.drives import DriveParams
-
-    limit = DriveParams.from_model(arm).joint_torque_limit
     ft = top.table("fdi")
-    fdi_on = ft.boolean("enabled", True)
-    fdi_cfg = FdiConfig(fdi_on, *_block(ft, "detector", "momentum", n))
-    window = fdi_cfg.params.get("window")
-    if window is not None and window < tc:
-        raise ConfigError(f"fdi.window = {window} s is shorter than one control period ({tc} s)")
-    frac = fdi_cfg.params.get("threshold_fraction")
-    if frac is not None and not np.all(np.isfinite(frac * limit)):
-        raise ConfigError(
-            "fdi: a drive has no torque limit, so threshold_fraction cannot apply; give "
-            "fdi.thresholds [N·m]"
-        )
+    fdi_cfg = FdiConfig(ft.boolean("enabled", True), *_block(ft, "detector", "momentum", ctx))
     ft.finish()
 
     rc = top.table("reconfiguration")

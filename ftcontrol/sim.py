@@ -30,11 +30,13 @@ from ftcontrol.blocks.protocol import (
     DG_PARAM,
     DG_TYPE,
     FAULT_NAMES,
+    Block,
     Controller,
     Detector,
     Nominal,
     PluginError,
     Supervisor,
+    block_name,
 )
 from ftcontrol.blocks.reference import RI_ACTIVE, RI_JOINT, build_trajectory, reference_state
 from ftcontrol.blocks.sensors import encoder_state, estimator_state
@@ -90,10 +92,9 @@ class ClosedLoop:
         if dg.all_native(fns):
             return fns
         ctl, det, sup = self.controller, self.detector, self.supervisor
-        sc = self.scenario
-        c_name = f"controller {sc.controller.kind!r}"
-        d_name = f"detector {sc.fdi.kind!r}"
-        s_name = f"supervisor {type(sup).__qualname__!r}"
+        c_name = f"controller {block_name(ctl)!r}"
+        d_name = f"detector {block_name(det)!r}"
+        s_name = f"supervisor {block_name(sup)!r}"
         return (
             _named(c_name, "compute", _python_compute(ctl, self.nominal.n)),
             _named(c_name, "update", ctl.update),
@@ -173,27 +174,47 @@ def _python_on_read(sup: Supervisor) -> Callable:
     return on_read
 
 
-def _instantiate(role: str, kind: str, nominal: Nominal, params: dict[str, Any]) -> Any:
-    cls = registry(role).resolve(kind, f"{role}.kind")
+def _given_or_built(
+    role: str,
+    given: BlockArg,
+    base: type[Block],
+    nominal: Nominal,
+    kind: str,
+    params: dict[str, Any],
+) -> Any:
+    """The block of a role: the caller's (or built by the caller's function), else the
+    scenario's kind built with its parameters; checked to be of the role."""
     try:
-        return cls(nominal, params)
+        if given is None:
+            block = registry(role).resolve(kind, f"{role}.kind")(nominal, params)
+        elif isinstance(given, Block):
+            block = given
+        else:
+            block = given(nominal)
     except (ConfigError, PluginError):
         raise
     except Exception as exc:
-        raise PluginError(
-            f"{role} {kind!r} could not be built: {type(exc).__name__}: {exc}"
-        ) from exc
+        what = kind if given is None else repr(given)
+        raise PluginError(f"{role} {what} could not be built: {type(exc).__name__}: {exc}") from exc
+    if not isinstance(block, base):
+        raise PluginError(f"the {role} must be a ftcontrol.blocks.{base.__name__}, got {block!r}")
+    return block
 
 
-def prepare(scenario: Scenario, *, controller: Controller | None = None,
-            detector: Detector | None = None,
-            supervisor: Supervisor | None = None) -> ClosedLoop:  # fmt: skip
+#: A block given to :func:`prepare`: built already, or built from the run's Nominal.
+BlockArg = Block | Callable[[Nominal], Block] | None
+
+
+def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockArg = None,
+            supervisor: BlockArg = None) -> ClosedLoop:  # fmt: skip
     """Build the plant, the blocks and the wiring of one run.
 
     Args:
         scenario: A validated scenario.
-        controller, detector, supervisor: Blocks built by the caller (Python API), in place of
-            the scenario's ``[controller]`` / ``[fdi]`` kinds / the bundled supervisor.
+        controller, detector, supervisor: Blocks of the caller's (Python API), in place of the
+            scenario's ``[controller]`` / ``[fdi]`` kinds / the bundled supervisor: a block, or
+            a function of the run's :class:`~ftcontrol.blocks.Nominal` that builds one, e.g.
+            ``lambda nominal: MyController(nominal, {"kp": 100.0})``.
 
     Raises:
         ConfigError: The model's integrator is RK4 (it calls the callback 4 times a step).
@@ -255,21 +276,14 @@ def prepare(scenario: Scenario, *, controller: Controller | None = None,
         ideal_sensors=not encoder,
         q_start=q_des[0].copy(),
     )
-    if controller is None:
-        controller = _instantiate("controller", sc.controller.kind, nominal, sc.controller.params)
-    if detector is None:
-        detector = _instantiate("detector", sc.fdi.kind, nominal, sc.fdi.params)
-    if supervisor is None:
-        supervisor = _instantiate(
-            "supervisor", "reconfigure", nominal, {"enabled": sc.reconfiguration.enabled}
-        )
-    for role, blk, base in (
-        ("controller", controller, Controller),
-        ("detector", detector, Detector),
-        ("supervisor", supervisor, Supervisor),
-    ):
-        if not isinstance(blk, base):
-            raise PluginError(f"the {role} must be a ftcontrol.blocks.{base.__name__}, got {blk!r}")
+    controller = _given_or_built(
+        "controller", controller, Controller, nominal, sc.controller.kind, sc.controller.params
+    )
+    detector = _given_or_built("detector", detector, Detector, nominal, sc.fdi.kind, sc.fdi.params)
+    supervisor = _given_or_built(
+        "supervisor", supervisor, Supervisor, nominal, "reconfigure",
+        {"enabled": sc.reconfiguration.enabled},
+    )  # fmt: skip
     rc = sc.reconfiguration
     ref_f, ref_i = reference_state(
         params.length,
@@ -418,9 +432,9 @@ def _failure(loop: ClosedLoop, cb: Any) -> str:
         exc = cb.error
         return f"at t = {t:.4f} s (step {k}), {exc}{tail}"
     who = (
-        f"controller {loop.scenario.controller.kind!r}"
+        f"controller {block_name(loop.controller)!r}"
         if status == dg.STATUS_TORQUE
-        else f"detector {loop.scenario.fdi.kind!r}"
+        else f"detector {block_name(loop.detector)!r}"
     )
     return f"{who} failed at t = {t:.4f} s (step {k}): {dg.STATUS_TEXT[status]}{tail}"
 

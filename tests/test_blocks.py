@@ -80,10 +80,12 @@ def test_the_deciding_blocks_cannot_reach_the_plants_truth() -> None:
     Spy.seen.clear()
     SpyDetector.seen.clear()
     sc = parse_scenario(_faulty())
-    loop = prepare(sc, controller=None)
+    loop = prepare(
+        sc,
+        controller=lambda nominal: Spy(nominal, sc.controller.params),
+        detector=lambda nominal: SpyDetector(nominal, {}),
+    )
     nominal = loop.nominal
-    loop = prepare(sc, controller=Spy(nominal, sc.controller.params),
-                   detector=SpyDetector(nominal, {}))  # fmt: skip
     assert not loop.native  # Python methods: the Python path
     truth = [loop.arrays[k] for k in ("pl", "idx", "enc", "noise", "log")]
     d = loop.data
@@ -107,9 +109,7 @@ def test_python_and_native_paths_are_one_wiring() -> None:
     native = prepare(sc)
     assert native.native
     a = run(native)
-    py = prepare(sc)
-    py = prepare(sc, controller=Spy(py.nominal, sc.controller.params))
-    b = run(py)
+    b = run(prepare(sc, controller=lambda nominal: Spy(nominal, sc.controller.params)))
     assert [dg["type"] for dg in a.diagnoses] == ["lock"]
     for field in ("q", "tau_cmd", "tau_applied", "phi_hat", "residual", "q_ref"):
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
@@ -120,25 +120,25 @@ def test_a_numba_plugin_runs_natively_from_a_scenario() -> None:
     assert loop.native
     r = run(loop)
     rms = compute_metrics(r)["tracking"]["cartesian_rms_error_mm"]
-    assert rms < 2.5  # measured 1.42 mm on the paper's path (the adaptive law: 4.00 mm)
+    assert rms < 2.1  # 1.5× the 1.42 mm measured on the paper's path (adaptive law: 4.00 mm)
 
 
 def test_a_python_plugin_controller_runs_from_a_scenario() -> None:
     sc = load_scenario(EXAMPLES / "scara_python_pd.toml")
     assert not prepare(sc).native
     r = simulate(sc)
-    assert compute_metrics(r)["tracking"]["cartesian_rms_error_mm"] < 0.8  # measured 0.52
+    assert compute_metrics(r)["tracking"]["cartesian_rms_error_mm"] < 0.8  # 1.5× the 0.52 mm
 
 
 def test_a_plugin_detector_drives_the_bundled_supervisor() -> None:
     """The stall detector diagnoses the paper's joint-2 lock; the supervisor reconfigures."""
     r = simulate(load_scenario(EXAMPLES / "scara_lock2_stall_detector.toml"))
     assert [(d["joint"], d["type"]) for d in r.diagnoses] == [(1, "lock")]
-    assert 0.5 < r.diagnoses[0]["detected_at"] < 0.53  # measured 14 ms after the lock
+    assert 0.5 < r.diagnoses[0]["detected_at"] < 0.521  # 1.5× the 14 ms measured
     assert r.events_of("reconfiguration")
     after = r.t > 1.0
     err = np.linalg.norm(r.x[after] - r.x_des[after], axis=1)
-    assert np.sqrt(np.mean(err**2)) < 2e-3  # back on the path (measured 0.8 mm)
+    assert np.sqrt(np.mean(err**2)) < 1e-3  # back on the path: 1.5× the 0.68 mm measured
 
 
 def test_plugins_run_in_a_campaign_beside_the_bundled_blocks() -> None:
@@ -225,16 +225,24 @@ def test_a_native_plugin_writing_nan_is_caught_in_the_native_callback() -> None:
     class NanCtl(Controller):
         compute = staticmethod(nan_after_20)
 
-    sc = parse_scenario(_nominal(duration=0.1))
-    loop = prepare(sc)
-    loop = prepare(sc, controller=NanCtl(loop.nominal, {}))
+    loop = prepare(parse_scenario(_nominal(duration=0.1)), controller=lambda nom: NanCtl(nom, {}))
     assert loop.native
-    with pytest.raises(PluginError, match="not finite") as exc:
+    # named by its import path, not by the scenario's [controller] kind it replaced
+    with pytest.raises(
+        PluginError, match=r"controller 'tests.test_blocks:.*NanCtl' .* not finite"
+    ) as exc:
         run(loop)
     assert len(exc.value.result.t) == 20
 
 
-def test_a_kind_change_in_extends_replaces_the_table(tmp_path: Path) -> None:
+def test_a_kind_change_in_extends_replaces_the_table() -> None:
     """A child naming another controller kind does not inherit the base kind's keys."""
     data = read_scenario_data(EXAMPLES / "scara_sliding_mode.toml")
     assert set(data["controller"]) == {"kind", "lambda", "k", "kv", "boundary"}
+
+
+def test_a_detectors_own_check_refuses_a_window_shorter_than_a_tick() -> None:
+    """The momentum detector's cross-checks run when the scenario is validated, not later."""
+    data = _nominal(fdi={"window": 0.0005})
+    with pytest.raises(ValueError, match=r"fdi.window = 0.0005 s is shorter than one control"):
+        parse_scenario(data)

@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from ftcontrol.blocks.protocol import Controller, Nominal, Param
+from ftcontrol.blocks.protocol import CheckContext, Controller, Nominal, Param
 from ftcontrol.dynamics.planar import regressor
 from ftcontrol.errors import ConfigError
 
@@ -161,7 +161,7 @@ class _Bundled(Controller):
     update = staticmethod(_update)
 
     @classmethod
-    def check(cls, params: dict[str, Any], nominal_n: int, where: str) -> None:
+    def check(cls, params: dict[str, Any], ctx: CheckContext, where: str) -> None:
         if params.get("initial_masses") is not None and params.get("mass_factor") is not None:
             raise ConfigError(f"{where}: give initial_masses or mass_factor, not both")
 

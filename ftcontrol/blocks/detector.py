@@ -76,6 +76,7 @@ from ftcontrol.blocks.protocol import (
     F_LOSS_OF_EFFECTIVENESS,
     F_STUCK,
     F_UNKNOWN,
+    CheckContext,
     Detector,
     Nominal,
     Param,
@@ -551,28 +552,30 @@ class Momentum(Detector):
     }
 
     @classmethod
-    def check(cls, params: dict[str, Any], nominal_n: int, where: str) -> None:
+    def check(cls, params: dict[str, Any], ctx: CheckContext, where: str) -> None:
         if params["thresholds"] is not None and params["threshold_fraction"] is not None:
             raise ConfigError(f"{where}: give thresholds or threshold_fraction, not both")
+        if params["window"] < ctx.control_period:
+            raise ConfigError(
+                f"{where}.window = {params['window']} s is shorter than one control period "
+                f"({ctx.control_period} s)"
+            )
+        frac = params["threshold_fraction"]
+        if frac is not None and not np.all(np.isfinite(frac * ctx.rated_torque_limit)):
+            raise ConfigError(
+                f"{where}: a drive has no torque limit, so threshold_fraction cannot apply; give "
+                f"{where}.thresholds [N·m]"
+            )
 
     def __init__(self, nominal: Nominal, params: dict[str, Any]) -> None:
         super().__init__(nominal, params)
         n = nominal.n
         tc = nominal.control_period
         p = nominal.params
-        if params["window"] < tc:
-            raise ConfigError(
-                f"fdi.window = {params['window']} s is shorter than one control period ({tc} s)"
-            )
         if params["thresholds"] is not None:
             theta = np.asarray(params["thresholds"], dtype=float)
         elif params["threshold_fraction"] is not None:
-            theta = params["threshold_fraction"] * nominal.rated_torque_limit
-            if not np.all(np.isfinite(theta)):
-                raise ConfigError(
-                    "fdi: a drive has no torque limit, so threshold_fraction cannot apply; give "
-                    "fdi.thresholds [N·m]"
-                )
+            theta = params["threshold_fraction"] * nominal.rated_torque_limit  # checked finite
         else:
             theta = default_thresholds(nominal, params["observer_gain"], nominal.q_start)
         self.thresholds = theta

@@ -109,6 +109,23 @@ class Nominal:
 
 
 @dataclass(frozen=True)
+class CheckContext:
+    """What a block's :meth:`Block.check` may use while the scenario is validated.
+
+    Attributes:
+        n: Number of joints.
+        timestep: Physics step [s].
+        control_period: Control period T_c [s].
+        rated_torque_limit: The MJCF's joint torque limits N τ_peak [N·m], (n,) (inf: none).
+    """
+
+    n: int
+    timestep: float
+    control_period: float
+    rated_torque_limit: np.ndarray
+
+
+@dataclass(frozen=True)
 class Param:
     """One key of a block's parameter table.
 
@@ -196,7 +213,8 @@ class Block:
     """What every deciding block has: a kind, a parameter declaration, its own state.
 
     Attributes:
-        kind: The name a scenario uses (bundled) or the import path (a plug-in; filled in).
+        kind: The name a scenario uses, for a bundled block ("": a plug-in, named by its
+            import path ``module:Class``, see :func:`block_name`).
         params: Parameter declaration: key → :class:`Param`.
     """
 
@@ -395,6 +413,12 @@ def load_plugin(path: str, role: str, where: str = "kind") -> type[Block]:
     if bad:
         raise PluginError(f"{where} = {path!r}: params {bad} are not ftcontrol.blocks.Param")
     return obj
+
+
+def block_name(block: Block) -> str:
+    """How messages name a block: its bundled kind, or its import path ``module:Class``."""
+    cls = type(block)
+    return cls.kind or f"{cls.__module__}:{cls.__qualname__}"
 
 
 def is_native(fn: Any) -> bool:
