@@ -422,6 +422,12 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
     f = metrics.get("faults", {})
     first = next((d for d in f.get("diagnoses", []) if not d["false_alarm"]), None)
     row["false_alarms"] = f.get("false_alarms", 0)
+    row["n_faults"] = len(f.get("faults", []))
+    row["faults_json"] = json.dumps(f.get("faults", []))
+    row["diagnoses_withdrawn"] = sum(1 for d in f.get("diagnoses", []) if d.get("ended"))
+    stop = f.get("safe_stop") if f else None
+    row["safe_stop_s"] = stop["started_s"] if stop else None
+    row["steady_reachable_fraction"] = f.get("steady", {}).get("reachable_fraction") if f else None
     row["detected"] = first is not None
     row["detection_delay_s"] = first["detection_delay_s"] if first else None
     row["diagnosis_delay_s"] = first["diagnosis_delay_s"] if first else None

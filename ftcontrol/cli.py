@@ -332,6 +332,63 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     return 0 if report.failed == 0 else 1
 
 
+def _cmd_benchmark(args: argparse.Namespace) -> int:
+    import json
+    import tomllib
+
+    from ftcontrol.benchmark import benchmark_runs, score, score_table
+    from ftcontrol.campaign import CampaignProgress, ResultTable, run_campaign
+
+    if args.jobs is not None and args.jobs < 1:
+        raise ConfigError(f"--jobs must be ≥ 1, got {args.jobs}")
+    blocks = {}
+    if args.params is not None:
+        path = Path(args.params)
+        if not path.is_file():
+            raise ConfigError(f"--params {str(path)!r} does not exist")
+        try:
+            data = tomllib.loads(path.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"--params {path} is not valid TOML: {exc}") from None
+        blocks = data.get("blocks", {})
+        if not isinstance(blocks, dict) or set(data) - {"blocks"}:
+            raise ConfigError(f'--params {path}: only [blocks."<kind>"] tables are allowed')
+    campaign = benchmark_runs(
+        args.seed,
+        args.runs,
+        controller=args.controller,
+        detector=args.detector,
+        classic=args.classic,
+        blocks=blocks,
+    )
+    out = Path(args.out)
+    progress = CampaignProgress(len(campaign.runs))
+    try:
+        report = run_campaign(
+            campaign, out, jobs=args.jobs, overwrite=args.overwrite, progress=progress
+        )
+    except KeyboardInterrupt:
+        progress.close()
+        print("ftcontrol benchmark: interrupted; run it again to resume", file=sys.stderr)
+        return 130
+    progress.close()
+    s = score(ResultTable(out).rows())
+    label = " ".join(
+        x
+        for x in (
+            args.controller or "adaptive",
+            "(classic)" if args.classic else "(fault-tolerant)",
+            args.detector or "momentum",
+        )
+    )
+    table = score_table(s, label)
+    (out / "score.json").write_text(json.dumps(s, indent=2) + "\n")
+    (out / "score.md").write_text(table)
+    print(table, end="")
+    print(f"  {report.total} runs in {report.wall_time_s:.1f} s; {out / 'score.md'}")
+    return 0
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from ftcontrol.writers.analysis import load_results, summary_table, write_analysis
 
@@ -410,6 +467,30 @@ def build_parser() -> argparse.ArgumentParser:
         "--overwrite", action="store_true", help="replace another campaign's table in --out"
     )
     p.set_defaults(func=_cmd_campaign)
+
+    p = sub.add_parser(
+        "benchmark",
+        help="score a controller and a detector on the randomised fault benchmark",
+        description="Run the fault benchmark (ftcontrol.benchmark: seeded random faults of "
+        "every type, trajectories, initial mass errors, payloads, noise and control periods, "
+        "and fault-free runs) and write DIR/results.parquet, DIR/score.json and DIR/score.md "
+        "(isolation accuracy, detection delays, false alarms, post-fault RMS, recovery, safe "
+        "stops). Running it again resumes.",
+    )
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--runs", type=int, default=240, help="number of runs (240)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws (0)")
+    p.add_argument("--controller", metavar="KIND", help="controller kind or module:Class")
+    p.add_argument("--detector", metavar="KIND", help="detector kind or module:Class")
+    p.add_argument("--classic", action="store_true", help="no reconfiguration")
+    p.add_argument(
+        "--params", metavar="FILE", help='TOML with [blocks."<kind>"] parameter tables'
+    )
+    p.add_argument("--jobs", type=int, help="local processes (default: every core)")
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace another campaign's table in --out"
+    )
+    p.set_defaults(func=_cmd_benchmark)
 
     p = sub.add_parser(
         "compare",

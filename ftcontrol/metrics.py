@@ -53,40 +53,77 @@ def torque_metrics(r: SimResult, rows: slice = slice(None)) -> dict[str, Any]:
     }
 
 
-#: Recovery: back within this distance of the path [mm] ...
+#: Recovery: back within this distance of the path [mm] for good ...
 RECOVERY_BAND_MM = 1.0
-#: ... and staying there this long [s].
+#: ... and shown to stay there at least this long before the window ends [s].
 RECOVERY_DWELL_S = 0.2
-#: The steady window starts this long after the fault [s].
+#: The steady window starts this long after the last fault [s].
 STEADY_AFTER_S = 0.3
+#: A fault counts as isolated when its diagnosis (right joint, right type) comes this soon [s].
+ISOLATION_DEADLINE_S = 0.05
 
 
-def recovery_time(t: np.ndarray, err_mm: np.ndarray, t_fault: float) -> float | None:
-    """Time from the fault [s] until the error [mm] enters :data:`RECOVERY_BAND_MM` and stays
-    there for :data:`RECOVERY_DWELL_S`; None if it never does (within the run)."""
+def recovery_time(t: np.ndarray, err_mm: np.ndarray, t_fault: float, t_end: float | None = None
+                  ) -> float | None:  # fmt: skip
+    """Time from the fault [s] to the *last* entry of the error [mm] into
+    :data:`RECOVERY_BAND_MM`, after which it stays inside to ``t_end`` (default: the end of
+    the run); 0 when it never left. None when it is outside at ``t_end``, or entered less than
+    :data:`RECOVERY_DWELL_S` before it (not shown to stay)."""
     k = int(np.searchsorted(t, t_fault - 1e-12))
-    inside = err_mm[k:] <= RECOVERY_BAND_MM
-    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    need = max(1, round(RECOVERY_DWELL_S / dt))
-    run = 0
-    for i, ok in enumerate(inside):
-        run = run + 1 if ok else 0
-        if run >= need:
-            return float(t[k + i - need + 1] - t_fault)
-    return None
+    e = len(t) if t_end is None else int(np.searchsorted(t, t_end - 1e-12))
+    inside = err_mm[k:e] <= RECOVERY_BAND_MM
+    if len(inside) == 0 or not inside[-1]:
+        return None
+    out = np.flatnonzero(~inside)
+    first_in = 0 if len(out) == 0 else int(out[-1]) + 1
+    if t[e - 1] - t[k + first_in] < RECOVERY_DWELL_S - 1e-9:
+        return None
+    return float(t[k + first_in] - t_fault) if len(out) else 0.0
+
+
+def safe_stop_metrics(r: SimResult) -> dict[str, Any] | None:
+    """When the supervisor began a safe stop, when the arm was at rest (every joint slower
+    than 0.01 rad/s), and the torques of the halt against the limits; None without one."""
+    from ftcontrol.blocks.protocol import ACC_SAFE_STOP
+
+    if len(r.mode) == 0:
+        return None
+    rows = np.flatnonzero(np.any(r.mode == ACC_SAFE_STOP, axis=1))
+    if len(rows) == 0:
+        return None
+    a = int(rows[0])
+    still = np.flatnonzero(np.all(np.abs(r.qd[a:]) < 0.01, axis=1))
+    rest = a + int(still[0]) if len(still) else None
+    halt = slice(a, rest + 1 if rest is not None else None)
+    return {
+        "started_s": float(r.t[a]),
+        "at_rest_s": float(r.t[rest]) if rest is not None else None,
+        "halt_s": float(r.t[rest] - r.t[a]) if rest is not None else None,
+        **torque_metrics(r, halt),
+    }
 
 
 def fault_metrics(r: SimResult) -> dict[str, Any]:
-    """What the faults did and what the detector made of them.
+    """What the faults did and what the detector and the supervisor made of them.
 
     Returns:
-        ``{}`` without faults or detections; else ``injected`` (the truth), ``diagnoses`` (each
-        with its detection and diagnosis delays and whether joint and type are right),
-        ``false_alarms`` (detections on a joint with no fault on it before), ``missed`` (faults
-        never detected), and for the first fault the windows ``before`` and ``after`` it
-        (tracking and torques), ``recovery_time_s`` (:func:`recovery_time`),
-        ``steady`` (tracking from :data:`STEADY_AFTER_S` after the fault) and
-        ``unreachable_fraction`` (of the rows after the fault).
+        ``{}`` without faults or diagnoses; else
+
+        * ``injected`` (the truth) and ``faults``: per injected fault, the first diagnosis
+          of its joint detected at or after it — its type, whether it is right, the detection
+          and diagnosis delays, and ``isolated`` (right joint and type within
+          :data:`ISOLATION_DEADLINE_S`);
+        * ``diagnoses``: every diagnosis made (withdrawn ones included), each marked
+          ``false_alarm`` when its joint had no fault at its detection, ``correct`` when it
+          names the joint's last fault;
+        * ``false_alarms`` (their count: a withdrawn false alarm still counts), ``missed``;
+        * for the first fault, ``before`` and ``after`` (tracking and torques);
+        * ``steady``: tracking from :data:`STEADY_AFTER_S` after the last fault, to the end
+          or to a safe stop, over the rows whose target the arm could reach
+          (``steady_reachable_fraction`` of that window);
+        * ``recovery_time_s`` (:func:`recovery_time` after the last fault, to the end or the
+          safe stop), ``unreachable_fraction`` (rows after the first fault) and
+          ``safe_stop`` (:func:`safe_stop_metrics`).
     """
     if not r.faults and not r.diagnoses:
         return {}
@@ -97,13 +134,17 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
             f for f in r.faults if f["joint"] == dg["joint"] and f["time"] <= dg["detected_at"]
         ]
         entry = dict(dg)
+        if dg.get("revises"):  # the same alarm, its diagnosis revised: not a new one
+            same = [d for d in diagnoses if d["joint"] == dg["joint"]]
+            entry["false_alarm"] = bool(same and same[-1]["false_alarm"])
+            entry["correct"] = bool(prior) and dg["type"] == prior[-1]["type"]
+            diagnoses.append(entry)
+            continue
         if prior:
             f = prior[-1]
             entry["fault_time"] = f["time"]
             entry["detection_delay_s"] = dg["detected_at"] - f["time"]
-            entry["diagnosis_delay_s"] = (
-                dg["diagnosed_at"] - f["time"] if dg["diagnosed_at"] is not None else None
-            )
+            entry["diagnosis_delay_s"] = dg["diagnosed_at"] - f["time"]
             entry["correct"] = dg["type"] == f["type"]
             entry["false_alarm"] = False
         else:
@@ -111,22 +152,58 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
             entry["correct"] = False
             false_alarms += 1
         diagnoses.append(entry)
-    detected = {(d["joint"]) for d in diagnoses if not d["false_alarm"]}
-    missed = [f for f in r.faults if f["joint"] not in detected and f["time"] <= r.t[-1]]
+    stop = safe_stop_metrics(r)
+    per_fault = []
+    for f in r.faults:
+        if f["time"] > r.t[-1]:
+            continue
+        later = [
+            d for d in diagnoses if d["joint"] == f["joint"] and d["detected_at"] >= f["time"]
+        ]
+        first = later[0] if later else None
+        entry = {"joint": f["joint"], "type": f["type"], "time": f["time"]}
+        # a fault after a safe stop began meets an arm coming to rest under its brakes: not
+        # scored as detected or missed
+        entry["after_safe_stop"] = bool(stop and f["time"] >= stop["started_s"])
+        if first is None:
+            entry |= {"diagnosed_type": None, "correct": False, "isolated": False,
+                      "detection_delay_s": None, "diagnosis_delay_s": None}  # fmt: skip
+        else:
+            delay = first["diagnosed_at"] - f["time"]
+            entry |= {
+                "diagnosed_type": first["type"],
+                "correct": first["type"] == f["type"],
+                "isolated": first["type"] == f["type"] and delay <= ISOLATION_DEADLINE_S + 1e-9,
+                "detection_delay_s": first["detected_at"] - f["time"],
+                "diagnosis_delay_s": delay,
+            }
+        per_fault.append(entry)
+    missed = [f for f in per_fault if f["diagnosed_type"] is None and not f["after_safe_stop"]]
     out: dict[str, Any] = {
         "injected": list(r.faults),
+        "faults": per_fault,
         "diagnoses": diagnoses,
         "false_alarms": false_alarms,
         "missed": missed,
     }
+    out["safe_stop"] = stop
     if not r.faults:
         return out
     t_f = min(f["time"] for f in r.faults)
+    t_last = max(f["time"] for f in r.faults)
     k = int(np.searchsorted(r.t, t_f - 1e-12))
     before, after = slice(0, k), slice(k, None)
     ex = 1e3 * np.linalg.norm(r.x - r.x_des, axis=1)
-    recovery = recovery_time(r.t, ex, t_f)
-    steady = slice(int(np.searchsorted(r.t, t_f + STEADY_AFTER_S)), None)
+    t_end = stop["started_s"] if stop else None
+    recovery = None if stop else recovery_time(r.t, ex, t_last, t_end)
+    a = int(np.searchsorted(r.t, t_last + STEADY_AFTER_S))
+    b = len(r.t) if t_end is None else int(np.searchsorted(r.t, t_end))
+    window = np.arange(a, max(a, b))
+    reach = window[r.reachable[window]] if len(window) else window
+    steady = {"from_s": t_last + STEADY_AFTER_S}
+    if len(reach):
+        steady |= tracking_metrics(r, reach)
+    steady["reachable_fraction"] = float(len(reach) / len(window)) if len(window) else None
     out.update(
         {
             "first_fault_s": t_f,
@@ -135,7 +212,7 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
             "recovery_band_mm": RECOVERY_BAND_MM,
             "recovery_dwell_s": RECOVERY_DWELL_S,
             "recovery_time_s": recovery,
-            "steady": {"from_s": t_f + STEADY_AFTER_S} | tracking_metrics(r, steady),
+            "steady": steady,
             "unreachable_fraction": (
                 float(np.mean(~r.reachable[k:])) if len(r.reachable) > k else 0.0
             ),

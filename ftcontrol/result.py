@@ -33,6 +33,7 @@ TIME_SERIES_FIELDS = (
     "q_ref",
     "residual",
     "reachable",
+    "mode",
 )
 #: Every array field of :class:`SimResult`, in the order they are saved.
 ARRAY_FIELDS = (*TIME_SERIES_FIELDS, "link_lengths", "tau_limit", "phi_true", "thresholds")
@@ -79,16 +80,21 @@ class SimResult:
         q_ref: The reference the controller tracked [rad], (T, n): q_des until a
             reconfiguration, then the joint trajectory recomputed around the locked joint.
         residual: The fault detector's momentum residual ρ [N·m], (T, n) (0 when off).
-        reachable: The Cartesian target was within the reduced arm's reach, (T,) bool (always
-            true before a reconfiguration).
+        reachable: The Cartesian target was within reach of the arm with its held (locked or
+            braked) joints, (T,) bool (always true before a reconfiguration).
+        mode: What the supervisor did for each joint, (T, n) int: codes of
+            :data:`ftcontrol.blocks.ACCOMMODATIONS` (none, compensated, braking, held,
+            safe_stop).
         link_lengths: l_i [m], (n,), for forward kinematics and drawing.
         tau_limit: Joint torque limit of each drive [N·m], (n,).
         phi_true: True value of the adapted parameters, (p,).
         thresholds: The detector's thresholds θ_j [N·m], (n,).
         faults: The faults injected (the truth): dicts with joint (0-based), type, time [s],
             value.
-        diagnoses: What the detector concluded: dicts with joint, detected_at [s],
-            diagnosed_at [s] (None if not yet), type, parameter.
+        diagnoses: What the detector concluded, one dict per diagnosis it made (a withdrawn
+            or revised one included): joint, detected_at [s], diagnosed_at [s], type,
+            parameter (when diagnosed), final_parameter (when it ended: a refined k̂),
+            ended_at [s] (None: held to the end) and ended ("withdrawn", "revised" or None).
         events: What happened, in time order.
         complete: False when the run stopped early (divergence); the arrays then hold the rows
             computed up to the stop.
@@ -122,6 +128,7 @@ class SimResult:
     residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     reachable: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     thresholds: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    mode: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.int8))
     faults: list[dict[str, Any]] = field(default_factory=list)
     diagnoses: list[dict[str, Any]] = field(default_factory=list)
     events: list[Event] = field(default_factory=list)
@@ -167,7 +174,7 @@ class SimResult:
         """Read a result written by :meth:`save`."""
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
-            arrays = {k: z[k] for k in ARRAY_FIELDS}
+            arrays = {k: z[k] for k in ARRAY_FIELDS if k in z}
         return cls(
             scenario=meta["scenario"],
             arm_name=meta["arm_name"],
@@ -231,5 +238,6 @@ def synthetic_result(n: int = 3, duration: float = 1.0, dt: float = 0.001) -> Si
         residual=0.1 * tau_cmd,
         reachable=np.ones(len(t), dtype=bool),
         thresholds=0.25 * tau_limit,
+        mode=np.zeros((len(t), n), dtype=np.int8),
         events=[Event(0.0, "start", "run starts"), Event(duration, "end", "run ends")],
     )

@@ -224,10 +224,13 @@ class DriveConfig:
         saturation: Keep the drives' torque and voltage limits (off: unlimited, to test the
             control law alone).
         electrical: Keep the winding's L/R lag (off: the current follows at once).
+        brake_delay: Time from a brake command (the supervisor's) to the brake holding the
+            joint [s]; the brake is the joint's lock equality in the MJCF.
     """
 
     saturation: bool = True
     electrical: bool = True
+    brake_delay: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -300,14 +303,21 @@ class ReconfigurationConfig:
     """What the fault-tolerant controller does on a diagnosis (off: the classic controller).
 
     Attributes:
-        enabled: Reconfigure (lock: new references around the locked joint; loss of
-            effectiveness: divide the command by the estimated k; encoder bias: subtract it).
+        enabled: Reconfigure (:mod:`ftcontrol.blocks.supervisor`: a lock, a free swing or a
+            stuck actuator: the joint held and the reference re-planned around it; a loss of
+            effectiveness: the command divided by the estimated k; an encoder bias subtracted;
+            a frozen encoder or a task out of reach: a safe stop).
         method: ``auto`` (the closed form of eq. 50-63 for joint 2 of a 3R arm, the Jacobian
             elsewhere) or ``jacobian`` (always).
         blend_time: The closed form's references blend from the arm's state in this long [s].
         ik_gains: K_p [1/s²], K_d [1/s] of the Jacobian method's second-order CLIK.
         ik_damping: λ of its damped pseudo-inverse [m].
         reach_margin: Distance kept inside the reduced arm's reach [m].
+        stop_after: The path out of reach of the arm with its held joints this long [s]:
+            a safe stop.
+        stop_time: Shortest safe-stop halt [s].
+        stop_acceleration: Largest deceleration of a safe-stop halt [rad/s²] (a fast arm
+            takes longer than ``stop_time``).
     """
 
     enabled: bool = True
@@ -316,6 +326,9 @@ class ReconfigurationConfig:
     ik_gains: tuple[float, float] = (900.0, 60.0)
     ik_damping: float = 0.01
     reach_margin: float = 0.005
+    stop_after: float = 0.05
+    stop_time: float = 0.2
+    stop_acceleration: float = 40.0
 
 
 @dataclass(frozen=True)
@@ -471,7 +484,11 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
     ct.finish()
 
     dr = top.table("drives")
-    drives = DriveConfig(dr.boolean("saturation", True), dr.boolean("electrical", True))
+    drives = DriveConfig(
+        dr.boolean("saturation", True),
+        dr.boolean("electrical", True),
+        dr.number("brake_delay", 0.01, minimum=0.0),
+    )
     dr.finish()
 
     se = top.table("sensors")
@@ -502,6 +519,9 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
         ik_gains=(float(gains[0]), float(gains[1])),
         ik_damping=rc.number("ik_damping", 0.01, positive=True),
         reach_margin=rc.number("reach_margin", 0.005, minimum=0.0),
+        stop_after=rc.number("stop_after", 0.05, positive=True),
+        stop_time=rc.number("stop_time", 0.2, positive=True),
+        stop_acceleration=rc.number("stop_acceleration", 40.0, positive=True),
     )
     rc.finish()
 

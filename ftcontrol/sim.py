@@ -25,9 +25,6 @@ from ftcontrol.blocks import registry
 from ftcontrol.blocks.plant import inject, plant_state
 from ftcontrol.blocks.protocol import (
     DG_COLS,
-    DG_DETECTED,
-    DG_DIAGNOSED,
-    DG_PARAM,
     DG_TYPE,
     FAULT_NAMES,
     Block,
@@ -38,7 +35,7 @@ from ftcontrol.blocks.protocol import (
     Supervisor,
     block_name,
 )
-from ftcontrol.blocks.reference import RI_ACTIVE, RI_JOINT, build_trajectory, reference_state
+from ftcontrol.blocks.reference import build_trajectory, reference_state
 from ftcontrol.blocks.sensors import encoder_state, estimator_state
 from ftcontrol.drives import DriveParams
 from ftcontrol.errors import ConfigError, SimulationDiverged
@@ -118,7 +115,10 @@ class ClosedLoop:
     def args(self) -> tuple:
         """The diagram's arguments, MuJoCo's arrays first."""
         d = self.data
-        return (d.sensordata, d.qvel, d.actuator_force, d.ctrl, *self.arrays.values())
+        return (
+            d.sensordata, d.qvel, d.actuator_force, d.ctrl, d.qpos, d.eq_active,
+            self.model.eq_data, *self.arrays.values(),
+        )  # fmt: skip
 
     def callback(self) -> Any:
         """What to install with ``mujoco.set_mjcb_control``: a native cfunc's ``ctypes``, or
@@ -275,16 +275,18 @@ def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockA
         velocity_cutoff=sc.sensors.velocity_cutoff,
         ideal_sensors=not encoder,
         q_start=q_des[0].copy(),
+        brake_delay=sc.drives.brake_delay,
     )
     controller = _given_or_built(
         "controller", controller, Controller, nominal, sc.controller.kind, sc.controller.params
     )
     detector = _given_or_built("detector", detector, Detector, nominal, sc.fdi.kind, sc.fdi.params)
+    rc = sc.reconfiguration
     supervisor = _given_or_built(
         "supervisor", supervisor, Supervisor, nominal, "reconfigure",
-        {"enabled": sc.reconfiguration.enabled},
+        {"enabled": rc.enabled, "stop_after": rc.stop_after, "stop_time": rc.stop_time,
+         "stop_acceleration": rc.stop_acceleration},
     )  # fmt: skip
-    rc = sc.reconfiguration
     ref_f, ref_i = reference_state(
         params.length,
         tc,
@@ -294,7 +296,16 @@ def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockA
         ik_damping=rc.ik_damping,
         reach_margin=rc.reach_margin,
     )
-    pl, idx = plant_state(drives, arm.position_sensor_adr, act)
+    qadr = m.jnt_qposadr[:n].copy()
+    pl, idx = plant_state(
+        drives,
+        arm.position_sensor_adr,
+        act,
+        np.asarray(arm.lock_equality, dtype=np.int64),
+        qadr,
+        m.qpos0[qadr],
+        round(sc.drives.brake_delay / dt),
+    )
     sig = np.zeros((dg.SIG_ROWS, n))
     sig[dg.SIG_ENABLED] = 1.0
     sig[dg.SIG_MASSES] = np.asarray(controller.initial_masses(), dtype=float)
@@ -472,7 +483,7 @@ def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
         {"joint": f.joint, "type": f.type, "time": f.time, "value": f.value}
         for f in loop.scenario.faults
     ]
-    diagnoses = _diagnoses(loop, rows)
+    diagnoses = _diagnoses(log, cols, loop.model.opt.timestep)
     result = SimResult(
         scenario=loop.scenario.to_dict(),
         arm_name=arm.name,
@@ -499,6 +510,7 @@ def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
         residual=log[:, cols["residual"]].copy(),
         reachable=log[:, cols["reachable"]].ravel() > 0.5,
         thresholds=np.asarray(loop.detector.thresholds, dtype=float).copy(),
+        mode=log[:, cols["mode"]].astype(np.int8),
         faults=faults,
         diagnoses=diagnoses,
         complete=not message,
@@ -512,75 +524,113 @@ def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
     return result
 
 
-def _diagnosis_events(r: SimResult, loop: ClosedLoop, dg: dict) -> list[Event]:
-    """The detection, diagnosis and reconfiguration events of one flagged joint."""
+def _diagnosis_events(r: SimResult, dg: dict) -> list[Event]:
+    """The detection, diagnosis and withdrawal events of one diagnosis."""
     j = dg["joint"]
     name = r.joint_names[j]
     truth = [f for f in r.faults if f["joint"] == j and f["time"] <= dg["detected_at"]]
     if truth:
-        after = f", {1e3 * (dg['detected_at'] - truth[0]['time']):.0f} ms after the fault"
+        after = f", {1e3 * (dg['detected_at'] - truth[-1]['time']):.0f} ms after the fault"
     else:
         after = " — FALSE ALARM: no fault on this joint"
-    out = [
-        Event(
-            dg["detected_at"],
-            "detection",
-            f"{name}: residual beyond {r.thresholds[j]:.2f} N·m{after}",
-            j,
+    out = []
+    if not dg["revises"]:
+        out.append(
+            Event(
+                dg["detected_at"],
+                "detection",
+                f"{name}: residual beyond {r.thresholds[j]:.2f} N·m{after}",
+                j,
+            )
         )
-    ]
-    if dg["diagnosed_at"] is None:
-        return out
     what = dg["type"]
     if what == "loss_of_effectiveness":
-        what += f" (k = {dg['parameter']:.2f})"
-    elif what in ("stuck", "encoder_bias"):
+        what += f" (k = {dg['parameter']:.2f}"
+        if dg["final_parameter"] != dg["parameter"]:
+            what += f", refined to {dg['final_parameter']:.2f}"
+        what += ")"
+    elif what in ("stuck", "encoder_bias", "lock"):
         what += f" ({dg['parameter']:.4g})"
     verdict = ""
     if truth:
-        ok = truth[0]["type"] == dg["type"]
-        verdict = " (right)" if ok else f" (WRONG: it was {truth[0]['type']})"
+        ok = truth[-1]["type"] == dg["type"]
+        verdict = " (right)" if ok else f" (WRONG: it was {truth[-1]['type']})"
     out.append(Event(dg["diagnosed_at"], "diagnosis", f"{name}: {what}{verdict}", j))
-    if (
-        dg["type"] == "lock"
-        and loop.scenario.reconfiguration.enabled
-        and (loop.arrays["ref_i"][RI_JOINT] == j)
-    ):
-        method = "closed form, eq. 50-63" if loop.arrays["ref_i"][RI_ACTIVE] == 0 else "Jacobian"
+    if dg["ended"] is not None:
         out.append(
-            Event(
-                dg["diagnosed_at"],
-                "reconfiguration",
-                f"references recomputed around {name} locked at "
-                f"{dg['parameter']:.4f} rad ({method})",
-                j,
-            )
+            Event(dg["ended_at"], "withdrawal", f"{name}: {dg['type']} {dg['ended']}", j)
         )
     return out
 
 
-def _diagnoses(loop: ClosedLoop, rows: int) -> list[dict]:
-    """What the detector concluded for each joint it flagged, from the kernel's state."""
-    n, dt = loop.arm.n, loop.model.opt.timestep
-    table = loop.arrays["diag"]
-    det = table[:, DG_DETECTED].astype(np.int64)
-    diag = table[:, DG_DIAGNOSED].astype(np.int64)
-    kinds = table[:, DG_TYPE].astype(np.int64)
+def _diagnoses(log: np.ndarray, cols: dict[str, slice], dt: float) -> list[dict]:
+    """Every diagnosis the detector made, from the logged diagnosis table: one per stretch of
+    rows in which a joint held the same diagnosis (a withdrawn or revised one included)."""
+    code = log[:, cols["diagnosis"]].astype(np.int64)
+    det = log[:, cols["detected_step"]]
+    par = log[:, cols["diagnosis_param"]]
+    rows, n = code.shape
     out = []
     for j in range(n):
-        if det[j] < 0 or det[j] >= rows:
-            continue
-        done = 0 <= diag[j] < rows
+        key = np.stack([code[:, j], det[:, j]], axis=1)
+        change = np.flatnonzero(np.any(np.diff(key, axis=0) != 0, axis=1)) + 1
+        starts = np.concatenate([[0], change])
+        ends = np.concatenate([change, [rows]])
+        for a, b in zip(starts, ends, strict=True):
+            if code[a, j] == 0:
+                continue
+            revises = a > 0 and code[a - 1, j] != 0  # a revision of the previous diagnosis
+            ended = None
+            if b < rows:
+                ended = "withdrawn" if code[b, j] == 0 else "revised"
+            out.append(
+                {
+                    "joint": j,
+                    "detected_at": float(det[a, j] * dt),
+                    "diagnosed_at": float(a * dt),
+                    "type": FAULT_NAMES[code[a, j]],
+                    "parameter": float(par[a, j]),
+                    "final_parameter": float(par[b - 1, j]),
+                    "ended_at": float(b * dt) if ended else None,
+                    "ended": ended,
+                    "revises": bool(revises),
+                }
+            )
+    return sorted(out, key=lambda dg: (dg["diagnosed_at"], dg["joint"]))
+
+
+def _mode_events(r: SimResult, loop: ClosedLoop) -> list[Event]:
+    """What the supervisor did, from its logged modes: each change of a joint's mode."""
+    from ftcontrol.blocks.protocol import ACC_HELD, ACC_SAFE_STOP, ACCOMMODATIONS
+    from ftcontrol.blocks.reference import MODE_NAMES
+
+    ref_mode = loop.arrays["log"][: len(r.t), lg.log_columns(r.n)["ref_mode"]].ravel()
+
+    out: list[Event] = []
+    if len(r.mode) == 0:
+        return out
+    stop = np.flatnonzero(np.any(r.mode == ACC_SAFE_STOP, axis=1))
+    if len(stop):
         out.append(
-            {
-                "joint": j,
-                "detected_at": float(det[j] * dt),
-                "diagnosed_at": float(diag[j] * dt) if done else None,
-                "type": FAULT_NAMES[kinds[j]] if done else None,
-                "parameter": float(table[j, DG_PARAM]) if done else None,
-            }
+            Event(
+                float(r.t[stop[0]]),
+                "safe_stop",
+                "safe stop: the task is no longer feasible (or a joint's position is unknown); "
+                "the arm comes to rest, then every brake holds",
+            )
         )
-    return sorted(out, key=lambda dg: dg["detected_at"])
+    for j, name in enumerate(r.joint_names):
+        m = r.mode[:, j]
+        for a in np.flatnonzero(np.diff(m) != 0) + 1:
+            new = int(m[a])
+            if new == ACC_SAFE_STOP:
+                continue
+            text = f"{name}: {ACCOMMODATIONS[int(m[a - 1])]} → {ACCOMMODATIONS[new]}"
+            if new == ACC_HELD:
+                method = MODE_NAMES[int(ref_mode[min(a + 1, len(ref_mode) - 1)])]
+                text += f" (its drive given up, the references re-planned around it: {method})"
+            out.append(Event(float(r.t[a]), "reconfiguration", text, j))
+    return out
 
 
 def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
@@ -600,7 +650,8 @@ def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
         if f.time <= r.t[-1]:
             events.append(Event(f.time, "fault", _fault_text(f, r.joint_names[f.joint]), f.joint))
     for diag in r.diagnoses:
-        events.extend(_diagnosis_events(r, loop, diag))
+        events.extend(_diagnosis_events(r, diag))
+    events.extend(_mode_events(r, loop))
     unreach = (~r.reachable).astype(np.int8)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], unreach, [0]])))
     for a, b in zip(edges[::2], edges[1::2], strict=True):

@@ -20,6 +20,7 @@ The plug-in protocol is in :mod:`ftcontrol.blocks.protocol`.
 """
 
 from ftcontrol.blocks.protocol import (
+    ACCOMMODATIONS,
     DG_DETECTED,
     DG_DIAGNOSED,
     DG_PARAM,
@@ -49,6 +50,7 @@ def registry(role: str) -> Registry:
 
 
 __all__ = [
+    "ACCOMMODATIONS",
     "DG_DETECTED",
     "DG_DIAGNOSED",
     "DG_PARAM",

@@ -103,12 +103,17 @@ def control_law(kind, known_drive, W, q, v, qdes, qddes, qdddes, tau):
 
 
 @njit(cache=True)
-def adapt(W, dt):
-    """φ̂ ← max(φ̂ + dt Γ Yᵀ r, φ_min) (eq. 21, explicit Euler at the control rate)."""
+def adapt(W, dt, enabled):
+    """φ̂ ← max(φ̂ + dt Γ Yᵀ r, φ_min) (eq. 21, explicit Euler at the control rate), for the
+    links of driven joints: a link whose joint is given up (held by a lock or a brake) no
+    longer moves itself, its mass is barely excited, and its estimate is frozen rather than
+    left to drift."""
     n = W.shape[1]
     Y = W[C_ROWS : C_ROWS + n]
     r = W[S_R]
     for k in range(n):
+        if enabled[k] < 0.5:
+            continue
         g = 0.0
         for i in range(n):
             g += Y[i, k] * r[i]
@@ -135,7 +140,7 @@ def _update(k, t, q, v, tau, enabled, state, masses):
         if abs(tau[j]) > W[P_LIMIT, j]:
             beyond = True
     if I[CI_ADAPT] == 1 and not (I[CI_FREEZE] == 1 and beyond):
-        adapt(W, W[C_TC, 0])
+        adapt(W, W[C_TC, 0], enabled)
     for j in range(n):
         masses[j] = W[A_PHI, j]
 

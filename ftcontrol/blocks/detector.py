@@ -46,7 +46,8 @@ lost actuator's torque), so that the other joints' residuals stay consistent.
   best of the 2n fits wins.
 * a wrong speed with a bit-identical reading through the window is ``encoder_frozen`` (then
   every residual is built on that reading and detection stops);
-* a torque on a joint whose speed is near zero at the end of the window is a ``lock``;
+* a torque on a joint whose speed is near zero through the window (its mean) and at its end
+  is a ``lock``;
 * otherwise :func:`classify_actuator`: the torque the joint got, τ_est = τ̂ + d (d undoing the
   observer's lag), against the torque the controller expected, τ̂: ``free_swing`` (it got almost
   none), ``stuck`` (a constant torque), ``loss_of_effectiveness`` (a fraction k), ``unknown``.
@@ -74,6 +75,7 @@ from ftcontrol.blocks.protocol import (
     F_FREE_SWING,
     F_LOCK,
     F_LOSS_OF_EFFECTIVENESS,
+    F_NONE,
     F_STUCK,
     F_UNKNOWN,
     CheckContext,
@@ -212,6 +214,16 @@ def momentum_residual(M, V, q, v, tau_hat, friction, dp, acc, p0, rho, k_o, tc, 
     D_VOLD,  # the speed estimate before the candidate step [rad/s]
     D_EACT,  # isolation: weighted misfit of "a torque on joint j" (ρ ∝ e_j)
     D_ESEN,  # isolation: weighted misfit of "joint j's speed is wrong" (ρ ∝ M e_j)
+    C_MOVED,  # a joint diagnosed locked that moves further than this [rad] is not locked
+    P_MASS,  # the nominal link masses [kg] (the data sheet's)
+    C_NOMINAL,  # 1: the residual's model uses the nominal masses; 0: the controller's φ̂
+    P_UNC,  # the masses' uncertainty u_k [kg] (a payload the model does not know)
+    D_THEFF,  # this tick's threshold θ_j + Σ_k |Φ_kj| u_k [N·m]
+    X_UNIT,  # scratch: a unit mass vector
+    X_UIZZ,  # scratch: its I_zz
+    P_LCT,  # l_c with the last link's COM at the tool (a payload's point mass) [m]
+    C_PAYLOAD,  # the payload at the tool the thresholds allow for [kg]
+    D_VABS,  # isolation window: Σ |q̇_j| (a locked joint is still through the window) [rad/s]
     # scratch vectors of one tick (rows, so that the tick allocates nothing)
     X_IZZ,
     X_FRIC,
@@ -222,17 +234,24 @@ def momentum_residual(M, V, q, v, tau_hat, friction, dp, acc, p0, rho, k_o, tc, 
     X_ACTIVE,
     X_ZERO,  # always 0
     D_HIST,  # first of H_ROWS rows: ring buffer of the measured angle [rad]
-) = range(42)
+) = range(52)
 #: Length of the ring buffers of measured and reference angles (the longest stall window).
 H_ROWS = 16
 D_HREF = D_HIST + H_ROWS  # first of H_ROWS rows: ring buffer of the reference angle [rad]
 D_ROWS = D_HREF + H_ROWS  # first of the scratch rows: M, then Vm (n rows each)
+# then M_k and Vm_k of a unit mass on link k (n rows each, scratch), and the observers of the
+# residual each mass's error makes, Φ_k, with their integrals and initial momenta (n rows each:
+# row k is mass k's, column j joint j's)
+D_MK = 2  # offsets in units of n rows, from D_ROWS
+D_VK = 3
+# the observers Φ_k: n + 1 rows each (k = n: a point mass at the tool, a payload), from
+# D_ROWS + 4 n: Φ, its integral, its initial momentum
 (
     DI_DECIM,  # physics steps per control tick
     DI_CONFIRM,  # ticks above threshold to detect
     DI_WINDOW,  # ticks of the isolation window
     DI_STALL,  # ticks of the stall window (≤ H_ROWS)
-    DI_SUSPENDED,  # 1: detection stopped (a sensor the residuals need was diagnosed bad)
+    DI_RESTART,  # 1: restart the observer at the next tick (a diagnosis was withdrawn)
     DI_QUIET,  # no new detection before this tick (the observer settles after a diagnosis)
     DI_REFRACTORY,  # ticks of that settling (2.5 / K_O)
     DI_OPEN,  # tick the isolation window opened (−1: closed)
@@ -240,7 +259,7 @@ D_ROWS = D_HREF + H_ROWS  # first of the scratch rows: M, then Vm (n rows each)
     DI_HEADER,
 ) = range(10)
 # per-joint blocks after the header: I[DI_HEADER + b * n + j]
-DB_COUNT, DB_JUMP, DB_BLOCKS = range(3)
+DB_COUNT, DB_JUMP, DB_SINCE, DB_BLOCKS = range(4)  # DB_SINCE: tick of j's diagnosis
 
 
 @njit(cache=True)
@@ -272,11 +291,10 @@ def _read(k, tick, y, v, diag, state):
     W, I = state
     n = y.shape[0]
     same = W[X_SAME]
-    watch = I[DI_SUSPENDED] == 0
     for j in range(n):
         x = y[j]
         same[j] = 1.0 if x == W[D_QLAST, j] else 0.0
-        if watch and tick > 1 and not _diagnosed(diag, j):
+        if tick > 1 and not _diagnosed(diag, j):
             jb = DI_HEADER + DB_JUMP * n + j
             if I[jb] >= 0:
                 step = x - W[D_QLAST, j] - W[D_VOLD, j] * W[C_TC, j]
@@ -286,6 +304,7 @@ def _read(k, tick, y, v, diag, state):
                     diag[j, DG_DIAGNOSED] = I[jb] * I[DI_DECIM]
                     diag[j, DG_TYPE] = F_ENCODER_BIAS
                     diag[j, DG_PARAM] = W[D_JUMP, j]
+                    I[DI_HEADER + DB_SINCE * n + j] = tick
                     _settle(I, n, I[jb])
                 I[jb] = -1
             else:
@@ -308,7 +327,7 @@ def _stalled(W, I, n, j, tick):
     m = I[DI_STALL]
     if tick < m or abs(W[D_TAUHAT, j]) <= 2.0 * W[P_FC, j]:
         return False
-    if abs(W[D_RHO, j] - W[D_BASE, j]) < 0.3 * W[D_THETA, j]:
+    if abs(W[D_RHO, j] - W[D_BASE, j]) < 0.3 * W[D_THEFF, j]:
         return False
     lo = hi = W[D_HIST + tick % H_ROWS, j]
     for i in range(1, m + 1):
@@ -331,13 +350,11 @@ def _detect(W, I, diag, k, tick, q, v):
     joint and the kind; that joint's own evidence then names the fault.
     """
     n = q.shape[0]
-    if I[DI_SUSPENDED] == 1:
-        return
     d = W[X_D]
     active = W[X_ACTIVE]
     for i in range(n):
         active[i] = 0.0 if _diagnosed(diag, i) else 1.0
-        d[i] = (W[D_RHO, i] - W[D_BASE, i]) / W[D_THETA, i] if active[i] > 0.5 else 0.0
+        d[i] = (W[D_RHO, i] - W[D_BASE, i]) / W[D_THEFF, i] if active[i] > 0.5 else 0.0
     if I[DI_OPEN] < 0:
         trigger = False
         for j in range(n):
@@ -359,7 +376,7 @@ def _detect(W, I, diag, k, tick, q, v):
         I[DI_OPEN_STEP] = k
         for j in range(n):
             W[D_NS, j] = W[D_SX, j] = W[D_SXX, j] = W[D_SY, j] = W[D_SXY, j] = 0.0
-            W[D_EACT, j] = W[D_ESEN, j] = 0.0
+            W[D_EACT, j] = W[D_ESEN, j] = W[D_VABS, j] = 0.0
             W[D_SAME, j] = 1.0
     # the window is open: gather the evidence of every candidate
     M = W[D_ROWS : D_ROWS + n]
@@ -372,6 +389,7 @@ def _detect(W, I, diag, k, tick, q, v):
         lagless = W[D_RHO, j] + (W[D_RHO, j] - W[D_RHOPREV, j]) / (W[C_KO, j] * W[C_TC, j])
         y = x + lagless - W[D_BASE, j]
         W[D_NS, j] += 1.0
+        W[D_VABS, j] += abs(v[j])
         W[D_SX, j] += x
         W[D_SXX, j] += x * x
         W[D_SY, j] += y
@@ -386,14 +404,14 @@ def _detect(W, I, diag, k, tick, q, v):
             if active[i] > 0.5:
                 if i != j:
                     e_act += d[i] * d[i]
-                m_ij = M[i, j] / W[D_THETA, i]
+                m_ij = M[i, j] / W[D_THEFF, i]
                 num += m_ij * d[i]
                 den += m_ij * m_ij
         b = num / den if den > 0.0 else 0.0
         e_sen = 0.0
         for i in range(n):
             if active[i] > 0.5:
-                r_i = d[i] - b * M[i, j] / W[D_THETA, i]
+                r_i = d[i] - b * M[i, j] / W[D_THEFF, i]
                 e_sen += r_i * r_i
         W[D_EACT, j] += e_act
         W[D_ESEN, j] += e_sen
@@ -431,10 +449,47 @@ def _detect(W, I, diag, k, tick, q, v):
     diag[j, DG_TYPE] = code
     diag[j, DG_DIAGNOSED] = k
     diag[j, DG_PARAM] = param
+    I[DI_HEADER + DB_SINCE * n + j] = tick
     I[DI_OPEN] = -1
     _settle(I, n, tick)
-    if code == F_ENCODER_FROZEN or (code == F_UNKNOWN and sensor):
-        I[DI_SUSPENDED] = 1  # every residual uses that reading: detection stops
+
+
+@njit(cache=True)
+def _withdraw(W, I, diag, n, j, tick):
+    """Evidence contradicts joint j's diagnosis: clear it (the supervisor undoes what it did)
+    and restart the observer, whose model held the diagnosed fault."""
+    diag[j, DG_DETECTED] = -1.0
+    diag[j, DG_DIAGNOSED] = -1.0
+    diag[j, DG_TYPE] = F_NONE
+    diag[j, DG_PARAM] = 0.0
+    I[DI_RESTART] = 1
+    _settle(I, n, tick)
+
+
+@njit(cache=True)
+def _review(W, I, diag, k, tick, q):
+    """Every diagnosis is provisional; the evidence since it was made may withdraw it.
+
+    * ``lock``: the joint moved further than ``C_MOVED`` from where it locked;
+    * ``unknown``: withdrawn at the end of the observer's settling (it names nothing to do).
+
+    The others stay: what is done about ``stuck``, ``free_swing``, ``encoder_bias`` and
+    ``encoder_frozen`` (a brake, a correction, a stop) leaves no evidence against them, and a
+    ``loss_of_effectiveness`` keeps the window's k̂ (a refinement from the evidence after the
+    diagnosis was tried and measured wrong: it is not in this release).
+    """
+    n = q.shape[0]
+    for j in range(n):
+        if not _diagnosed(diag, j):
+            continue
+        code = diag[j, DG_TYPE]
+        since = tick - I[DI_HEADER + DB_SINCE * n + j]
+        if code == F_LOCK:
+            if abs(q[j] - diag[j, DG_PARAM]) > W[C_MOVED, j]:
+                _withdraw(W, I, diag, n, j, tick)
+        elif code == F_UNKNOWN:
+            if since >= I[DI_REFRACTORY]:
+                _withdraw(W, I, diag, n, j, tick)
 
 
 @njit(cache=True)
@@ -448,6 +503,8 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
     M = W[D_ROWS : D_ROWS + n]
     V = W[D_ROWS + n : D_ROWS + 2 * n]
     izz, fric, dphi, dp = W[X_IZZ], W[X_FRIC], W[X_DPHI], W[X_DP]
+    if W[C_NOMINAL, 0] > 0.5:
+        masses = W[P_MASS]
     moved = False
     for j in range(n):
         dphi[j] = masses[j] - W[D_PHI, j]
@@ -467,7 +524,42 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
     coriolis_matrix(W[P_L], W[P_LC], masses, q, v, V)
     for j in range(n):
         W[D_RHOPREV, j] = W[D_RHO, j]
-    restart = tick == 0 or rebased > 0.5
+    restart = tick == 0 or rebased > 0.5 or I[DI_RESTART] == 1
+    # the residual an error of mass k would make, Φ_k (ρ ≈ Σ_k δm_k Φ_k): its observer on the
+    # unit-mass model, with no torque; the threshold widens by Σ_k |Φ_kj| u_k
+    unit, uizz = W[X_UNIT], W[X_UIZZ]
+    b0 = D_ROWS
+    bp = D_ROWS + 4 * n
+    for kk in range(n + 1):
+        tool = kk == n
+        for i in range(n):
+            unit[i] = 1.0 if i == (n - 1 if tool else kk) else 0.0
+            uizz[i] = 0.0 if tool else W[P_IPM, i] * unit[i]
+        lc = W[P_LCT] if tool else W[P_LC]
+        Mk = W[b0 + D_MK * n : b0 + (D_MK + 1) * n]
+        Vk = W[b0 + D_VK * n : b0 + (D_VK + 1) * n]
+        mass_matrix(W[P_L], lc, unit, uizz, W[X_ZERO], q, Mk)
+        coriolis_matrix(W[P_L], lc, unit, q, v, Vk)
+        momentum_residual(
+            Mk,
+            Vk,
+            q,
+            v,
+            W[X_ZERO],
+            W[X_ZERO],
+            W[X_ZERO],
+            W[bp + (n + 1) + kk],
+            W[bp + 2 * (n + 1) + kk],
+            W[bp + kk],
+            W[C_KO, 0],
+            W[C_TC, 0],
+            restart,
+        )
+    for j in range(n):
+        widen = abs(W[bp + n, j]) * W[C_PAYLOAD, 0]
+        for kk in range(n):
+            widen += abs(W[bp + kk, j]) * W[P_UNC, kk]
+        W[D_THEFF, j] = W[D_THETA, j] + widen
     momentum_residual(
         M,
         V,
@@ -483,11 +575,14 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
         W[C_TC, 0],
         restart,
     )
-    if rebased > 0.5:
+    if restart and tick > 0:
         for j in range(n):
             W[D_BASE, j] = 0.0
             W[D_RHOPREV, j] = 0.0
+        I[DI_RESTART] = 0
+        I[DI_QUIET] = max(I[DI_QUIET], tick + I[DI_REFRACTORY])
     if tick > 0:
+        _review(W, I, diag, k, tick, q)
         _detect(W, I, diag, k, tick, q, v)
     for j in range(n):
         # what the controller expects its drive to deliver next: the L/R lag, the limit,
@@ -549,6 +644,26 @@ class Momentum(Detector):
         "stop_speed": Param("number", 0.02, positive=True, doc="a stopped joint [rad/s]"),
         "stall_window": Param("number", 0.006, positive=True, doc="stall test window [s]"),
         "baseline_time": Param("number", 0.02, positive=True, doc="baseline time constant [s]"),
+        "mass_uncertainty": Param(
+            "vector",
+            minimum=0.0,
+            doc="u_k [kg]: link mass errors the thresholds allow for (default: none)",
+        ),
+        "payload_allowance": Param(
+            "number",
+            minimum=0.0,
+            doc="an unmodelled point mass at the tool the thresholds allow for [kg] "
+            "(default: half the last link's mass)",
+        ),
+        "model": Param(
+            "string",
+            "nominal",
+            choices=("nominal", "estimates"),
+            doc="masses of the residual's model: the data sheet's, or the controller's φ̂",
+        ),
+        "lock_moved": Param(
+            "number", 1e-3, positive=True, doc="a locked joint moving this far is not [rad]"
+        ),
     }
 
     @classmethod
@@ -579,7 +694,7 @@ class Momentum(Detector):
         else:
             theta = default_thresholds(nominal, params["observer_gain"], nominal.q_start)
         self.thresholds = theta
-        W = np.zeros((D_ROWS + 2 * n, n))
+        W = np.zeros((D_ROWS + 4 * n + 3 * (n + 1), n))
         W[P_L], W[P_LC], W[P_IPM] = p.length, p.com, p.izz_per_mass
         W[P_ARM], W[P_DAMP], W[P_FC] = p.armature, p.damping, p.frictionloss
         W[P_LIMIT] = nominal.torque_limit
@@ -591,8 +706,18 @@ class Momentum(Detector):
         W[C_VSTOP] = params["stop_speed"]
         W[C_BASE] = min(1.0, tc / params["baseline_time"])
         W[D_THETA] = theta
+        W[D_THEFF] = theta
+        unc = params["mass_uncertainty"]
+        W[P_UNC] = np.zeros(n) if unc is None else unc
+        payload = params["payload_allowance"]
+        W[C_PAYLOAD] = 0.0 if payload is None else payload
+        W[P_LCT] = p.com
+        W[P_LCT, n - 1] = p.length[-1]
         res = nominal.encoder_resolution
         W[D_STOP] = np.maximum.reduce([4.0 * res, 6.0 * nominal.noise_std, np.full(n, 1e-6)])
+        W[P_MASS] = p.mass
+        W[C_NOMINAL] = 1.0 if params["model"] == "nominal" else 0.0
+        W[C_MOVED] = np.maximum(params["lock_moved"], 10.0 * W[D_STOP])
         I = np.zeros(DI_HEADER + DB_BLOCKS * n, dtype=np.int64)
         I[DI_DECIM] = round(tc / nominal.timestep)
         I[DI_CONFIRM] = params["confirm"]

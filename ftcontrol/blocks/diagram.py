@@ -35,9 +35,9 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ftcontrol.blocks import logger as lg
-from ftcontrol.blocks.plant import IX_ADR, actuate
+from ftcontrol.blocks.plant import IX_ADR, actuate, brake
 from ftcontrol.blocks.protocol import DG_TYPE, FAULT_NAMES, PluginError, is_native
-from ftcontrol.blocks.reference import RF_Q, RF_QD, RF_QDD, reference_step
+from ftcontrol.blocks.reference import RF_Q, RF_QD, RF_QDD, RI_MODE, reference_step
 from ftcontrol.blocks.sensors import ES_Q, ES_V, estimate, read_encoders
 
 # -- the loop's own integers ------------------------------------------------------------------
@@ -59,7 +59,17 @@ STATUS_TEXT = {
     STATUS_EXCEPTION: "it raised",
 }
 # -- the signals between blocks (rows of one array; none is the plant's truth) -----------------
-SIG_Y, SIG_W, SIG_TAU, SIG_ENABLED, SIG_MASSES, SIG_RESIDUAL, SIG_ROWS = range(7)
+(
+    SIG_Y,  # encoder readings [rad]
+    SIG_W,  # exact speed (ideal sensors) [rad/s]
+    SIG_TAU,  # torque command [N·m]
+    SIG_ENABLED,  # 1: the joint is driven
+    SIG_MASSES,  # the controller's link masses [kg]
+    SIG_RESIDUAL,  # the detector's statistic [N·m]
+    SIG_BRAKE,  # 1: the supervisor commands the joint's brake
+    SIG_MODE,  # what the supervisor does for the joint (ACC_*)
+    SIG_ROWS,
+) = range(9)
 N_FAULTS = len(FAULT_NAMES)
 
 
@@ -74,13 +84,14 @@ def make_step(
 ) -> Callable:
     """The closed loop's physics step over the given block functions (not compiled)."""
 
-    def step(sd, qvel, act_force, ctrl, L, clock, pl, idx, enc, noise, est, sig, ref_f, ref_i,
-             table, ctl, det, diag, sup, log):  # fmt: skip
+    def step(sd, qvel, act_force, ctrl, qpos, eq_active, eq_data, L, clock, pl, idx, enc, noise,
+             est, sig, ref_f, ref_i, table, ctl, det, diag, sup, log):  # fmt: skip
         if L[LP_STATUS] != 0:
             return
         k = L[LP_STEP]
         dt = clock[0]
         lg.log_drive_output(k, act_force, pl, idx, log)
+        brake(k, sig[SIG_BRAKE], pl, idx, qpos, eq_active, eq_data)  # the plant's brakes
         tau = sig[SIG_TAU]
         masses = sig[SIG_MASSES]
         residual = sig[SIG_RESIDUAL]
@@ -114,10 +125,13 @@ def make_step(
                     if not (c >= 0 and c < N_FAULTS and c == math.floor(c)):
                         L[LP_STATUS], L[LP_STATUS_STEP] = STATUS_DIAGNOSIS, k
                         return
-                sup_on_diagnosis(k, tick, q, v, diag, sup, (ref_f, ref_i), row)
+                sup_on_diagnosis(
+                    k, tick, q, v, diag, sup, (ref_f, ref_i), row, sig[SIG_BRAKE], sig[SIG_MODE]
+                )
             actuate(tau, pl, idx, ctrl)
         lg.log_row(k, dt, sd, qvel, pl, idx, est[ES_Q], est[ES_V], tau, masses, residual,
-                   ref_f[RF_Q], float(L[LP_REACH]), log)  # fmt: skip
+                   ref_f[RF_Q], float(L[LP_REACH]), float(ref_i[RI_MODE]), diag, sig[SIG_MODE],
+                   log)  # fmt: skip
         L[LP_STEP] = k + 1
 
     return step
@@ -189,7 +203,8 @@ def native_callback(fns: tuple[Callable, ...], args: tuple) -> Any:
     lines = ["def cb(m, d):", f"    c = carray(_ptr({_CTX.ctypes.data}), ({_CTX.size},), np.int64)"]
     for i, (dtype, ndim) in enumerate(layout):
         dims = ", ".join(f"c[{_SLOTS * i + 1 + d}]" for d in range(ndim))
-        lines.append(f"    a{i} = carray(_ptr(c[{_SLOTS * i}]), ({dims},), np.{dtype})")
+        np_type = "bool_" if dtype == "bool" else dtype
+        lines.append(f"    a{i} = carray(_ptr(c[{_SLOTS * i}]), ({dims},), np.{np_type})")
     call, i = [], 0
     for nst in nest:
         if nst is None:

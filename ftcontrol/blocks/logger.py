@@ -23,6 +23,10 @@ LOG_BLOCKS = (
     "phi_hat",
     "residual",
     "q_ref",
+    "diagnosis",
+    "detected_step",
+    "diagnosis_param",
+    "mode",
 )
 (
     L_Q,
@@ -35,13 +39,18 @@ LOG_BLOCKS = (
     L_PHI,
     L_RESIDUAL,
     L_QREF,
-    L_REACHABLE,  # not a block: the single column after them
+    L_DIAG,  # the diagnosis held for the joint: fault code (0: none)
+    L_DIAG_DET,  # the physics step its detection began (−1: none)
+    L_DIAG_PARAM,  # its parameter
+    L_MODE,  # what the supervisor does for the joint (ACC_* code)
+    L_REACHABLE,  # not a block: the single columns after them
 ) = range(len(LOG_BLOCKS) + 1)
+L_REFMODE = L_REACHABLE + 1  # the reference's mode (MODE_* of ftcontrol.blocks.reference)
 
 
 def log_width(n: int) -> int:
     """Columns of the log (see :func:`log_columns`)."""
-    return 1 + L_REACHABLE * n + 1
+    return 1 + L_REACHABLE * n + 2
 
 
 def log_columns(n: int) -> dict[str, slice]:
@@ -50,6 +59,7 @@ def log_columns(n: int) -> dict[str, slice]:
     for b, name in enumerate(LOG_BLOCKS):
         cols[name] = slice(1 + b * n, 1 + (b + 1) * n)
     cols["reachable"] = slice(1 + L_REACHABLE * n, 2 + L_REACHABLE * n)
+    cols["ref_mode"] = slice(2 + L_REACHABLE * n, 3 + L_REACHABLE * n)
     return cols
 
 
@@ -68,8 +78,10 @@ def log_drive_output(k, act_force, pl, idx, log):
 
 
 @njit(cache=True)
-def log_row(k, dt, sd, qvel, pl, idx, q, v, tau, masses, residual, q_ref, reachable, log):
-    """Row k: the state at the start of step k and the command held during it."""
+def log_row(k, dt, sd, qvel, pl, idx, q, v, tau, masses, residual, q_ref, reachable, ref_mode,
+            diag, mode, log):  # fmt: skip
+    """Row k: the state at the start of step k, the command held during it, and the diagnosis
+    table and the supervisor's modes after this step's tick."""
     n = pl.shape[1]
     c_sat = 1 + L_SAT * n
     log[k, 0] = k * dt
@@ -86,4 +98,10 @@ def log_row(k, dt, sd, qvel, pl, idx, q, v, tau, masses, residual, q_ref, reacha
         log[k, 1 + L_PHI * n + j] = masses[j]
         log[k, 1 + L_RESIDUAL * n + j] = residual[j]
         log[k, 1 + L_QREF * n + j] = q_ref[j]
+        done = diag[j, 1] >= 0.0  # DG_DIAGNOSED
+        log[k, 1 + L_DIAG * n + j] = diag[j, 2] if done else 0.0  # DG_TYPE
+        log[k, 1 + L_DIAG_DET * n + j] = diag[j, 0] if done else -1.0  # DG_DETECTED
+        log[k, 1 + L_DIAG_PARAM * n + j] = diag[j, 3] if done else 0.0  # DG_PARAM
+        log[k, 1 + L_MODE * n + j] = mode[j]
     log[k, 1 + L_REACHABLE * n] = reachable
+    log[k, 2 + L_REACHABLE * n] = ref_mode

@@ -27,13 +27,25 @@ from ftcontrol.drives import DriveParams
     PL_STUCK_ON,  # 1: the actuator delivers PL_STUCK whatever it is told
     PL_STUCK,  # stuck joint torque [N·m]
     PL_CTRL,  # motor torque command last sent [N·m]
+    PL_QPOS0,  # the joint's qpos0 (its lock equality holds q − qpos0) [rad]
+    PL_BRAKE_DELAY,  # physics steps from a brake command to the brake holding
+    PL_BRAKE_AT,  # step at which the commanded brake holds (−1: not commanded)
     PL_ROWS,
-) = range(10)
-IX_ADR, IX_ACT, IX_ROWS = range(3)
+) = range(13)
+IX_ADR, IX_ACT, IX_EQ, IX_QADR, IX_ROWS = range(5)
 
 
-def plant_state(drives: DriveParams, sensor_adr: np.ndarray, actuator: np.ndarray):
-    """``(pl, idx)`` of a healthy plant."""
+def plant_state(
+    drives: DriveParams,
+    sensor_adr: np.ndarray,
+    actuator: np.ndarray,
+    lock_equality: np.ndarray,
+    qpos_adr: np.ndarray,
+    qpos0: np.ndarray,
+    brake_steps: int,
+):
+    """``(pl, idx)`` of a healthy plant; a brake holds ``brake_steps`` physics steps after it
+    is commanded, through the joint's lock equality ``lock_equality``."""
     n = len(drives.gear)
     pl = np.zeros((PL_ROWS, n))
     pl[PL_GEAR] = drives.gear
@@ -42,10 +54,33 @@ def plant_state(drives: DriveParams, sensor_adr: np.ndarray, actuator: np.ndarra
     pl[PL_K] = drives.motor_constant
     pl[PL_VMAX] = drives.vmax
     pl[PL_EFF] = 1.0
+    pl[PL_QPOS0] = qpos0
+    pl[PL_BRAKE_DELAY] = brake_steps
+    pl[PL_BRAKE_AT] = -1.0
     idx = np.zeros((IX_ROWS, n), dtype=np.int64)
     idx[IX_ADR] = sensor_adr
     idx[IX_ACT] = actuator
+    idx[IX_EQ] = lock_equality
+    idx[IX_QADR] = qpos_adr
     return pl, idx
+
+
+@njit(cache=True)
+def brake(k, command, pl, idx, qpos, eq_active, eq_data):
+    """The joints' brakes at physics step k: a brake commanded (``command[j]`` = 1, from the
+    supervisor, latched) holds the joint ``PL_BRAKE_DELAY`` steps later at the angle it has
+    then, through its lock equality (MuJoCo's ``eq_active``, ``eq_data``: the simulated model's
+    and data's arrays; it takes effect from the next step)."""
+    for j in range(command.shape[0]):
+        if command[j] > 0.5 and pl[PL_BRAKE_AT, j] < 0.0:
+            pl[PL_BRAKE_AT, j] = k + pl[PL_BRAKE_DELAY, j]
+        at = pl[PL_BRAKE_AT, j]
+        if at >= 0.0 and k >= at and not eq_active[idx[IX_EQ, j]]:
+            eq = idx[IX_EQ, j]
+            for c in range(eq_data.shape[1]):
+                eq_data[eq, c] = 0.0
+            eq_data[eq, 0] = qpos[idx[IX_QADR, j]] - pl[PL_QPOS0, j]
+            eq_active[eq] = True
 
 
 @njit(cache=True)

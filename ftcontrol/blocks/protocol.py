@@ -83,6 +83,7 @@ class Nominal:
         velocity_cutoff: Cut-off of the speed estimate's filter [Hz].
         ideal_sensors: True when the sensors give the exact angle and speed.
         q_start: The reference's starting point q_d(0) [rad], (n,).
+        brake_delay: Time from a brake command to the brake holding the joint [s].
     """
 
     arm_name: str
@@ -101,6 +102,7 @@ class Nominal:
     velocity_cutoff: float
     ideal_sensors: bool
     q_start: np.ndarray
+    brake_delay: float = 0.01
 
     @property
     def n(self) -> int:
@@ -298,14 +300,26 @@ class Supervisor(Block):
 
     ``on_read(k, tick, diag, state, est)``
         After the detector's read stage: may correct the measurements through the speed
-        estimator's state ``est`` (:mod:`ftcontrol.blocks.sensors`). Returns nothing.
-    ``on_diagnosis(k, tick, q, v, diag, state, ref, row)``
+        estimator's state ``est`` (:mod:`ftcontrol.blocks.sensors`). Returns 1.0 when a
+        model-based residual should restart this tick (the measurements were corrected, or the
+        loop was reconfigured since the last tick), else 0.0 (or nothing).
+    ``on_diagnosis(k, tick, q, v, diag, state, ref, row, brake, mode)``
         After the detector's update: may replace the reference (the reference block's state
-        ``ref``, :mod:`ftcontrol.blocks.reference`; ``row`` this step's desired table row).
+        ``ref``, :mod:`ftcontrol.blocks.reference`; ``row`` this step's desired table row),
+        command a joint's brake (``brake[j] = 1.0``, latched: the plant engages the joint's
+        lock equality after the drives' ``brake_delay``) and report what it does for each
+        joint in ``mode`` (n,), one of :data:`ACCOMMODATIONS` by code (logged).
     ``allocate(tau, enabled, state)``
         Between the control law and the drives: may give up joints (``enabled``, written)
         and rescale the command ``tau`` [N·m] (n,), in place.
     """
+
+
+#: What the supervisor does for a joint, by the code it writes in ``mode``: nothing; a
+#: compensation (a corrected gain or reading); its brake commanded and engaging; held (locked
+#: or braked, the reference re-planned around it); a safe stop of the whole arm.
+ACCOMMODATIONS = ("none", "compensated", "braking", "held", "safe_stop")
+ACC_NONE, ACC_COMPENSATED, ACC_BRAKING, ACC_HELD, ACC_SAFE_STOP = range(5)
 
 
 #: Columns of the diagnosis table.

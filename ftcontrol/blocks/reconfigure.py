@@ -7,8 +7,8 @@ with zero speed and acceleration):
   joint 2 of a 3R arm. A target outside the reduced arm's annulus [|l_v − l3|, l_v + l3] is
   replaced by the nearest reachable point (radial projection, ``margin`` inside the boundary,
   with the radial parts of its velocity and acceleration removed) and reported unreachable.
-* :func:`clik_step` — any locked joint of any planar arm: second-order closed-loop inverse
-  kinematics on the Jacobian without the locked column, q̈_r = J_r^# (ẍ_d − J̇ q̇_r +
+* :func:`clik_step` — any set of locked joints of any planar arm: second-order closed-loop
+  inverse kinematics on the Jacobian without the locked columns, q̈_r = J_r^# (ẍ_d − J̇ q̇_r +
   K_d (ẋ_d − J q̇_r) + K_p (x_d − FK(q_r))), with a damped pseudo-inverse J_r^#, integrated at the
   control rate. Near or beyond the reach the damping keeps it finite and it settles at the
   nearest point it can reach.
@@ -78,12 +78,12 @@ def closed_form_lock2(l, theta2, sigma, margin, xd, q, qd, qdd, work):
 
 @njit(cache=True)
 def clik_step(l, locked, q, qd, qdd, xd, kp, kd, damping, tc, work):
-    """One control tick of second-order CLIK with joint ``locked`` held; updates q, q̇, q̈.
+    """One control tick of second-order CLIK with the ``locked`` joints held; updates q, q̇, q̈.
 
     Args:
         l: Link lengths [m], (n,).
-        locked: Index of the locked joint (its entries of q, q̇, q̈ are left as they are,
-            q̇ = q̈ = 0 expected).
+        locked: 1.0 for each locked joint, else 0.0, (n,) (their q is left as it is, with
+            q̇ = q̈ = 0).
         q, qd, qdd: Reference state (n,), integrated in place.
         xd: Target x, y, ẋ, ẏ, ẍ, ÿ (6,).
         kp, kd: Task-space gains [1/s², 1/s].
@@ -115,7 +115,7 @@ def clik_step(l, locked, q, qd, qdd, xd, kp, kd, damping, tc, work):
     s01 = 0.0
     s11 = damping * damping
     for j in range(n):
-        if j == locked:
+        if locked[j] > 0.5:
             continue
         s00 += jac[0, j] * jac[0, j]
         s01 += jac[0, j] * jac[1, j]
@@ -124,7 +124,8 @@ def clik_step(l, locked, q, qd, qdd, xd, kp, kd, damping, tc, work):
     b0 = (s11 * a[0] - s01 * a[1]) / det
     b1 = (-s01 * a[0] + s00 * a[1]) / det
     for j in range(n):
-        if j == locked:
+        if locked[j] > 0.5:
+            qd[j] = 0.0
             qdd[j] = 0.0
             continue
         qdd[j] = jac[0, j] * b0 + jac[1, j] * b1

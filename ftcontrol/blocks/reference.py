@@ -33,23 +33,31 @@ from ftcontrol.trajectory import QuinticSpline, Sinusoids, Trajectory, minimum_j
     RF_D0,  # blend offset at the switch [rad]
     RF_V0,  # blend offset rate at the switch [rad/s]
     RF_L,  # nominal link length [m]
-    RF_LOCKED,  # the angle the locked joint is held at [rad] (its column)
+    RF_LOCKED,  # the angle a locked joint is held at [rad] (its column)
+    RF_MASK,  # 1.0: the joint is locked (the reference holds it), else 0.0
+    RF_HOLD,  # safe stop: the angle the joint comes to rest at [rad]
     RF_TC,  # control period [s]
     RF_BLEND,  # blend time [s]
     RF_IKKP,  # CLIK K_p [1/s²]
     RF_IKKD,  # CLIK K_d [1/s]
     RF_IKDAMP,  # CLIK damping λ [m]
     RF_MARGIN,  # distance kept inside the reduced arm's reach [m]
+    RF_STOPT,  # safe stop: the halt's duration [s] (set when it starts)
     RF_ROWS,
-) = range(14)
+) = range(17)
 (
-    RI_JOINT,  # joint the reference is recomputed around (−1: the table)
-    RI_TICK,  # tick of the switch
+    RI_MODE,  # MODE_*: what the reference follows
+    RI_TICK,  # tick of the last switch
     RI_METHOD,  # requested: 0 closed form where it applies, 1 Jacobian
-    RI_ACTIVE,  # in use since the switch: 0 closed form, 1 Jacobian
     RI_SIGMA,  # elbow branch of the closed form (±1)
+    RI_NLOCKED,  # joints locked
+    RI_REACH,  # 1: this tick's target is reachable by the arm with its locked joints
     RI_ROWS,
-) = range(6)
+) = range(7)
+#: Reference modes: the table (with a decaying blend offset after a return to it), the closed
+#: form of eq. 50-63, CLIK on the reduced Jacobian, a safe stop (a halt to rest).
+MODE_TABLE, MODE_CLOSED_FORM, MODE_CLIK, MODE_STOP = range(4)
+MODE_NAMES = ("table", "closed form, eq. 50-63", "Jacobian (CLIK)", "safe stop")
 
 
 def build_trajectory(kind: str, spec: dict, arm: Arm | None = None) -> Trajectory:
@@ -114,21 +122,77 @@ def reference_state(
     ref_f[RF_IKDAMP] = ik_damping
     ref_f[RF_MARGIN] = reach_margin
     ref_i = np.zeros(RI_ROWS, dtype=np.int64)
-    ref_i[RI_JOINT] = -1
+    ref_i[RI_MODE] = MODE_TABLE
+    ref_i[RI_TICK] = -(10**9)  # no blend offset pending
     ref_i[RI_SIGMA] = 1
     ref_i[RI_METHOD] = 0 if method == "auto" else 1
+    ref_i[RI_REACH] = 1
     return ref_f, ref_i
 
 
 @njit(cache=True)
-def _reachable(ref_f, lj, xd):
-    """Whether the reduced arm (joint lj locked) reaches x_d with the margin."""
+def reachable(ref_f, xd):
+    """Whether the arm with its locked joints (``RF_MASK``, at ``RF_LOCKED``) reaches the
+    target x_d = xd[0:2] [m] of a planar 2R or 3R arm, with the margin ``RF_MARGIN``.
+
+    * no joint locked: yes;
+    * a 3R arm with one joint locked: inside the reduced annulus by the margin
+      (:func:`ftcontrol.reach.reach_margin`);
+    * one free joint (a 2R arm with a lock, a 3R arm with two): the tool turns about that
+      joint's axis on a circle: within the margin of it;
+    * no free joint: no.
+
+    Arms of other sizes have no geometry here: yes.
+    """
     n = ref_f.shape[1]
-    if n not in (2, 3):
+    locked = 0
+    free = -1
+    for j in range(n):
+        if ref_f[RF_MASK, j] > 0.5:
+            locked += 1
+        else:
+            free = j
+    if locked == 0 or n not in (2, 3):
         return True
-    m = reach_margin(ref_f[RF_L], lj, ref_f[RF_LOCKED, lj], xd[0], xd[1])
-    # a 2R arm with a joint locked reaches a circle only: within the margin of it
-    return m >= -ref_f[RF_MARGIN, 0] if n == 2 else m >= ref_f[RF_MARGIN, 0]
+    margin = ref_f[RF_MARGIN, 0]
+    if n - locked >= 2:  # a 3R arm with one lock
+        lj = 0
+        for j in range(n):
+            if ref_f[RF_MASK, j] > 0.5:
+                lj = j
+        return reach_margin(ref_f[RF_L], lj, ref_f[RF_LOCKED, lj], xd[0], xd[1]) >= margin
+    if free < 0:
+        return False
+    # one free joint f: centre = its axis (the locked joints before it), radius = the rest
+    cx = cy = 0.0
+    ang = 0.0
+    for j in range(free):
+        ang += ref_f[RF_LOCKED, j]
+        cx += ref_f[RF_L, j] * math.cos(ang)
+        cy += ref_f[RF_L, j] * math.sin(ang)
+    rx = ry = 0.0
+    ang = 0.0
+    for j in range(free, n):
+        if j > free:
+            ang += ref_f[RF_LOCKED, j]
+        rx += ref_f[RF_L, j] * math.cos(ang)
+        ry += ref_f[RF_L, j] * math.sin(ang)
+    return abs(math.hypot(xd[0] - cx, xd[1] - cy) - math.hypot(rx, ry)) <= margin
+
+
+@njit(cache=True)
+def _offset(tick, ref_f, ref_i, skip_locked):
+    """Add the decaying blend offset (from the last switch) to the reference."""
+    s = (tick - ref_i[RI_TICK]) * ref_f[RF_TC, 0]
+    if s >= ref_f[RF_BLEND, 0]:
+        return
+    for j in range(ref_f.shape[1]):
+        if skip_locked and ref_f[RF_MASK, j] > 0.5:
+            continue
+        d, dd, ddd = blend(s, ref_f[RF_D0, j], ref_f[RF_V0, j], ref_f[RF_BLEND, 0])
+        ref_f[RF_Q, j] += d
+        ref_f[RF_QD, j] += dd
+        ref_f[RF_QDD, j] += ddd
 
 
 @njit(cache=True)
@@ -141,19 +205,22 @@ def reference_step(tick, row, ref_f, ref_i):
         ref_f, ref_i: The reference's state.
 
     Returns:
-        Whether the path is reachable (always, before a switch).
+        Whether the path's target is reachable by the arm with its locked joints (always,
+        with none); also kept in ``ref_i[RI_REACH]``.
     """
     n = ref_f.shape[1]
-    lj = ref_i[RI_JOINT]
-    if lj < 0:
+    mode = ref_i[RI_MODE]
+    xd = row[3 * n : 3 * n + 6]
+    ok = True if ref_i[RI_NLOCKED] == 0 else reachable(ref_f, xd)
+    ref_i[RI_REACH] = 1 if ok else 0
+    if mode == MODE_TABLE:
         for j in range(n):
             ref_f[RF_Q, j] = row[j]
             ref_f[RF_QD, j] = row[n + j]
             ref_f[RF_QDD, j] = row[2 * n + j]
-        return True
-    xd = row[3 * n : 3 * n + 6]
-    ok = _reachable(ref_f, lj, xd)
-    if ref_i[RI_ACTIVE] == 0:
+        _offset(tick, ref_f, ref_i, False)
+    elif mode == MODE_CLOSED_FORM:
+        lj = 1
         work = np.empty(13)
         closed_form_lock2(
             ref_f[RF_L],
@@ -166,19 +233,12 @@ def reference_step(tick, row, ref_f, ref_i):
             ref_f[RF_QDD],
             work,
         )
-        s = (tick - ref_i[RI_TICK]) * ref_f[RF_TC, 0]
-        for j in range(n):
-            if j == lj:
-                continue
-            d, dd, ddd = blend(s, ref_f[RF_D0, j], ref_f[RF_V0, j], ref_f[RF_BLEND, 0])
-            ref_f[RF_Q, j] += d
-            ref_f[RF_QD, j] += dd
-            ref_f[RF_QDD, j] += ddd
-    else:
+        _offset(tick, ref_f, ref_i, True)
+    elif mode == MODE_CLIK:
         work = np.empty(6 + 2 * n)
         clik_step(
             ref_f[RF_L],
-            lj,
+            ref_f[RF_MASK],
             ref_f[RF_Q],
             ref_f[RF_QD],
             ref_f[RF_QDD],
@@ -189,31 +249,41 @@ def reference_step(tick, row, ref_f, ref_i):
             ref_f[RF_TC, 0],
             work,
         )
+    else:  # a safe stop: to rest at RF_HOLD along the blend
+        s = (tick - ref_i[RI_TICK]) * ref_f[RF_TC, 0]
+        for j in range(n):
+            d, dd, ddd = blend(s, ref_f[RF_D0, j], ref_f[RF_V0, j], ref_f[RF_STOPT, 0])
+            ref_f[RF_Q, j] = ref_f[RF_HOLD, j] + d
+            ref_f[RF_QD, j] = dd
+            ref_f[RF_QDD, j] = ddd
+    for j in range(n):  # a locked joint is held where it locked
+        if ref_f[RF_MASK, j] > 0.5:
+            ref_f[RF_Q, j] = ref_f[RF_LOCKED, j]
+            ref_f[RF_QD, j] = 0.0
+            ref_f[RF_QDD, j] = 0.0
     return ok
 
 
 @njit(cache=True)
-def switch_to_lock(ref_f, ref_i, j, q, v, tick, row):
-    """Recompute the reference around joint j, held at its measured angle q[j], from now on.
-
-    A bumpless transfer: the new reference starts at the arm's measured state (angle and
-    speed), so that the tracking error restarts from zero instead of carrying the old
-    reference's error, which the lock made meaningless; a quintic offset (closed form) or the
-    CLIK's own dynamics (Jacobian) then take it onto the path.
-
-    Args:
-        j: The locked joint (0-based).
-        q, v: Measured angles [rad] and estimated speeds [rad/s], (n,).
-        tick: Control tick of the switch; row: this step's table row.
-    """
+def _replan(ref_f, ref_i, q, v, tick, row):
+    """Choose the method for the locked set and start it from the arm's measured state (a
+    bumpless transfer: the tracking error restarts from zero instead of carrying the old
+    reference's, which the lock made meaningless)."""
     n = ref_f.shape[1]
-    ref_f[RF_LOCKED, j] = q[j]
-    ref_i[RI_JOINT] = j
+    if ref_i[RI_MODE] == MODE_STOP:
+        return
     ref_i[RI_TICK] = tick
-    ref_i[RI_ACTIVE] = 0 if (ref_i[RI_METHOD] == 0 and n == 3 and j == 1) else 1
-    if ref_i[RI_ACTIVE] == 0:
+    if ref_i[RI_NLOCKED] == 0:  # back to the table, blended from the arm's state
+        ref_i[RI_MODE] = MODE_TABLE
+        for i in range(n):
+            ref_f[RF_D0, i] = q[i] - row[i]
+            ref_f[RF_V0, i] = v[i] - row[n + i]
+        return
+    only2 = ref_i[RI_NLOCKED] == 1 and n == 3 and ref_f[RF_MASK, 1] > 0.5
+    if ref_i[RI_METHOD] == 0 and only2:
+        ref_i[RI_MODE] = MODE_CLOSED_FORM
         # elbow branch the arm is on: the sign of φ = θ3 + θγ, θγ = θ2* − θβ
-        t2 = q[1]
+        t2 = ref_f[RF_LOCKED, 1]
         beta = math.atan2(
             ref_f[RF_L, 1] * math.sin(t2), ref_f[RF_L, 0] + ref_f[RF_L, 1] * math.cos(t2)
         )
@@ -223,11 +293,56 @@ def switch_to_lock(ref_f, ref_i, j, q, v, tick, row):
             ref_f[RF_V0, i] = 0.0
         reference_step(tick, row, ref_f, ref_i)
         for i in range(n):
-            if i != j:
-                ref_f[RF_D0, i] = q[i] - ref_f[RF_Q, i]
-                ref_f[RF_V0, i] = v[i] - ref_f[RF_QD, i]
+            ref_f[RF_D0, i] = q[i] - ref_f[RF_Q, i]
+            ref_f[RF_V0, i] = v[i] - ref_f[RF_QD, i]
     else:
+        ref_i[RI_MODE] = MODE_CLIK
         for i in range(n):
-            ref_f[RF_Q, i] = q[i]
-            ref_f[RF_QD, i] = 0.0 if i == j else v[i]
+            held = ref_f[RF_MASK, i] > 0.5
+            ref_f[RF_Q, i] = ref_f[RF_LOCKED, i] if held else q[i]
+            ref_f[RF_QD, i] = 0.0 if held else v[i]
             ref_f[RF_QDD, i] = 0.0
+
+
+@njit(cache=True)
+def add_lock(ref_f, ref_i, j, angle, q, v, tick, row):
+    """Recompute the reference around joint j, held at ``angle`` [rad], from now on (with the
+    joints already locked): the closed form of eq. 50-63 when it is joint 2 of a 3R arm alone,
+    CLIK on the reduced Jacobian otherwise.
+
+    Args:
+        j: The locked joint (0-based); angle: where it is held [rad].
+        q, v: Measured angles [rad] and estimated speeds [rad/s], (n,).
+        tick: Control tick of the switch; row: this step's table row.
+    """
+    if ref_f[RF_MASK, j] < 0.5:
+        ref_i[RI_NLOCKED] += 1
+    ref_f[RF_MASK, j] = 1.0
+    ref_f[RF_LOCKED, j] = angle
+    _replan(ref_f, ref_i, q, v, tick, row)
+
+
+@njit(cache=True)
+def remove_lock(ref_f, ref_i, j, q, v, tick, row):
+    """Joint j is free again (a lock diagnosis withdrawn): re-plan with the others, or return
+    to the table (blended) when none is left."""
+    if ref_f[RF_MASK, j] < 0.5:
+        return
+    ref_f[RF_MASK, j] = 0.0
+    ref_i[RI_NLOCKED] -= 1
+    _replan(ref_f, ref_i, q, v, tick, row)
+
+
+@njit(cache=True)
+def safe_stop(ref_f, ref_i, q, v, tick, duration, lo, hi):
+    """A controlled halt from the measured state: each joint comes to rest at q + v T/2 (kept
+    within [lo, hi], its range) along a quintic of duration T = ``duration`` [s] (peak
+    deceleration 1.5 |v|/T); locked joints stay held. Final: the reference stays at rest."""
+    n = ref_f.shape[1]
+    ref_i[RI_MODE] = MODE_STOP
+    ref_i[RI_TICK] = tick
+    ref_f[RF_STOPT] = duration
+    for i in range(n):
+        ref_f[RF_HOLD, i] = min(max(q[i] + 0.5 * v[i] * duration, lo[i]), hi[i])
+        ref_f[RF_D0, i] = q[i] - ref_f[RF_HOLD, i]
+        ref_f[RF_V0, i] = v[i]

@@ -1,118 +1,263 @@
-"""The bundled supervisor: what the fault-tolerant controller does about a diagnosis.
+"""The bundled supervisor: what the fault-tolerant controller does about each diagnosis.
 
-* a **lock** (the first one): the reference is recomputed around the locked joint
-  (:func:`ftcontrol.blocks.reference.switch_to_lock`) and that joint's drive is given up;
-* a **loss of effectiveness** k̂: the command to that joint is divided by max(k̂, 0.2) (≤ 5×);
-* an **encoder bias** b̂: b̂ is subtracted from the joint's readings from then on
-  (:func:`ftcontrol.blocks.sensors.rebase`), and the detector's observer restarts.
+Every diagnosis of the detector's table is acted on when it appears, followed when its
+parameter is refined, and undone when the detector withdraws it:
 
-With ``reconfiguration.enabled = false`` it does nothing: the classic controller.
-It acts on the diagnosis table, the measurements and the nominal model only.
+* **lock** (any joint, any number of them): the joint's drive is given up and the reference is
+  re-planned around every held joint (:func:`ftcontrol.blocks.reference.add_lock`); withdrawn:
+  the drive is given back and the reference re-planned without it;
+* **free swing**, **stuck**: the joint can no longer follow its command: its brake is commanded
+  (the lock equality, engaged by the plant ``brake_delay`` later); from then on it is held like
+  a lock;
+* **loss of effectiveness** k̂: the command to the joint is divided by max(k̂, 0.2) (≤ 5×),
+  with the detector's refined k̂ as it comes;
+* **encoder bias** b̂: b̂ is subtracted from the joint's readings (the observer restarts);
+* **encoder frozen**: nothing the controller sees tells where the joint is: its brake is
+  commanded and the arm is brought to a **safe stop**;
+* **safe stop**, also when the task is no longer feasible — the path's target has stayed out
+  of reach of the arm with its held joints for ``stop_after`` (two locks on a 3R arm, one on a
+  2R): every joint comes to rest along a quintic within ``stop_time`` (longer when a joint is
+  fast: peak deceleration ≤ ``stop_acceleration``), then every brake is commanded.
+
+With ``enabled = false`` it does nothing: the classic controller. It acts on the diagnosis
+table, the measurements, the reference and the nominal data sheets only. What it does for each
+joint is written in ``mode`` (:data:`ftcontrol.blocks.ACCOMMODATIONS`), logged with the run.
 
 State: ``(S, I)`` — S float64 rows ``SU_*`` (one column per joint), I int64 entries ``SI_*``.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import math
+from typing import Any, ClassVar
 
 import numpy as np
 from numba import njit
 
 from ftcontrol.blocks.protocol import (
+    ACC_BRAKING,
+    ACC_COMPENSATED,
+    ACC_HELD,
+    ACC_NONE,
+    ACC_SAFE_STOP,
     DG_DIAGNOSED,
     DG_PARAM,
     DG_TYPE,
     F_ENCODER_BIAS,
+    F_ENCODER_FROZEN,
+    F_FREE_SWING,
     F_LOCK,
     F_LOSS_OF_EFFECTIVENESS,
+    F_NONE,
+    F_STUCK,
     Nominal,
+    Param,
     Supervisor,
 )
-from ftcontrol.blocks.reference import switch_to_lock
+from ftcontrol.blocks.reference import RI_NLOCKED, RI_REACH, add_lock, remove_lock, safe_stop
 from ftcontrol.blocks.sensors import rebase
 
-SU_HANDLED, SU_COMP, SU_K, SU_ROWS = range(4)  # diagnosis step acted on; compensate; k̂
-SI_ENABLED, SI_LOCKED, SI_ROWS = range(3)  # reconfigure at all; the joint given up (−1)
-
-
-@njit(cache=True)
-def _new(diag, S, j):
-    """Whether joint j has a diagnosis the supervisor has not acted on yet (and mark it)."""
-    step = diag[j, DG_DIAGNOSED]
-    if step < 0.0 or step == S[SU_HANDLED, j]:
-        return False
-    S[SU_HANDLED, j] = step
-    return True
+(
+    SU_HANDLED,  # diagnosis step acted on (−1: none)
+    SU_TYPE,  # fault code acted on (F_NONE: none)
+    SU_K,  # k̂ in use (a loss of effectiveness)
+    SU_BIAS,  # correction applied to the readings [rad]
+    SU_HOLD_AT,  # tick from which the commanded brake holds (−1: none)
+    SU_MODE,  # ACC_* of the joint
+    SU_BRAKE,  # 1: brake commanded
+    SU_LO,  # a safe stop comes to rest within [SU_LO, SU_HI] (the joint's range) [rad]
+    SU_HI,
+    SU_ROWS,
+) = range(10)
+(
+    SI_ENABLED,  # reconfigure at all
+    SI_BRAKE_TICKS,  # control ticks from a brake command until it surely holds
+    SI_STOP_AFTER,  # ticks out of reach before a safe stop
+    SI_UNREACH,  # consecutive ticks out of reach
+    SI_STOP_TICK,  # tick the safe stop began (−1: none)
+    SI_STOP_END,  # tick its halt ends (every brake is then commanded)
+    SI_RESTART,  # 1: the residuals restart next tick (the loop was reconfigured)
+    SI_ROWS,
+) = range(8)
+(
+    SC_STOP_TIME,  # shortest halt [s]
+    SC_STOP_ACC,  # largest deceleration of a halt [rad/s²]
+    SC_TC,  # control period [s]
+    SC_ROWS,
+) = range(4)
 
 
 @njit(cache=True)
 def _on_read(k, tick, diag, state, est):
-    S, I = state
-    rebased = 0.0
+    S, I, _ = state
+    rebased = 1.0 if I[SI_RESTART] == 1 else 0.0
+    I[SI_RESTART] = 0
     if I[SI_ENABLED] == 0:
         return rebased
     for j in range(diag.shape[0]):
-        if diag[j, DG_TYPE] == F_ENCODER_BIAS and _new(diag, S, j):
-            rebase(est, j, diag[j, DG_PARAM])
+        step = diag[j, DG_DIAGNOSED]
+        if diag[j, DG_TYPE] == F_ENCODER_BIAS and step >= 0.0 and step != S[SU_HANDLED, j]:
+            S[SU_HANDLED, j] = step
+            S[SU_TYPE, j] = F_ENCODER_BIAS
+            S[SU_MODE, j] = ACC_COMPENSATED
+            rebase(est, j, diag[j, DG_PARAM] - S[SU_BIAS, j])
+            S[SU_BIAS, j] = diag[j, DG_PARAM]
             rebased = 1.0
     return rebased
 
 
 @njit(cache=True)
-def _on_diagnosis(k, tick, q, v, diag, state, ref, row):
-    S, I = state
+def _start_stop(S, I, C, q, v, tick, ref_f, ref_i, mode):
+    """Bring the arm to rest: T = max(stop_time, 1.5 max|v| / stop_acceleration)."""
+    if I[SI_STOP_TICK] >= 0:
+        return
+    vmax = 0.0
+    for j in range(q.shape[0]):
+        vmax = max(vmax, abs(v[j]))
+    T = max(C[SC_STOP_TIME], 1.5 * vmax / C[SC_STOP_ACC])
+    safe_stop(ref_f, ref_i, q, v, tick, T, S[SU_LO], S[SU_HI])
+    I[SI_STOP_TICK] = tick
+    I[SI_STOP_END] = tick + math.ceil(T / C[SC_TC])
+    for j in range(q.shape[0]):
+        S[SU_MODE, j] = ACC_SAFE_STOP
+        mode[j] = ACC_SAFE_STOP
+
+
+@njit(cache=True)
+def _undo(S, I, j, q, v, tick, ref_f, ref_i, row):
+    """Undo what was done for joint j's diagnosis (it was withdrawn or changed)."""
+    acted = S[SU_TYPE, j]
+    if S[SU_BRAKE, j] > 0.5:
+        return  # a brake stays: the joint is held whatever the new evidence says
+    if acted == F_LOCK:
+        remove_lock(ref_f, ref_i, j, q, v, tick, row)
+        I[SI_RESTART] = 1
+    S[SU_TYPE, j] = F_NONE
+    S[SU_K, j] = 1.0
+    if S[SU_MODE, j] != ACC_SAFE_STOP:
+        S[SU_MODE, j] = ACC_NONE
+
+
+@njit(cache=True)
+def _on_diagnosis(k, tick, q, v, diag, state, ref, row, brake, mode):
+    S, I, C = state
+    n = diag.shape[0]
     if I[SI_ENABLED] == 0:
         return
     ref_f, ref_i = ref
-    for j in range(diag.shape[0]):
-        if not _new(diag, S, j):
+    stopping = I[SI_STOP_TICK] >= 0
+    for j in range(n):
+        if stopping:
+            break  # a safe stop is final: later diagnoses change nothing
+        step = diag[j, DG_DIAGNOSED]
+        code = diag[j, DG_TYPE] if step >= 0.0 else F_NONE
+        if code == F_ENCODER_BIAS:
+            continue  # acted on in on_read, before the speed estimate
+        acted = S[SU_TYPE, j]
+        if code == acted and (code == F_NONE or step == S[SU_HANDLED, j]):
+            if code == F_LOSS_OF_EFFECTIVENESS:
+                S[SU_K, j] = diag[j, DG_PARAM]  # the refined estimate
             continue
-        kind = diag[j, DG_TYPE]
-        if kind == F_LOCK and I[SI_LOCKED] < 0:
-            I[SI_LOCKED] = j
-            switch_to_lock(ref_f, ref_i, j, q, v, tick, row)
-        elif kind == F_LOSS_OF_EFFECTIVENESS:
-            S[SU_COMP, j] = 1.0
+        if acted != F_NONE:
+            _undo(S, I, j, q, v, tick, ref_f, ref_i, row)
+        S[SU_HANDLED, j] = step
+        if code == F_NONE or S[SU_BRAKE, j] > 0.5:
+            continue
+        S[SU_TYPE, j] = code
+        if code == F_LOCK:
+            if not stopping:
+                add_lock(ref_f, ref_i, j, q[j], q, v, tick, row)
+            S[SU_MODE, j] = ACC_HELD
+            I[SI_RESTART] = 1
+        elif code == F_FREE_SWING or code == F_STUCK or code == F_ENCODER_FROZEN:
+            S[SU_BRAKE, j] = 1.0
+            S[SU_HOLD_AT, j] = tick + I[SI_BRAKE_TICKS]
+            S[SU_MODE, j] = ACC_BRAKING
+            if code == F_ENCODER_FROZEN:
+                _start_stop(S, I, C, q, v, tick, ref_f, ref_i, mode)
+                stopping = True
+        elif code == F_LOSS_OF_EFFECTIVENESS:
             S[SU_K, j] = diag[j, DG_PARAM]
+            S[SU_MODE, j] = ACC_COMPENSATED
+    for j in range(n):  # a commanded brake holds: re-plan around the held joint
+        if S[SU_HOLD_AT, j] >= 0.0 and tick >= S[SU_HOLD_AT, j]:
+            S[SU_HOLD_AT, j] = -1.0
+            if not stopping:
+                add_lock(ref_f, ref_i, j, q[j], q, v, tick, row)
+                S[SU_MODE, j] = ACC_HELD
+            I[SI_RESTART] = 1
+    # the task is no longer feasible: stop
+    if ref_i[RI_NLOCKED] > 0 and ref_i[RI_REACH] == 0:
+        I[SI_UNREACH] += 1
+    else:
+        I[SI_UNREACH] = 0
+    if not stopping and I[SI_UNREACH] >= I[SI_STOP_AFTER]:
+        _start_stop(S, I, C, q, v, tick, ref_f, ref_i, mode)
+    if I[SI_STOP_TICK] >= 0 and tick >= I[SI_STOP_END]:
+        for j in range(n):  # at rest: every brake holds the arm
+            S[SU_BRAKE, j] = 1.0
+    for j in range(n):
+        brake[j] = S[SU_BRAKE, j]
+        mode[j] = S[SU_MODE, j]
 
 
 @njit(cache=True)
 def _allocate(tau, enabled, state):
-    S, I = state
-    lj = I[SI_LOCKED]
-    if lj >= 0:  # the locked joint's drive is given up: no torque, no adaptation from it
-        tau[lj] = 0.0
-        enabled[lj] = 0.0
+    S = state[0]
     for j in range(tau.shape[0]):
-        if S[SU_COMP, j] > 0.5:
+        held = S[SU_TYPE, j] == F_LOCK or S[SU_BRAKE, j] > 0.5
+        if held:  # a held joint's drive is given up: no torque, no adaptation from it
+            tau[j] = 0.0
+            enabled[j] = 0.0
+        elif S[SU_TYPE, j] == F_LOSS_OF_EFFECTIVENESS:
             tau[j] /= max(S[SU_K, j], 0.2)  # compensate the lost gain (≤ 5×)
 
 
 class Reconfigure(Supervisor):
     """The bundled supervisor (the module docstring); its parameters are the
-    ``[reconfiguration]`` table's ``enabled`` (the reference's own keys go to the reference)."""
+    ``[reconfiguration]`` table's (the reference's own keys go to the reference)."""
 
     kind = "reconfigure"
+    params: ClassVar[dict[str, Param]] = {
+        "enabled": Param("bool", True, doc="reconfigure at all (false: the classic controller)"),
+        "stop_after": Param(
+            "number", 0.05, positive=True, doc="out of reach this long: a safe stop [s]"
+        ),
+        "stop_time": Param("number", 0.2, positive=True, doc="shortest safe-stop halt [s]"),
+        "stop_acceleration": Param(
+            "number", 40.0, positive=True, doc="largest deceleration of a halt [rad/s²]"
+        ),
+    }
 
     def __init__(self, nominal: Nominal, params: dict[str, Any]) -> None:
         super().__init__(nominal, params)
         n = nominal.n
+        get = {k: p.default for k, p in self.params.items()} | dict(params)
+        tc = nominal.control_period
         S = np.zeros((SU_ROWS, n))
         S[SU_HANDLED] = -1.0
+        S[SU_K] = 1.0
+        S[SU_HOLD_AT] = -1.0
+        rng = nominal.model.jnt_range[:n]
+        limited = nominal.model.jnt_limited[:n].astype(bool)
+        S[SU_LO] = np.where(limited, rng[:, 0] + 0.05, -np.inf)
+        S[SU_HI] = np.where(limited, rng[:, 1] - 0.05, np.inf)
         I = np.zeros(SI_ROWS, dtype=np.int64)
-        I[SI_ENABLED] = int(params.get("enabled", True))
-        I[SI_LOCKED] = -1
-        self._state = (S, I)
+        I[SI_ENABLED] = int(get["enabled"])
+        # the plant holds the brake brake_delay after the command, a step after it sees it
+        I[SI_BRAKE_TICKS] = math.ceil(nominal.brake_delay / tc) + 1
+        I[SI_STOP_AFTER] = max(1, round(get["stop_after"] / tc))
+        I[SI_STOP_TICK] = -1
+        I[SI_STOP_END] = -1
+        C = np.zeros(SC_ROWS)
+        C[SC_STOP_TIME] = get["stop_time"]
+        C[SC_STOP_ACC] = get["stop_acceleration"]
+        C[SC_TC] = tc
+        self._state = (S, I, C)
 
     on_read = staticmethod(_on_read)
     on_diagnosis = staticmethod(_on_diagnosis)
     allocate = staticmethod(_allocate)
 
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
+    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self._state
-
-    @property
-    def locked_joint(self) -> int:
-        """The joint given up (−1: none)."""
-        return int(self._state[1][SI_LOCKED])
