@@ -35,6 +35,10 @@ FAULT_CASES = [
 ]
 
 
+def _mm(x: float | None) -> str:
+    return "– (stopped)" if x is None else f"{x:.2f} mm"
+
+
 def _ms(x: float | None) -> str:
     return "–" if x is None else f"{1e3 * x:.0f}"
 
@@ -42,8 +46,8 @@ def _ms(x: float | None) -> str:
 def lock_table() -> str:
     rows = [
         "| scenario | detection [ms] | diagnosis [ms] | recovery [s] | RMS after [mm] | max after "
-        "[mm] | steady RMS [mm] | unreachable | torque peaks after [N·m] |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "[mm] | steady RMS [mm] | unreachable | torque peaks after [N·m] | safe stop |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for joint in (2, 1, 3):
         for mode in ("classic", "ft"):
@@ -59,8 +63,8 @@ def lock_table() -> str:
             rows.append(
                 f"| `{name}` | {_ms(det)} | {_ms(dia)} | {'never' if rec is None else f'{rec:.2f}'}"
                 f" | {after['cartesian_rms_error_mm']:.2f} | {after['cartesian_max_error_mm']:.1f}"
-                f" | {steady['cartesian_rms_error_mm']:.2f} | {unreachable:.0f} %"
-                f" | {peaks} |"
+                f" | {_mm(steady.get('cartesian_rms_error_mm'))} | {unreachable:.0f} %"
+                f" | {peaks} | {'yes' if m['safe_stop'] else 'no'} |"
             )
     return "\n".join(rows)
 

@@ -653,7 +653,7 @@ class Momentum(Detector):
             "number",
             minimum=0.0,
             doc="an unmodelled point mass at the tool the thresholds allow for [kg] "
-            "(default: half the last link's mass)",
+            "(default 0)",
         ),
         "model": Param(
             "string",
