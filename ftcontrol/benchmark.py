@@ -233,6 +233,10 @@ def _quantile(x: list[float], q: float) -> float | None:
     return float(np.quantile(x, q)) if x else None
 
 
+def _faults(row: Mapping[str, Any]) -> list[dict[str, Any]]:
+    return json.loads(row.get("faults_json") or "[]")
+
+
 def score(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """The benchmark's score from its table (:func:`ftcontrol.campaign.result_row` rows).
 
@@ -286,9 +290,7 @@ def score(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out["overall"] = block(ok, None)
     by_type: dict[str, Any] = {}
     for kind in FAULT_TYPES:
-        rs = [
-            r for r in ok if any(f["type"] == kind for f in json.loads(r.get("faults_json") or "[]"))
-        ]
+        rs = [r for r in ok if any(f["type"] == kind for f in _faults(r))]
         by_type[kind] = block(rs, kind)
     by_type["none"] = block([r for r in ok if r.get("n_faults", 0) == 0], None)
     out["by_type"] = by_type

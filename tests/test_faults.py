@@ -315,7 +315,8 @@ def test_clik_converges_to_a_fixed_reachable_target() -> None:
     target = np.array([0.35, 0.45, 0, 0, 0, 0])
     work = np.empty(12)
     for _ in range(3000):
-        err = reconfigure.clik_step(l, np.array([1.0, 0.0, 0.0]), q, qd, qdd, target, 900.0, 60.0, 1e-4, 1e-3, work)
+        held = np.array([1.0, 0.0, 0.0])
+        err = reconfigure.clik_step(l, held, q, qd, qdd, target, 900.0, 60.0, 1e-4, 1e-3, work)
     assert err < 1e-9 and q[0] == 0.2  # the locked joint did not move
 
 
