@@ -48,7 +48,7 @@ ISOLATION_DEADLINE_S = 0.05
 
 
 def scenarios_dir() -> Path:
-    """The bundled scenarios: ``scenarios/`` of a checkout."""
+    """The bundled scenarios: ``scenarios/`` of a checkout, or the copy in a wheel."""
     here = Path(__file__).resolve().parent
     for candidate in (here.parent / "scenarios", here / "_scenarios"):
         if candidate.is_dir():
@@ -190,7 +190,6 @@ def benchmark_runs(
     Raises:
         ConfigError: A bad count, kind or parameter table; every run's scenario is validated.
     """
-    from ftcontrol.campaign import AXES
     from ftcontrol.scenario import parse_scenario
 
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
@@ -217,7 +216,6 @@ def benchmark_runs(
         run_values = {f"bench.{k}": v for k, v in drawn.items()} | values | {"classic": classic}
         run_id = hashlib.sha1(json.dumps(scenario, sort_keys=True).encode()).hexdigest()[:12]
         specs.append(RunSpec(i, run_id, run_values, scenario))
-    _ = AXES  # the kinds are applied by the campaign's own axes
     name = "fault_benchmark" + ("_classic" if classic else "")
     return Campaign(name, "ftcontrol.benchmark", {}, seed, runs, {}, {}, {}, runs, specs)
 

@@ -205,13 +205,15 @@ def _first_unreachable(r: ftcontrol.result.SimResult) -> float:
 def test_a_path_out_of_reach_ends_in_a_safe_stop_within_the_limits() -> None:
     """Joint 1 locked at 0.5 s: the path leaves the reduced arm's annulus at 0.617 s; the
     supervisor stops after stop_after (0.05 s) out of reach, the arm comes to rest and every
-    brake then holds it (measured: rest 0.2 s after the stop began)."""
+    brake then holds it (measured: at rest 0.275 s after the stop began, the drives of joints 2
+    and 3 saturated 0.7 % of the halt; bounds about 1.6× and 3×)."""
     r = simulate(load_scenario(SCENARIOS / "scara_lock1_ft.toml"))
     stop = compute_metrics(r)["faults"]["safe_stop"]
     assert stop is not None and r.events_of("safe_stop")
     t_out = _first_unreachable(r)
     assert t_out < stop["started_s"] <= t_out + 0.05 + 0.002
     assert stop["at_rest_s"] is not None and stop["halt_s"] < 0.45
+    assert max(stop["saturated_fraction"]) < 0.02
     a = int(np.searchsorted(r.t, stop["at_rest_s"])) + 20
     assert np.all(np.abs(r.qd[a:]) < 1e-3)  # held by the brakes, not by a drive
     assert np.all(r.tau_cmd[a:] == 0.0)  # no drive pushes against a brake

@@ -29,9 +29,14 @@ range of the angle, not its net change.)
 Joint j is *detected* when either holds for ``confirm`` consecutive control ticks.
 
 Detection is global: it opens an isolation window of ``window`` seconds, during which no other
-detection starts (one fault at a time); after a diagnosis the detector stays quiet for 2.5/K_O
-while the observer settles, and it models the diagnosed fault from then on (a stuck, weak or
-lost actuator's torque), so that the other joints' residuals stay consistent.
+detection starts (one fault at a time); after a diagnosis (or a restart of the observer: a
+correction of the readings, a reconfiguration, a withdrawal) the detector stays quiet for
+2.5/K_O while the observer settles, then it is armed again on every joint not diagnosed. It
+models a diagnosed actuator fault (a stuck, weak or lost actuator's torque), so that the other
+joints' residuals stay consistent; a joint held by a lock or a brake acts on its own dof only.
+The residual's model uses the nominal masses (``model = "nominal"``; ``"estimates"``: the
+controller's φ̂), and the thresholds may widen by the residual an unmodelled payload at the
+tool would make (``payload_allowance``). Every diagnosis is provisional (:func:`_review`).
 
 **Isolation**, over the window:
 
@@ -44,8 +49,8 @@ lost actuator's torque), so that the other joints' residuals stay consistent.
   constraint, a lost, weak or stuck actuator act on their own dof only) and by a wrong speed of
   joint j (d ∝ M e_j: a frozen reading shows as a momentum error on every joint through M); the
   best of the 2n fits wins.
-* a wrong speed with a bit-identical reading through the window is ``encoder_frozen`` (then
-  every residual is built on that reading and detection stops);
+* a wrong speed with a bit-identical reading through the window is ``encoder_frozen`` (the
+  supervisor then brakes the joint and stops the arm);
 * a torque on a joint whose speed is near zero through the window (its mean) and at its end
   is a ``lock``;
 * otherwise :func:`classify_actuator`: the torque the joint got, τ_est = τ̂ + d (d undoing the
@@ -223,7 +228,6 @@ def momentum_residual(M, V, q, v, tau_hat, friction, dp, acc, p0, rho, k_o, tc, 
     X_UIZZ,  # scratch: its I_zz
     P_LCT,  # l_c with the last link's COM at the tool (a payload's point mass) [m]
     C_PAYLOAD,  # the payload at the tool the thresholds allow for [kg]
-    D_VABS,  # isolation window: Σ |q̇_j| (a locked joint is still through the window) [rad/s]
     # scratch vectors of one tick (rows, so that the tick allocates nothing)
     X_IZZ,
     X_FRIC,
@@ -234,7 +238,7 @@ def momentum_residual(M, V, q, v, tau_hat, friction, dp, acc, p0, rho, k_o, tc, 
     X_ACTIVE,
     X_ZERO,  # always 0
     D_HIST,  # first of H_ROWS rows: ring buffer of the measured angle [rad]
-) = range(52)
+) = range(51)
 #: Length of the ring buffers of measured and reference angles (the longest stall window).
 H_ROWS = 16
 D_HREF = D_HIST + H_ROWS  # first of H_ROWS rows: ring buffer of the reference angle [rad]
@@ -376,7 +380,7 @@ def _detect(W, I, diag, k, tick, q, v):
         I[DI_OPEN_STEP] = k
         for j in range(n):
             W[D_NS, j] = W[D_SX, j] = W[D_SXX, j] = W[D_SY, j] = W[D_SXY, j] = 0.0
-            W[D_EACT, j] = W[D_ESEN, j] = W[D_VABS, j] = 0.0
+            W[D_EACT, j] = W[D_ESEN, j] = 0.0
             W[D_SAME, j] = 1.0
     # the window is open: gather the evidence of every candidate
     M = W[D_ROWS : D_ROWS + n]
@@ -389,7 +393,6 @@ def _detect(W, I, diag, k, tick, q, v):
         lagless = W[D_RHO, j] + (W[D_RHO, j] - W[D_RHOPREV, j]) / (W[C_KO, j] * W[C_TC, j])
         y = x + lagless - W[D_BASE, j]
         W[D_NS, j] += 1.0
-        W[D_VABS, j] += abs(v[j])
         W[D_SX, j] += x
         W[D_SXX, j] += x * x
         W[D_SY, j] += y

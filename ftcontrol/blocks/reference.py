@@ -1,10 +1,11 @@
 """The reference: the desired joint trajectory, which the supervisor may replace.
 
 Before any reconfiguration the reference is the scenario's joint trajectory, tabulated at every
-physics step. After the supervisor switches it (:func:`switch_to_lock`), it is recomputed at
-every control tick around a locked joint, along the same Cartesian path (the task): by the
-closed form of eq. 50-63 for joint 2 of a 3R arm, or by second-order CLIK on the reduced
-Jacobian (:mod:`ftcontrol.blocks.reconfigure`). It uses the nominal link lengths only.
+physics step. After the supervisor switches it (:func:`add_lock`, :func:`remove_lock`,
+:func:`safe_stop`), it is recomputed at every control tick around the locked joints, along
+the same Cartesian path (the task): by the closed form of eq. 50-63 for joint 2 of a 3R arm
+alone, by second-order CLIK on the reduced Jacobian (:mod:`ftcontrol.blocks.reconfigure`), or
+brought to rest (a safe stop). It uses the nominal link lengths only.
 
 State (float64): ``ref_f`` rows ``RF_*`` (one column per joint; scalar settings repeated in
 every column), ``ref_i`` entries ``RI_*`` (int64), and the table (T, 3n + 6): q_d, q̇_d, q̈_d
