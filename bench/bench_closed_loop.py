@@ -113,7 +113,16 @@ def main() -> None:
         d = mujoco.MjData(m)
         mujoco.mj_forward(m, d)
         lp.arrays["L"][dg.LP_FDI] = int(fdi)
-        args_ = (d.sensordata, d.qvel, d.actuator_force, d.ctrl, *lp.arrays.values())
+        args_ = (
+            d.sensordata,
+            d.qvel,
+            d.actuator_force,
+            d.ctrl,
+            d.qpos,
+            d.eq_active,
+            lp.model.eq_data,
+            *lp.arrays.values(),
+        )
         step = njit(dg.make_step(*fns))
         _repeat(step, 1, lp.arrays["L"], args_)  # compile
         start = time.perf_counter()

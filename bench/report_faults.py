@@ -16,6 +16,7 @@ import copy
 import tomllib
 from pathlib import Path
 
+from ftcontrol.blocks import ACCOMMODATIONS
 from ftcontrol.metrics import compute_metrics
 from ftcontrol.scenario import load_scenario, parse_scenario
 from ftcontrol.sim import simulate
@@ -23,15 +24,18 @@ from ftcontrol.sim import simulate
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 
-#: One case per fault type (the same as tests/test_faults.py), on scara_nominal.
+#: Cases of every fault type (those of tests/test_faults.py), on scara_nominal.
 FAULT_CASES = [
     {"joint": 2, "type": "lock", "time": 0.5},
     {"joint": 1, "type": "free_swing", "time": 0.5},
     {"joint": 2, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.3},
     {"joint": 3, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.2},
+    {"joint": 1, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.5},
     {"joint": 2, "type": "stuck", "time": 0.5, "torque": 10.0},
+    {"joint": 3, "type": "stuck", "time": 1.0, "torque": -4.0},
     {"joint": 2, "type": "encoder_bias", "time": 0.5, "bias": 0.01},
     {"joint": 2, "type": "encoder_frozen", "time": 0.5},
+    {"joint": 3, "type": "encoder_frozen", "time": 0.5},
 ]
 
 
@@ -46,8 +50,9 @@ def _ms(x: float | None) -> str:
 def lock_table() -> str:
     rows = [
         "| scenario | detection [ms] | diagnosis [ms] | recovery [s] | RMS after [mm] | max after "
-        "[mm] | steady RMS [mm] | unreachable | torque peaks after [N·m] | safe stop |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "[mm] | steady RMS [mm] | unreachable | torque peaks after [N·m] | safe stop | "
+        "false alarms |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for joint in (2, 1, 3):
         for mode in ("classic", "ft"):
@@ -64,7 +69,7 @@ def lock_table() -> str:
                 f"| `{name}` | {_ms(det)} | {_ms(dia)} | {'never' if rec is None else f'{rec:.2f}'}"
                 f" | {after['cartesian_rms_error_mm']:.2f} | {after['cartesian_max_error_mm']:.1f}"
                 f" | {_mm(steady.get('cartesian_rms_error_mm'))} | {unreachable:.0f} %"
-                f" | {peaks} | {'yes' if m['safe_stop'] else 'no'} |"
+                f" | {peaks} | {'yes' if m['safe_stop'] else 'no'} | {m['false_alarms']} |"
             )
     return "\n".join(rows)
 
@@ -72,23 +77,33 @@ def lock_table() -> str:
 def fault_table() -> str:
     base = tomllib.loads((SCENARIOS / "scara_nominal.toml").read_text())
     rows = [
-        "| fault | detected after [ms] | diagnosed as | parameter | false alarms |",
-        "|---|---|---|---|---|",
+        "| fault | detected after [ms] | diagnosed as | parameter: first / final | then | "
+        "accommodation at the end | steady RMS [mm] | false alarms |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for case in FAULT_CASES:
         data = copy.deepcopy(base)
         data["faults"] = [case]
-        m = compute_metrics(simulate(parse_scenario(data, "report")))["faults"]
+        data["reconfiguration"] = {"enabled": True}
+        r = simulate(parse_scenario(data, "report"))
+        m = compute_metrics(r)["faults"]
         first = next((d for d in m["diagnoses"] if not d["false_alarm"]), None)
         value = {k: v for k, v in case.items() if k not in ("joint", "type", "time")}
         label = f"joint {case['joint']} {case['type']}" + (f" {value}" if value else "")
+        mode = ACCOMMODATIONS[r.mode[-1, case["joint"] - 1]]
+        steady = "– (stopped)" if m["safe_stop"] else _mm(m["steady"].get("cartesian_rms_error_mm"))
         if first is None:
-            rows.append(f"| {label} | not detected | – | – | {m['false_alarms']} |")
+            rows.append(
+                f"| {label} | not detected | – | – | – | {mode} | {steady} | {m['false_alarms']} |"
+            )
             continue
-        param = first["parameter"]
+        own = [d for d in r.diagnoses if d["joint"] == case["joint"] - 1]
+        then = ", ".join(f"{d['type']} at {d['diagnosed_at']:.3f} s" for d in own[1:]) or "–"
         rows.append(
             f"| {label} | {_ms(first['detection_delay_s'])} | {first['type']}"
-            f"{'' if first['correct'] else ' (wrong)'} | {param:.4g} | {m['false_alarms']} |"
+            f"{'' if first['correct'] else ' (wrong)'} | {first['parameter']:.4g} / "
+            f"{own[0]['final_parameter']:.4g} | {then} | {mode} | {steady} | "
+            f"{m['false_alarms']} |"
         )
     return "\n".join(rows)
 

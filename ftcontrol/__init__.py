@@ -9,6 +9,11 @@ Public API (see README.md):
 * :func:`verify` — every cross-check, as data.
 """
 
+# ruff: noqa: E402  (Numba's cache is set before any module that compiles is imported)
+from ftcontrol._cache import configure_numba_cache
+
+configure_numba_cache()  # before any module compiles (see ftcontrol/_cache.py)
+
 from ftcontrol.arm import (
     Arm,
     available_models,

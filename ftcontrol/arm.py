@@ -244,6 +244,15 @@ def engage_lock(arm: Arm, model: mujoco.MjModel, data: mujoco.MjData, joint: int
     return angle
 
 
+def set_payload(model: mujoco.MjModel, mass: float) -> None:
+    """Give the ``payload`` body of ``model`` (a per-run copy) the mass ``mass`` [kg], its
+    inertia scaled with it (the same solid, denser)."""
+    body = model.body("payload").id
+    if model.body_mass[body] > 0:
+        model.body_inertia[body] *= mass / model.body_mass[body]
+    model.body_mass[body] = mass
+
+
 def release_lock(arm: Arm, data: mujoco.MjData, joint: int) -> None:
     """Switch off the lock of ``joint``."""
     data.eq_active[int(arm.lock_equality[joint])] = 0

@@ -202,11 +202,20 @@ def benchmark_runs(
     if detector is not None:
         values["detector_kind"] = detector
     specs = []
+    tables = {k: dict(v) for k, v in (blocks or {}).items()}
+    used: set[str] = set()
     for i in range(runs):
         data, drawn = draw_scenario(seed, i)
         data["seed"] = int(np.random.SeedSequence([seed, i]).generate_state(1)[0] % 2**31)
-        data[BLOCKS_KEY] = {k: dict(v) for k, v in (blocks or {}).items()}
+        data[BLOCKS_KEY] = copy.deepcopy(tables)
         scenario = build_scenario(data, values)
+        # a table for the kind a section already has tunes that block (the base's own keys
+        # are overridden); one for a swapped-in kind was applied by build_scenario
+        for section, default in (("controller", None), ("fdi", "momentum")):
+            kind = scenario.get(section, {}).get("kind", default)
+            if kind in tables:
+                used.add(kind)
+                scenario[section] = scenario.get(section, {}) | copy.deepcopy(tables[kind])
         if classic:
             scenario["reconfiguration"]["enabled"] = False
         try:
@@ -216,6 +225,13 @@ def benchmark_runs(
         run_values = {f"bench.{k}": v for k, v in drawn.items()} | values | {"classic": classic}
         run_id = hashlib.sha1(json.dumps(scenario, sort_keys=True).encode()).hexdigest()[:12]
         specs.append(RunSpec(i, run_id, run_values, scenario))
+    unused = sorted(set(tables) - used)
+    if unused:
+        ran = f"controller: {controller or 'adaptive'}, detector: {detector or 'momentum'}"
+        raise ConfigError(
+            f"--params: blocks.{unused[0]!r} is not the kind of any block the benchmark runs "
+            f"({ran}); name it with --controller or --detector"
+        )
     name = "fault_benchmark" + ("_classic" if classic else "")
     return Campaign(name, "ftcontrol.benchmark", {}, seed, runs, {}, {}, {}, runs, specs)
 

@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from ftcontrol._cache import code_fingerprint
 from ftcontrol.errors import ConfigError, FtcontrolError
 from ftcontrol.scenario import FAULT_PARAMETER, FAULT_TYPES, read_scenario_data
 
@@ -569,10 +570,23 @@ def _chunks(todo: list[RunSpec], workers: int) -> list[list[RunSpec]]:
     return [todo[i : i + size] for i in range(0, len(todo), size)]
 
 
+#: What a campaign (and ``ftcontrol benchmark``) writes into its ``--out``: all that
+#: ``--overwrite`` removes, with the analysis's files in ``analysis/``.
+CAMPAIGN_FILES = (
+    "campaign.json",
+    "rows.jsonl",
+    "results.parquet",
+    ".results.parquet.tmp",
+    "score.json",
+    "score.md",
+)
+
+
 def _meta(c: Campaign) -> dict[str, Any]:
     return {
         "name": c.name,
         "signature": c.signature,
+        "code": code_fingerprint(),
         "runs": len(c.runs),
         "source": c.source,
         "axes": {"fixed": c.fixed, "grid": c.grid, "random": c.random, "samples": c.samples},
@@ -593,9 +607,16 @@ def check_output(c: Campaign, out: Path, overwrite: bool) -> None:
         return
     if meta.is_file():
         other = json.loads(meta.read_text())
-        if other.get("signature") == c.signature:
-            return  # the same campaign: resume
+        same = other.get("signature") == c.signature
+        if same and other.get("code") == code_fingerprint() and not overwrite:
+            return  # the same campaign by the same code: resume
         if not overwrite:
+            if same:
+                raise ConfigError(
+                    f"--out {str(out)!r} holds this campaign's rows, written by other ftcontrol "
+                    "code (or models) than this: they would be stale; pass --overwrite to run "
+                    "it again, or choose another directory"
+                )
             raise ConfigError(
                 f"--out {str(out)!r} holds campaign {other.get('name')!r} ({other.get('runs')} "
                 f"runs), not this one ({c.name!r}, {len(c.runs)} runs); choose another directory "
@@ -606,9 +627,12 @@ def check_output(c: Campaign, out: Path, overwrite: bool) -> None:
             f"--out {str(out)!r} is not empty and holds no campaign; choose another directory "
             "or pass --overwrite"
         )
-    import shutil
+    from ftcontrol.writers.analysis import ANALYSIS_FILES
 
-    shutil.rmtree(out)
+    for name in CAMPAIGN_FILES:  # only what a campaign writes: anything else stays
+        (out / name).unlink(missing_ok=True)
+    for name in ANALYSIS_FILES:
+        (out / "analysis" / name).unlink(missing_ok=True)
 
 
 @dataclass

@@ -174,6 +174,10 @@ def _summary(result: SimResult, metrics: dict) -> str:
         )
     for f in faults.get("missed", []):
         lines.append(f"  fault on {result.joint_names[f['joint']]} at {f['time']:.3f} s: MISSED")
+    withdrawn = sum(1 for d in faults.get("diagnoses", []) if d.get("ended") == "withdrawn")
+    lines.append(
+        f"  false alarms: {faults.get('false_alarms', 0)}; diagnoses withdrawn: {withdrawn}"
+    )
     if faults.get("after"):
         rec = faults["recovery_time_s"]
         lines.append(
@@ -483,9 +487,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", metavar="KIND", help="controller kind or module:Class")
     p.add_argument("--detector", metavar="KIND", help="detector kind or module:Class")
     p.add_argument("--classic", action="store_true", help="no reconfiguration")
-    p.add_argument(
-        "--params", metavar="FILE", help='TOML with [blocks."<kind>"] parameter tables'
-    )
+    p.add_argument("--params", metavar="FILE", help='TOML with [blocks."<kind>"] parameter tables')
     p.add_argument("--jobs", type=int, help="local processes (default: every core)")
     p.add_argument(
         "--overwrite", action="store_true", help="replace another campaign's table in --out"

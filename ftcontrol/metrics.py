@@ -157,9 +157,7 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
     for f in r.faults:
         if f["time"] > r.t[-1]:
             continue
-        later = [
-            d for d in diagnoses if d["joint"] == f["joint"] and d["detected_at"] >= f["time"]
-        ]
+        later = [d for d in diagnoses if d["joint"] == f["joint"] and d["detected_at"] >= f["time"]]
         first = later[0] if later else None
         entry = {"joint": f["joint"], "type": f["type"], "time": f["time"]}
         # a fault after a safe stop began meets an arm coming to rest under its brakes: not

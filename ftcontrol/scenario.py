@@ -275,12 +275,15 @@ class FaultConfig:
         time: When it happens [s].
         value: Its parameter: the torque effectiveness k ∈ [0, 1) of ``loss_of_effectiveness``,
             the joint torque [N·m] of ``stuck``, the bias [rad] of ``encoder_bias``; else 0.
+        duration: How long it lasts [s] (an intermittent fault: the plant is healthy again
+            after it, unless the supervisor has braked the joint); ``None``: to the end.
     """
 
     joint: int
     type: str
     time: float
     value: float = 0.0
+    duration: float | None = None
 
 
 @dataclass(frozen=True)
@@ -309,7 +312,9 @@ class ReconfigurationConfig:
             a frozen encoder or a task out of reach: a safe stop).
         method: ``auto`` (the closed form of eq. 50-63 for joint 2 of a 3R arm, the Jacobian
             elsewhere) or ``jacobian`` (always).
-        blend_time: The closed form's references blend from the arm's state in this long [s].
+        blend_time: The closed form's references blend from the arm's state in this long [s]
+            (default 0.1: on the paper's joint-2 lock, 0.02–0.2 s measured, 0.05 s was the
+            worst and 0.1 s the best, for the adaptive and the computed-torque controller).
         ik_gains: K_p [1/s²], K_d [1/s] of the Jacobian method's second-order CLIK.
         ik_damping: λ of its damped pseudo-inverse [m].
         reach_margin: Distance kept inside the reduced arm's reach [m].
@@ -322,7 +327,7 @@ class ReconfigurationConfig:
 
     enabled: bool = True
     method: str = "auto"
-    blend_time: float = 0.05
+    blend_time: float = 0.1
     ik_gains: tuple[float, float] = (900.0, 60.0)
     ik_damping: float = 0.01
     reach_margin: float = 0.005
@@ -515,7 +520,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
     reconfiguration = ReconfigurationConfig(
         enabled=rc.boolean("enabled", True),
         method=rc.string("method", "auto", choices=RECONFIGURATION_METHODS),
-        blend_time=rc.number("blend_time", 0.05, positive=True),
+        blend_time=rc.number("blend_time", 0.1, positive=True),
         ik_gains=(float(gains[0]), float(gains[1])),
         ik_damping=rc.number("ik_damping", 0.01, positive=True),
         reach_margin=rc.number("reach_margin", 0.005, minimum=0.0),
@@ -596,8 +601,9 @@ def _faults(data: Any, arm: Arm, duration: float, limit: np.ndarray) -> tuple[Fa
                 )
             if kind == "encoder_bias" and value == 0.0:
                 raise ConfigError(f"faults[{i}].bias must be nonzero [rad]")
+        length = t.number("duration", positive=True) if "duration" in t.data else None
         t.finish()
-        faults.append(FaultConfig(joint - 1, kind, time, value))
+        faults.append(FaultConfig(joint - 1, kind, time, value, length))
     return tuple(sorted(faults, key=lambda f: f.time))
 
 

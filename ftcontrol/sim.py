@@ -18,11 +18,11 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ftcontrol.arm import Arm, load_arm
+from ftcontrol.arm import Arm, load_arm, set_payload
 from ftcontrol.blocks import diagram as dg
 from ftcontrol.blocks import logger as lg
 from ftcontrol.blocks import registry
-from ftcontrol.blocks.plant import inject, plant_state
+from ftcontrol.blocks.plant import clear, inject, plant_state
 from ftcontrol.blocks.protocol import (
     DG_COLS,
     DG_TYPE,
@@ -239,10 +239,7 @@ def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockA
     truth = params
     drives = DriveParams.from_model(arm, m)  # before the payload: the drives' data sheet
     if sc.plant.payload_mass is not None:
-        body = m.body("payload").id
-        if m.body_mass[body] > 0:
-            m.body_inertia[body] *= sc.plant.payload_mass / m.body_mass[body]
-        m.body_mass[body] = sc.plant.payload_mass
+        set_payload(m, sc.plant.payload_mass)
         truth = planar_chain_params(m, f"{arm.path} with a {sc.plant.payload_mass} kg payload")
     n = arm.n
     dt = m.opt.timestep
@@ -387,16 +384,24 @@ def run(loop: ClosedLoop, *, progress: Callable[[float], None] | None = None) ->
             progress(0.0)
         start = time.perf_counter()
         mujoco.set_mjcb_control(cb)
-        pending = sorted(sc.faults, key=lambda f: f.time)
-        fault_steps = [round(f.time / m.opt.timestep) for f in pending]
+        # (step, 0: inject / 1: clear, fault), in time order; an end after a start
+        pending = sorted(
+            [(round(f.time / m.opt.timestep), 0, i, f) for i, f in enumerate(sc.faults)]
+            + [
+                (round((f.time + f.duration) / m.opt.timestep), 1, i, f)
+                for i, f in enumerate(sc.faults)
+                if f.duration is not None
+            ]
+        )
         L = loop.arrays["L"]
+        pl, enc = loop.arrays["pl"], loop.arrays["enc"]
         try:
             done = 0
             while done < steps:
-                while pending and fault_steps[0] <= done:
-                    inject(pending.pop(0), loop.arm, m, d, loop.arrays["pl"], loop.arrays["enc"])
-                    fault_steps.pop(0)
-                chunk = min(CHUNK, steps - done, *(fault_steps[:1] and [fault_steps[0] - done]))
+                while pending and pending[0][0] <= done:
+                    _, end, _, f = pending.pop(0)
+                    (clear if end else inject)(f, loop.arm, m, d, pl, enc)
+                chunk = min(CHUNK, steps - done, *(pending[:1] and [pending[0][0] - done]))
                 mujoco.mj_step(m, d, chunk)
                 done += chunk
                 if L[dg.LP_STATUS] != dg.STATUS_OK:
@@ -481,6 +486,7 @@ def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
     q_des = ref[:, 0:n].copy()
     faults = [
         {"joint": f.joint, "type": f.type, "time": f.time, "value": f.value}
+        | ({} if f.duration is None else {"duration": f.duration})
         for f in loop.scenario.faults
     ]
     diagnoses = _diagnoses(log, cols, loop.model.opt.timestep)
@@ -557,9 +563,7 @@ def _diagnosis_events(r: SimResult, dg: dict) -> list[Event]:
         verdict = " (right)" if ok else f" (WRONG: it was {truth[-1]['type']})"
     out.append(Event(dg["diagnosed_at"], "diagnosis", f"{name}: {what}{verdict}", j))
     if dg["ended"] is not None:
-        out.append(
-            Event(dg["ended_at"], "withdrawal", f"{name}: {dg['type']} {dg['ended']}", j)
-        )
+        out.append(Event(dg["ended_at"], "withdrawal", f"{name}: {dg['type']} {dg['ended']}", j))
     return out
 
 
@@ -648,7 +652,13 @@ def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
     ]
     for f in loop.scenario.faults:
         if f.time <= r.t[-1]:
-            events.append(Event(f.time, "fault", _fault_text(f, r.joint_names[f.joint]), f.joint))
+            text = _fault_text(f, r.joint_names[f.joint])
+            if f.duration is not None:
+                text += f" for {1e3 * f.duration:g} ms"
+                end = f.time + f.duration
+                if end <= r.t[-1]:
+                    events.append(Event(end, "fault_end", f"{text}: over", f.joint))
+            events.append(Event(f.time, "fault", text, f.joint))
     for diag in r.diagnoses:
         events.extend(_diagnosis_events(r, diag))
     events.extend(_mode_events(r, loop))

@@ -182,6 +182,28 @@ def test_another_campaigns_table_is_refused(pool_rows, tmp_path: Path) -> None:
     assert len(pq.read_table(tmp / "out" / "results.parquet").to_pylist()) == 6
 
 
+def test_rows_from_other_code_are_not_resumed_and_overwrite_removes_only_its_files(
+    tmp_path: Path,
+) -> None:
+    import json
+
+    c = load_campaign(_files(tmp_path, TINY))
+    out = tmp_path / "out"
+    run_campaign(c, out, jobs=2)
+    (out / "notes.txt").write_text("mine")
+    meta = json.loads((out / "campaign.json").read_text())
+    meta["code"] = "0123456789abcdef"  # as if an older ftcontrol had written the rows
+    (out / "campaign.json").write_text(json.dumps(meta))
+    with pytest.raises(ftcontrol.ConfigError, match=r"other ftcontrol code.*stale.*--overwrite"):
+        run_campaign(c, out, jobs=1)
+    report = run_campaign(c, out, jobs=2, overwrite=True)
+    assert report.skipped == 0 and report.done == 6  # run again, not resumed
+    assert (out / "notes.txt").read_text() == "mine"  # not the campaign's: kept
+    # the same code again: resumed (nothing to do), and --overwrite runs it afresh
+    assert run_campaign(c, out, jobs=1).skipped == 6
+    assert run_campaign(c, out, jobs=2, overwrite=True).skipped == 0
+
+
 CAMPAIGNS = sorted((Path(__file__).parents[1] / "campaigns").glob("*.toml"))
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import ftcontrol
-from ftcontrol.blocks import reconfigure
+from ftcontrol.blocks import protocol, reconfigure
 from ftcontrol.kinematics import forward_kinematics_batch
 from ftcontrol.metrics import compute_metrics
 from ftcontrol.scenario import load_scenario, parse_scenario
@@ -80,14 +80,7 @@ CASES = [
     ({"joint": 3, "type": "lock", "time": 0.5}, 0.010),
     ({"joint": 1, "type": "free_swing", "time": 0.5}, 0.020),
     ({"joint": 2, "type": "free_swing", "time": 1.2}, 0.020),
-    pytest.param(
-        {"joint": 2, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.3},
-        0.040,
-        # measured: with the residual on the nominal masses (the default since issue 9, which
-        # removed most false alarms) this one is diagnosed stuck at −7.7 N·m; with
-        # fdi.model = "estimates" it is a loss of effectiveness, k̂ = 0.45
-        marks=pytest.mark.xfail(strict=True, reason="diagnosed stuck (see the comment)"),
-    ),
+    ({"joint": 2, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.3}, 0.040),
     ({"joint": 3, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.2}, 0.040),
     ({"joint": 2, "type": "stuck", "time": 0.5, "torque": 10.0}, 0.020),
     ({"joint": 3, "type": "stuck", "time": 1.0, "torque": -4.0}, 0.020),
@@ -117,7 +110,8 @@ def test_estimated_fault_parameters() -> None:
     r = _run({"joint": 2, "type": "encoder_bias", "time": 0.5, "bias": 0.01})
     assert r.diagnoses[0]["parameter"] == pytest.approx(0.01, abs=2e-5)  # the step, ± counts
     r = _run({"joint": 3, "type": "stuck", "time": 1.0, "torque": -4.0})
-    assert r.diagnoses[0]["parameter"] == pytest.approx(-4.0, rel=0.05)  # measured 1.8 % off
+    # measured 5.8 % off: the window now opens earlier (θ 0.1 of the limit), in the L/R lag
+    assert r.diagnoses[0]["parameter"] == pytest.approx(-4.0, rel=0.09)
     r = _run({"joint": 2, "type": "lock", "time": 0.5}, reconfigure_=True)
     t_f = round(0.5 / 0.001)
     assert r.diagnoses[0]["parameter"] == pytest.approx(r.q[t_f, 1], abs=1e-4)  # locked angle
@@ -257,21 +251,35 @@ def test_a_free_swinging_joint_is_braked_then_held() -> None:
 
 
 def test_a_false_alarm_is_withdrawn_and_detection_stays_armed() -> None:
-    """Thresholds far below the model's own error raise false alarms on a fault-free run: a
-    healthy joint diagnosed locked is given up, moves, and the diagnosis is withdrawn (its
-    drive given back); detection keeps running (later alarms are raised)."""
+    """Thresholds far below the model's own error raise false alarms on a fault-free run
+    (measured: `unknown` on joint 3 at 0.628 s, joint 1 at 0.783 s and 1.544 s, ...): each is
+    withdrawn once the observer settles, and detection keeps running (later alarms)."""
     data = copy.deepcopy(NOMINAL)
-    data["fdi"] = {"thresholds": [1.0, 0.6, 0.15]}
+    data["fdi"] = {"thresholds": [0.6, 0.4, 0.1]}
     data["reconfiguration"] = {"enabled": True}
     r = simulate(parse_scenario(data, "low thresholds"))
-    locks = [d for d in r.diagnoses if d["type"] == "lock"]
-    assert locks and locks[0]["ended"] == "withdrawn"
-    j, t_w = locks[0]["joint"], locks[0]["ended_at"]
-    k = int(np.searchsorted(r.t, t_w))
-    assert r.mode[k - 2, j] == 3 and r.mode[k + 2, j] == 0  # held, then given back
-    assert np.any(r.tau_cmd[k + 2 : k + 50, j] != 0.0)
-    assert any(d["diagnosed_at"] > t_w for d in r.diagnoses)  # not blind afterwards
-    assert compute_metrics(r)["faults"]["false_alarms"] >= len(locks)
+    alarms = [d for d in r.diagnoses if d["type"] == "unknown"]
+    assert len(alarms) >= 3 and all(d["ended"] == "withdrawn" for d in alarms)
+    assert alarms[1]["detected_at"] > alarms[0]["ended_at"]  # not blind after a withdrawal
+    assert compute_metrics(r)["faults"]["false_alarms"] >= len(alarms)
+
+
+def test_a_lock_that_lets_go_is_withdrawn_and_its_drive_given_back() -> None:
+    """A joint-2 lock of 0.3 s (``duration``): diagnosed, accommodated (drive given up, the
+    references re-planned), then, once the joint moves, withdrawn and undone."""
+    r = _run({"joint": 2, "type": "lock", "time": 0.5, "duration": 0.3}, reconfigure_=True)
+    lock = r.diagnoses[0]
+    assert lock["type"] == "lock" and lock["ended"] == "withdrawn"
+    assert 0.8 < lock["ended_at"] < 0.9  # it moved 1 mrad soon after the release at 0.8 s
+    k = int(np.searchsorted(r.t, lock["ended_at"]))
+    assert r.mode[k - 2, 1] == 3 and r.mode[k + 2, 1] == 0  # held, then given back
+    assert np.all(r.tau_cmd[k - 100 : k - 2, 1] == 0.0)  # given up while held
+    assert np.any(r.tau_cmd[k + 2 : k + 50, 1] != 0.0)
+    m = compute_metrics(r)["faults"]
+    assert m["false_alarms"] == 0
+    # back to the table along the path: measured 2.13 mm (8.3 mm with a joint-space blend)
+    assert m["steady"]["cartesian_rms_error_mm"] < 3.2
+    assert r.saturated[800:, 0].mean() == 0.0
 
 
 def test_jacobian_method_also_handles_joint_2() -> None:
@@ -351,3 +359,185 @@ def test_bias_is_subtracted_with_reconfiguration_on() -> None:
     assert m["faults"][0]["isolated"]
     assert m["steady"]["cartesian_rms_error_mm"] < 1.0
     assert np.max(np.abs(r.q_meas[-100:, 1] - r.q[-100:, 1])) < 1e-4  # corrected reading
+
+
+# -- actuator faults: naming, review, accommodation ---------------------------------------------
+
+
+def _sums(x: np.ndarray, y: np.ndarray) -> tuple[float, ...]:
+    return (len(x), x.sum(), (x * x).sum(), y.sum(), (x * y).sum(), (y * y).sum())
+
+
+def test_the_drive_model_that_fits_names_the_fault() -> None:
+    from ftcontrol.blocks.detector import classify_actuator
+
+    rng = np.random.default_rng(3)
+    theta = 1.2
+    ramp = np.linspace(-20.0, 20.0, 40)  # a command that moves through zero
+    noise = rng.normal(0.0, 0.05, ramp.size)
+    code, k = classify_actuator(False, *_sums(ramp, 0.3 * ramp + noise), theta)
+    assert code == protocol.F_LOSS_OF_EFFECTIVENESS and k == pytest.approx(0.3, abs=0.01)
+    # a stuck torque does not follow the command, whichever way it goes
+    code, c = classify_actuator(False, *_sums(ramp, np.full(40, 6.0) + noise), theta)
+    assert code == protocol.F_STUCK and c == pytest.approx(6.0, abs=0.05)
+    steady = np.full(11, -15.0) + rng.normal(0.0, 1.0, 11)
+    # against the command's sign: stuck (a gain fitted through it would be negative)
+    code, c = classify_actuator(False, *_sums(steady, np.full(11, 4.0) + noise[:11]), theta)
+    assert code == protocol.F_STUCK and c == pytest.approx(4.0, abs=0.1)
+    # a steady command and a weaker torque of its sign: the two fit alike, the milder is named
+    code, k = classify_actuator(False, *_sums(steady, 0.27 * steady + noise[:11]), theta)
+    assert code == protocol.F_LOSS_OF_EFFECTIVENESS and k == pytest.approx(0.27, abs=0.03)
+    # almost nothing delivered over one window: free swing; over longer evidence the means say
+    # nothing of it, and a gain near zero is a torque stuck near zero
+    code, _ = classify_actuator(False, *_sums(steady, 0.02 * steady), theta)
+    assert code == protocol.F_FREE_SWING
+    code, c = classify_actuator(False, *_sums(ramp, 0.01 * ramp), theta, False)
+    assert code == protocol.F_STUCK and abs(c) < 0.05
+    assert classify_actuator(True, *_sums(ramp, ramp), theta)[0] == protocol.F_LOCK
+    assert classify_actuator(False, *_sums(ramp, ramp + noise), theta)[0] == protocol.F_UNKNOWN
+
+
+@pytest.mark.parametrize(
+    "fault",
+    [
+        {"joint": 2, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.3},
+        {"joint": 3, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.2},
+        {"joint": 1, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.5},
+    ],
+    ids=["j2_k0.3", "j3_k0.2", "j1_k0.5"],
+)
+def test_a_lost_gain_is_refined_within_5_percent_and_compensated(fault: dict) -> None:
+    """Measured k̂ 0.2734 → 0.2994, 0.1862 → 0.2016, 0.5194 → 0.5008 (the window's, then the
+    review's on the longer evidence); steady RMS 0.70, 0.89, 0.71 mm."""
+    from ftcontrol.blocks import ACCOMMODATIONS
+
+    r = _run(fault, reconfigure_=True)
+    k = fault["effectiveness"]
+    (d,) = r.diagnoses
+    assert d["type"] == "loss_of_effectiveness" and d["ended"] is None
+    assert d["final_parameter"] == pytest.approx(k, rel=0.05)
+    j = fault["joint"] - 1
+    assert ACCOMMODATIONS[r.mode[-1, j]] == "compensated"
+    m = compute_metrics(r)["faults"]
+    assert m["false_alarms"] == 0
+    assert m["steady"]["cartesian_rms_error_mm"] < 1.5
+
+
+def test_a_stuck_drive_is_braked_and_held() -> None:
+    """Measured: diagnosed stuck at 10.86 N·m (true 10), braked, steady RMS 0.91 mm."""
+    from ftcontrol.blocks import ACCOMMODATIONS
+
+    r = _run({"joint": 2, "type": "stuck", "time": 0.5, "torque": 10.0}, reconfigure_=True)
+    assert [d["type"] for d in r.diagnoses] == ["stuck"]
+    modes = [ACCOMMODATIONS[c] for c in r.mode[:, 1]]
+    t_held = r.t[modes.index("held")]
+    # the brake holds brake_delay (10 ms) after it is commanded, and the joint stays put
+    assert 0.0 < t_held - r.diagnoses[0]["diagnosed_at"] < 0.02
+    k = np.searchsorted(r.t, t_held + 0.01)
+    assert np.ptp(r.q[k:, 1]) < 1e-3
+    assert compute_metrics(r)["faults"]["steady"]["cartesian_rms_error_mm"] < 1.5
+
+
+def test_a_stuck_drive_first_named_a_lost_gain_is_renamed_and_braked() -> None:
+    """Benchmark run 209 (seed 0): joint 1 stuck at −14.2 N·m with the command of its sign;
+    measured: named a lost gain at 1.022 s, renamed stuck at 1.150 s, then braked."""
+    from ftcontrol.benchmark import draw_scenario
+    from ftcontrol.blocks import ACCOMMODATIONS
+
+    data, _ = draw_scenario(0, 209)
+    assert data["faults"] == [{"joint": 1, "type": "stuck", "time": 0.983, "torque": -14.18}]
+    r = simulate(parse_scenario(data, "bench 209"))
+    first, second = r.diagnoses[:2]
+    assert first["joint"] == second["joint"] == 0
+    assert (first["type"], first["ended"]) == ("loss_of_effectiveness", "revised")
+    assert second["type"] == "stuck" and second["revises"]
+    assert second["parameter"] == pytest.approx(-14.18, rel=0.1)
+    assert second["diagnosed_at"] - first["diagnosed_at"] < 0.2
+    modes = [ACCOMMODATIONS[c] for c in r.mode[:, 0]]
+    assert "braking" in modes and "compensated" in modes
+
+
+def test_a_frozen_encoder_ends_in_a_safe_stop() -> None:
+    """Measured: diagnosed 12 ms after; halt 0.223 s; at rest at 0.735 s under every brake."""
+    from ftcontrol.blocks import ACCOMMODATIONS
+
+    r = _run({"joint": 2, "type": "encoder_frozen", "time": 0.5}, reconfigure_=True)
+    assert r.diagnoses[0]["type"] == "encoder_frozen" and r.diagnoses[0]["joint"] == 1
+    stop = compute_metrics(r)["faults"]["safe_stop"]
+    assert stop is not None and stop["halt_s"] < 0.35
+    assert r.events_of("safe_stop")
+    assert {ACCOMMODATIONS[c] for c in r.mode[-1]} == {"safe_stop"}
+    # the truth: the arm (the frozen joint too) is at rest at the end
+    assert np.max(np.abs(r.qd[-50:])) < 1e-3
+
+
+def _payload_run(mass_factor: float, tc: float, payload_time: float, jerk: bool) -> list:
+    data = copy.deepcopy(NOMINAL)
+    data["plant"] = {"payload_mass": 2.4}  # the nominal 1 kg + half the last link's 2.8 kg
+    data["controller"].pop("initial_masses", None)
+    data["controller"]["mass_factor"] = mass_factor
+    data["simulation"] = {"timestep": min(0.001, tc), "control_period": tc}
+    data["sensors"]["noise_std"] = 2e-5
+    data["fdi"] = {"payload_time": payload_time}
+    data["reconfiguration"] = {"enabled": True}
+    if jerk:
+        start = data["trajectory"]["waypoints"][0]
+        data["trajectory"] = {
+            "kind": "minimum_jerk",
+            "start": start,
+            "goal": [s + 0.8 for s in start],
+            "duration": 1.2,
+        }
+    return simulate(parse_scenario(data, "payload")).diagnoses
+
+
+@pytest.mark.parametrize(
+    ("mass_factor", "tc", "jerk"),
+    [(0.2, 0.0005, False), (0.5, 0.002, False), (3.0, 0.001, True), (0.3, 0.002, True)],
+)
+def test_no_false_alarm_with_an_unmodelled_payload(mass_factor: float, tc: float, jerk: bool):
+    """The detector estimates the payload from its healthy residual (``payload_time``)."""
+    assert _payload_run(mass_factor, tc, 1.0, jerk) == []
+
+
+def test_without_the_payload_estimate_the_same_payload_raises_alarms() -> None:
+    """The control for the test above: measured 4–7 alarms with ``payload_time = 0``."""
+    assert len(_payload_run(0.5, 0.002, 0.0, False)) >= 2
+
+
+def test_an_intermittent_fault_ends_and_the_plant_is_healthy_again() -> None:
+    """``duration``: the truth after the end is a healthy plant; a braked joint stays held."""
+    k0, k1 = 500, 550  # 0.5 s, + 50 ms, 1 ms steps
+    r = _run(
+        {"joint": 2, "type": "stuck", "time": 0.5, "torque": 10.0, "duration": 0.05},
+        fdi__enabled=False,
+    )
+    np.testing.assert_allclose(r.tau_applied[k0 + 30 : k1, 1], 10.0, rtol=1e-6)
+    # after it the drive follows its command again, through its L/R lag (1.6 ms / 2)
+    late = slice(k1 + 15, None)
+    lim = r.tau_limit[1]
+    wanted = np.clip(r.tau_cmd[late, 1], -lim, lim)
+    np.testing.assert_allclose(r.tau_applied[late, 1], wanted, atol=0.05 * lim)
+    assert [e.t for e in r.events_of("fault_end")] == [pytest.approx(0.55)]
+    r = _run({"joint": 2, "type": "lock", "time": 0.5, "duration": 0.1}, fdi__enabled=False)
+    assert np.ptp(r.q[k0 + 2 : 600, 1]) < 1e-4 and np.ptp(r.q[610:800, 1]) > 0.01
+    r = _run(
+        {"joint": 2, "type": "encoder_bias", "time": 0.5, "bias": 0.01, "duration": 0.1},
+        fdi__enabled=False,
+    )
+    assert abs(r.q_meas[k0 + 5, 1] - r.q[k0 + 5, 1] - 0.01) < 1e-5
+    assert abs(r.q_meas[605, 1] - r.q[605, 1]) < 1e-5
+    # braked by the supervisor before it ends: the joint stays held
+    r = _run(
+        {"joint": 2, "type": "stuck", "time": 0.5, "torque": 10.0, "duration": 0.2},
+        reconfigure_=True,
+    )
+    assert r.diagnoses[0]["type"] == "stuck"
+    assert np.ptp(r.q[800:, 1]) < 1e-3
+
+
+def test_a_fault_duration_must_be_positive() -> None:
+    data = copy.deepcopy(NOMINAL)
+    data["faults"] = [{"joint": 2, "type": "stuck", "time": 0.5, "torque": 1.0, "duration": 0}]
+    with pytest.raises(ftcontrol.ConfigError, match=r"faults\[0\]\.duration"):
+        parse_scenario(data, "test")

@@ -90,3 +90,20 @@ def test_a_diverging_run_writes_what_it_had_marked_incomplete(tmp_path: Path) ->
     assert metrics["run"]["complete"] is False and "diverged" in metrics["run"]["message"]
     result = SimResult.load(out / "result.npz")
     assert not result.complete and 0 < len(result.t) < 3000 and np.all(np.isfinite(result.q))
+
+
+def test_the_summary_counts_false_alarms(tmp_path: Path) -> None:
+    """A frozen encoder on joint 2 with reconfiguration: diagnosed, then a safe stop during
+    which the momentum detector raises an `unknown` on another joint (measured: withdrawn)."""
+    sc = tmp_path / "frozen.toml"
+    sc.write_text(
+        f'extends = "{(ROOT / "scenarios" / "scara_nominal.toml").as_posix()}"\n'
+        'name = "frozen"\n[[faults]]\njoint = 2\ntype = "encoder_frozen"\ntime = 0.5\n'
+        "[reconfiguration]\nenabled = true\n"
+    )
+    res = _run(str(sc), "--out", str(tmp_path / "run"), "--no-rerun")
+    assert res.returncode == 0, res.stderr
+    assert "false alarms: 1; diagnoses withdrawn: 1" in res.stdout
+    assert "FALSE ALARM on" in res.stdout
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["faults"]["false_alarms"] == 1

@@ -92,8 +92,8 @@ from ftcontrol.dynamics.planar import coriolis_matrix, mass_matrix
 from ftcontrol.errors import ConfigError
 
 # thresholds of the isolation rules
-#: |k| below this: the drive delivers (almost) none of its command.
-K_NONE = 0.2
+#: k below this: the drive delivers (almost) none of its command.
+K_NONE = 0.05
 #: k above this: no loss of effectiveness worth reporting.
 K_HEALTHY = 0.9
 
@@ -110,44 +110,50 @@ def regression(n_s, s_x, s_xx, s_y, s_xy):
 
 
 @njit(cache=True)
-def classify_actuator(stopped, n_s, s_x, s_xx, s_y, s_xy, theta):
+def classify_actuator(stopped, n_s, s_x, s_xx, s_y, s_xy, s_yy, theta, short=True):
     """Type and parameter of a fault on joint j's actuator, from the window's evidence.
 
-    x = τ̂ (the torque the controller expected to apply), y = τ̂ + d (the torque the joint got,
+    x = τ̂ (the torque a healthy drive would deliver), y = τ̂ + d (the torque the joint got,
     d the lag-corrected residual), summed over the window.
 
     Args:
         stopped: The joint's speed estimate at the end of the window is near zero.
-        n_s, s_x, s_xx, s_y, s_xy: n, Σx, Σx², Σy, Σxy [–, N·m, N²·m², N·m, N²·m²].
+        n_s, s_x, s_xx, s_y, s_xy, s_yy: n, Σx, Σx², Σy, Σxy, Σy² [–, N·m, N²·m², N·m,
+            N²·m², N²·m²].
         theta: The joint's threshold [N·m].
+        short: The evidence is one isolation window, over which the command keeps its sign
+            (the means then tell a free swing); over longer evidence they do not.
 
     Returns:
         (code, parameter): the parameter is k for a loss of effectiveness, the stuck torque
         [N·m] for stuck, else 0.
 
     Rules: a stopped joint is locked; a joint that got almost none of its torque (|ȳ| below
-    0.2 |x̄| and below θ) swings freely; otherwise the line y = k x + c decides (k ≈ 0: stuck at
-    c; 0 < k < 0.9: loss of effectiveness k) when x varied over the window (std > 0.1 θ), and
-    the ratio ȳ/x̄ when it did not (a saturated command: a stuck torque and a lost gain then
-    look alike, and a ratio in (0, 0.9) is read as a loss of effectiveness).
+    0.2 |x̄| and below θ) swings freely. Otherwise two one-parameter models of the drive are
+    fitted by least squares: a lost gain, y = k x (no torque without a command), and a stuck
+    torque, y = c. The lost gain is named (k ∈ [0.05, 0.9): a loss of effectiveness; k ≥ 0.9:
+    ``unknown``, no fault worth naming) unless its squared misfit exceeds the stuck torque's
+    by more than 4 σ² (σ² the better fit's misfit per degree of freedom); else stuck at ȳ.
+    With a steady command the two fit alike: the lost gain, whose accommodation is the
+    milder, is then named, and the review (:func:`_revise_actuator`) corrects it once the
+    command moves.
     """
     if stopped:
         return F_LOCK, 0.0
     xbar = s_x / n_s
     ybar = s_y / n_s
-    if abs(ybar) < 0.2 * abs(xbar) and abs(ybar) < theta:
+    if short and abs(ybar) < 0.2 * abs(xbar) and abs(ybar) < theta:
         return F_FREE_SWING, 0.0
-    var_x = max(s_xx / n_s - xbar * xbar, 0.0)
-    if var_x > (0.1 * theta) ** 2:
-        k, _ = regression(n_s, s_x, s_xx, s_y, s_xy)
-        if abs(k) < K_NONE:
-            return F_STUCK, ybar
-        if k < K_HEALTHY:
-            return F_LOSS_OF_EFFECTIVENESS, k
-        return F_UNKNOWN, k
-    ratio = ybar / xbar if xbar != 0.0 else 0.0
-    if 0.0 < ratio < K_HEALTHY:
-        return F_LOSS_OF_EFFECTIVENESS, ratio
+    sse_stuck = max(s_yy - s_y * s_y / n_s, 0.0)
+    if s_xx > 0.0:
+        k = s_xy / s_xx
+        sse_gain = max(s_yy - s_xy * k, 0.0)
+        # within the noise (4 σ², σ² from the better fit) the two fit alike
+        tie = 4.0 * min(sse_gain, sse_stuck) / max(n_s - 1.0, 1.0)
+        if k >= K_NONE and sse_gain <= sse_stuck + tie:
+            if k < K_HEALTHY:
+                return F_LOSS_OF_EFFECTIVENESS, k
+            return F_UNKNOWN, k
     return F_STUCK, ybar
 
 
@@ -199,17 +205,18 @@ def momentum_residual(M, V, q, v, tau_hat, friction, dp, acc, p0, rho, k_o, tc, 
     C_JUMP,  # largest unexplained change of a reading in one tick [rad]
     C_VSTOP,  # a joint slower than this [rad/s] is "stopped"
     C_BASE,  # T_c / T_b: the baseline's low-pass step
-    D_RHO,  # momentum residual ρ [N·m]
+    D_RHO,  # momentum residual ρ, less the estimated payload's share Φ_tool m̂ [N·m]
     D_ACC,  # observer integral [N·m·s]
     D_P0,  # initial momentum [N·m·s]
     D_TAUHAT,  # torque the controller expects its drive to deliver [N·m]
     D_THETA,  # threshold θ [N·m]
     D_QLAST,  # previous raw reading [rad] (for the jump test)
-    D_NS,  # isolation window sums: n, Σx, Σx², Σy, Σxy (x = τ̂, y = τ̂ + ρ)
+    D_NS,  # isolation window sums: n, Σx, Σx², Σy, Σxy, Σy² (x = τ̂, y = τ̂ + ρ)
     D_SX,
     D_SXX,
     D_SY,
     D_SXY,
+    D_SYY,
     D_SAME,  # 1 while the reading has stayed bit-identical through the window
     D_PHI,  # the estimates φ̂ the observer used last tick [kg]
     D_BASE,  # slow baseline of ρ (the model's own error) [N·m]
@@ -237,8 +244,20 @@ def momentum_residual(M, V, q, v, tau_hat, friction, dp, acc, p0, rho, k_o, tc, 
     X_D,
     X_ACTIVE,
     X_ZERO,  # always 0
+    D_TAUH,  # the command through the drive's lag, before its limit [N·m]
+    D_RNS,  # review of an actuator diagnosis, sums since it settled: n, Σx, Σx², Σy, Σxy, Σy²
+    D_RSX,  # (x = D_TAUH, y = the torque the joint got)
+    D_RSXX,
+    D_RSY,
+    D_RSXY,
+    D_RSYY,
+    D_RAW,  # the observer's own residual, before the payload's share is taken out [N·m]
+    X_PAY,  # column 0: the payload estimate m̂ [kg]
+    X_PSS,  # column 0: its sum Σλ(Φ/θ)² [1/kg²]
+    X_PSR,  # column 0: its sum Σλ Φ ρ/θ² [1/kg]
+    C_PLAMBDA,  # column 0: forgetting factor of the payload estimate per tick (0: off)
     D_HIST,  # first of H_ROWS rows: ring buffer of the measured angle [rad]
-) = range(51)
+) = range(64)
 #: Length of the ring buffers of measured and reference angles (the longest stall window).
 H_ROWS = 16
 D_HREF = D_HIST + H_ROWS  # first of H_ROWS rows: ring buffer of the reference angle [rad]
@@ -263,7 +282,8 @@ D_VK = 3
     DI_HEADER,
 ) = range(10)
 # per-joint blocks after the header: I[DI_HEADER + b * n + j]
-DB_COUNT, DB_JUMP, DB_SINCE, DB_BLOCKS = range(4)  # DB_SINCE: tick of j's diagnosis
+# DB_SINCE: tick of j's diagnosis; DB_BAD: ticks its residual has contradicted it
+DB_COUNT, DB_JUMP, DB_SINCE, DB_BAD, DB_BLOCKS = range(5)
 
 
 @njit(cache=True)
@@ -327,11 +347,14 @@ def _stalled(W, I, n, j, tick):
     its drive pushed with more than twice the Coulomb friction (static friction holds a healthy
     joint at the start of a slow move until the push exceeds it), and the residual shows at
     least 30 % of the threshold of unexplained torque (a joint held still by the coupling of the
-    others is explained by the model)."""
+    others is explained by the model) and more than twice the Coulomb friction (what static
+    friction can hide from the model's F_c sign(v̂))."""
     m = I[DI_STALL]
     if tick < m or abs(W[D_TAUHAT, j]) <= 2.0 * W[P_FC, j]:
         return False
-    if abs(W[D_RHO, j] - W[D_BASE, j]) < 0.3 * W[D_THEFF, j]:
+    # a joint held by static friction shows up to 2 F_c (the model's F_c sign(v̂) against any
+    # friction in [−F_c, F_c]): a stall is more than that
+    if abs(W[D_RHO, j] - W[D_BASE, j]) < max(0.3 * W[D_THEFF, j], 2.0 * W[P_FC, j]):
         return False
     lo = hi = W[D_HIST + tick % H_ROWS, j]
     for i in range(1, m + 1):
@@ -340,6 +363,42 @@ def _stalled(W, I, n, j, tick):
         hi = max(hi, x)
     moved = abs(W[D_HREF + tick % H_ROWS, j] - W[D_HREF + (tick - m) % H_ROWS, j])
     return hi - lo < W[D_STOP, j] and moved > 5.0 * W[D_STOP, j]
+
+
+@njit(cache=True)
+def _fit_payload(W, n, active):
+    """One step of the payload's recursive least squares: ρ ≈ Φ_tool m over the healthy
+    joints (weighted by 1/θ), forgetting with ``payload_time``. Only while nothing looks wrong:
+    a fault's residual is not the payload's."""
+    lam = W[C_PLAMBDA, 0]
+    phi = W[D_ROWS + 4 * n + n]  # Φ_tool, (n,)
+    s_pp = lam * W[X_PSS, 0]
+    s_pr = lam * W[X_PSR, 0]
+    for j in range(n):
+        if active[j] > 0.5:
+            w = 1.0 / (W[D_THETA, j] * W[D_THETA, j])
+            s_pp += phi[j] * phi[j] * w
+            s_pr += phi[j] * W[D_RAW, j] * w
+    W[X_PSS, 0] = s_pp
+    W[X_PSR, 0] = s_pr
+    # a weak regulariser: with no excitation the estimate stays near zero
+    W[X_PAY, 0] = s_pr / (s_pp + 1e-3)
+
+
+@njit(cache=True)
+def _gather(W, at, j, x):
+    """Add one tick of joint j's actuator evidence to the sums n, Σx, Σx², Σy, Σxy, Σy² in
+    rows ``at`` … ``at + 5``: x the torque given (a healthy drive's, or the one expected), y the
+    torque the joint got, τ̂ + ρ − baseline, with the observer's lag undone (ρ + ρ̇/K_O: ρ
+    follows the torque it estimates through 1/K_O)."""
+    lagless = W[D_RHO, j] + (W[D_RHO, j] - W[D_RHOPREV, j]) / (W[C_KO, j] * W[C_TC, j])
+    y = W[D_TAUHAT, j] + lagless - W[D_BASE, j]
+    W[at, j] += 1.0
+    W[at + 1, j] += x
+    W[at + 2, j] += x * x
+    W[at + 3, j] += y
+    W[at + 4, j] += x * y
+    W[at + 5, j] += y * y
 
 
 @njit(cache=True)
@@ -361,6 +420,7 @@ def _detect(W, I, diag, k, tick, q, v):
         d[i] = (W[D_RHO, i] - W[D_BASE, i]) / W[D_THEFF, i] if active[i] > 0.5 else 0.0
     if I[DI_OPEN] < 0:
         trigger = False
+        calm = tick >= I[DI_QUIET]
         for j in range(n):
             if active[j] < 0.5:
                 continue
@@ -374,12 +434,15 @@ def _detect(W, I, diag, k, tick, q, v):
                 I[cb] = 0
                 if not suspect:  # the model's own error: let the baseline follow it
                     W[D_BASE, j] += (W[D_RHO, j] - W[D_BASE, j]) * W[C_BASE, j]
+            calm = calm and not suspect
+        if calm and W[C_PLAMBDA, 0] > 0.0:
+            _fit_payload(W, n, active)
         if not trigger:
             return
         I[DI_OPEN] = tick
         I[DI_OPEN_STEP] = k
         for j in range(n):
-            W[D_NS, j] = W[D_SX, j] = W[D_SXX, j] = W[D_SY, j] = W[D_SXY, j] = 0.0
+            W[D_NS, j] = W[D_SX, j] = W[D_SXX, j] = W[D_SY, j] = W[D_SXY, j] = W[D_SYY, j] = 0.0
             W[D_EACT, j] = W[D_ESEN, j] = 0.0
             W[D_SAME, j] = 1.0
     # the window is open: gather the evidence of every candidate
@@ -388,15 +451,7 @@ def _detect(W, I, diag, k, tick, q, v):
     for j in range(n):
         if active[j] < 0.5:
             continue
-        # ρ lags the torque it estimates by the observer's 1/K_O: undo it, ρ + ρ̇/K_O
-        x = W[D_TAUHAT, j]
-        lagless = W[D_RHO, j] + (W[D_RHO, j] - W[D_RHOPREV, j]) / (W[C_KO, j] * W[C_TC, j])
-        y = x + lagless - W[D_BASE, j]
-        W[D_NS, j] += 1.0
-        W[D_SX, j] += x
-        W[D_SXX, j] += x * x
-        W[D_SY, j] += y
-        W[D_SXY, j] += x * y
+        _gather(W, D_NS, j, W[D_TAUHAT, j])
         if same[j] < 0.5:
             W[D_SAME, j] = 0.0
         # misfit of the two hypotheses for joint j
@@ -444,6 +499,7 @@ def _detect(W, I, diag, k, tick, q, v):
             W[D_SXX, j],
             W[D_SY, j],
             W[D_SXY, j],
+            W[D_SYY, j],
             W[D_THETA, j],
         )
         if code == F_LOCK:
@@ -453,6 +509,9 @@ def _detect(W, I, diag, k, tick, q, v):
     diag[j, DG_DIAGNOSED] = k
     diag[j, DG_PARAM] = param
     I[DI_HEADER + DB_SINCE * n + j] = tick
+    I[DI_HEADER + DB_BAD * n + j] = 0
+    W[D_RNS, j] = W[D_RSX, j] = W[D_RSXX, j] = W[D_RSY, j] = 0.0
+    W[D_RSXY, j] = W[D_RSYY, j] = 0.0
     I[DI_OPEN] = -1
     _settle(I, n, tick)
 
@@ -470,16 +529,73 @@ def _withdraw(W, I, diag, n, j, tick):
 
 
 @njit(cache=True)
-def _review(W, I, diag, k, tick, q):
-    """Every diagnosis is provisional; the evidence since it was made may withdraw it.
+def _revise_actuator(W, I, diag, k, tick, n, j):
+    """Joint j's ``stuck`` or ``loss_of_effectiveness`` diagnosis, reviewed once its observer
+    has settled: the residual models the diagnosed fault, so a residual beyond θ_j for a window
+    contradicts it. The evidence gathered since (x: the torque a healthy drive would deliver,
+    y: the torque the joint got) then names the fault again (:func:`classify_actuator`): in a
+    10 ms window with a steady command, a stuck torque and a lost gain look alike, but the
+    command changes once the fault acts. Not contradicted, a lost gain is reviewed on the same
+    evidence at every window once it spans ten: renamed stuck when that fits better, else its
+    k̂ refined (the supervisor follows the refined k̂). Evidence of a drive that follows its
+    command again (k ≥ 0.9: an intermittent fault is over) withdraws the diagnosis."""
+    code = diag[j, DG_TYPE]
+    if abs(W[D_TAUHAT, j]) >= 0.98 * W[P_LIMIT, j]:
+        return  # the drive is at its limit: the torque it gets says nothing of k or c
+    _gather(W, D_RNS, j, W[D_TAUH, j])
+    bad = DI_HEADER + DB_BAD * n + j
+    if abs(W[D_RHO, j] - W[D_BASE, j]) > W[D_THEFF, j]:
+        I[bad] += 1
+    else:
+        I[bad] = 0
+    contradicted = I[bad] >= I[DI_WINDOW] and W[D_RNS, j] >= I[DI_WINDOW]
+    # not contradicted, a lost gain is reviewed on the longer evidence, every window
+    long = code == F_LOSS_OF_EFFECTIVENESS and W[D_RNS, j] >= 10 * I[DI_WINDOW]
+    if not contradicted and not (long and int(W[D_RNS, j]) % I[DI_WINDOW] == 0):
+        return
+    I[bad] = 0
+    new, param = classify_actuator(
+        False,
+        W[D_RNS, j],
+        W[D_RSX, j],
+        W[D_RSXX, j],
+        W[D_RSY, j],
+        W[D_RSXY, j],
+        W[D_RSYY, j],
+        W[D_THETA, j],
+        W[D_RNS, j] <= 2 * I[DI_WINDOW],
+    )
+    if new == F_UNKNOWN:  # the drive follows its command again: the fault is over
+        _withdraw(W, I, diag, n, j, tick)
+        return
+    if new != F_STUCK and new != F_LOSS_OF_EFFECTIVENESS and new != F_FREE_SWING:
+        return
+    if new == code:
+        if code == F_LOSS_OF_EFFECTIVENESS:
+            diag[j, DG_PARAM] = param  # refined (the supervisor follows it)
+        return
+    diag[j, DG_TYPE] = new
+    diag[j, DG_PARAM] = param
+    diag[j, DG_DIAGNOSED] = k  # a new diagnosis step: the supervisor acts on the revision
+    I[DI_HEADER + DB_SINCE * n + j] = tick
+    # the new hypothesis is reviewed on evidence gathered under it
+    W[D_RNS, j] = W[D_RSX, j] = W[D_RSXX, j] = W[D_RSY, j] = 0.0
+    W[D_RSXY, j] = W[D_RSYY, j] = 0.0
+    I[DI_RESTART] = 1  # the observer's model of the joint changed
+    _settle(I, n, tick)
 
-    * ``lock``: the joint moved further than ``C_MOVED`` from where it locked;
-    * ``unknown``: withdrawn at the end of the observer's settling (it names nothing to do).
 
-    The others stay: what is done about ``stuck``, ``free_swing``, ``encoder_bias`` and
-    ``encoder_frozen`` (a brake, a correction, a stop) leaves no evidence against them, and a
-    ``loss_of_effectiveness`` keeps the window's k̂ (a refinement from the evidence after the
-    diagnosis was tried and measured wrong: it is not in this release).
+@njit(cache=True)
+def _review(W, I, diag, k, tick, q, v):
+    """Every diagnosis is provisional; the evidence since it was made may withdraw or revise it.
+
+    * ``lock``: withdrawn when the joint moved further than ``C_MOVED`` from where it locked;
+    * ``unknown``: withdrawn at the end of the observer's settling (it names nothing to do);
+    * ``stuck``, ``loss_of_effectiveness``: revised (or withdrawn) when the residual, which
+      models them, contradicts them (:func:`_revise_actuator`).
+
+    ``free_swing``, ``encoder_bias`` and ``encoder_frozen`` stay: what is done about them (a
+    brake, a correction, a stop) leaves no evidence against them.
     """
     n = q.shape[0]
     for j in range(n):
@@ -493,6 +609,11 @@ def _review(W, I, diag, k, tick, q):
         elif code == F_UNKNOWN:
             if since >= I[DI_REFRACTORY]:
                 _withdraw(W, I, diag, n, j, tick)
+        elif code == F_STUCK or code == F_LOSS_OF_EFFECTIVENESS:
+            # a stopped joint may be braked: its residual then holds the brake's torque
+            moving = abs(v[j]) > W[C_VSTOP, j]
+            if moving and since >= I[DI_REFRACTORY] and tick >= I[DI_QUIET]:
+                _revise_actuator(W, I, diag, k, tick, n, j)
 
 
 @njit(cache=True)
@@ -533,8 +654,15 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
     unit, uizz = W[X_UNIT], W[X_UIZZ]
     b0 = D_ROWS
     bp = D_ROWS + 4 * n
+    links = False  # the link masses' observers serve only their threshold widening
+    for kk in range(n):
+        links = links or W[P_UNC, kk] > 0.0
     for kk in range(n + 1):
         tool = kk == n
+        if not tool and not links:
+            continue
+        if tool and W[C_PLAMBDA, 0] <= 0.0 and W[C_PAYLOAD, 0] <= 0.0:
+            continue
         for i in range(n):
             unit[i] = 1.0 if i == (n - 1 if tool else kk) else 0.0
             uizz[i] = 0.0 if tool else W[P_IPM, i] * unit[i]
@@ -573,11 +701,13 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
         dp,
         W[D_ACC],
         W[D_P0],
-        W[D_RHO],
+        W[D_RAW],
         W[C_KO, 0],
         W[C_TC, 0],
         restart,
     )
+    for j in range(n):  # the estimated payload's share is the model's, not a fault's
+        W[D_RHO, j] = W[D_RAW, j] - W[bp + n, j] * W[X_PAY, 0]
     if restart and tick > 0:
         for j in range(n):
             W[D_BASE, j] = 0.0
@@ -585,7 +715,7 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
         I[DI_RESTART] = 0
         I[DI_QUIET] = max(I[DI_QUIET], tick + I[DI_REFRACTORY])
     if tick > 0:
-        _review(W, I, diag, k, tick, q)
+        _review(W, I, diag, k, tick, q, v)
         _detect(W, I, diag, k, tick, q, v)
     for j in range(n):
         # what the controller expects its drive to deliver next: the L/R lag, the limit,
@@ -599,25 +729,38 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
             target = 0.0
         th = W[D_TAUHAT, j] + (target - W[D_TAUHAT, j]) * W[P_LAG, j]
         W[D_TAUHAT, j] = min(max(th, -lim), lim)
+        # unclipped: a lost gain scales the command before the drive's limit does
+        W[D_TAUH, j] += (tau[j] - W[D_TAUH, j]) * W[P_LAG, j]
         if kind == F_STUCK:
             W[D_TAUHAT, j] = diag[j, DG_PARAM]
         residual[j] = W[D_RHO, j] - W[D_BASE, j]
 
 
+#: Default baseline time constants [s]: with the nominal masses the model's error is the
+#: payload's (estimated) and friction's, slow; with the estimates it moves as they adapt.
+#: Chosen on the fault benchmark (seed 0): 0.02 s with the nominal model absorbed a loss of
+#: effectiveness's residual (3 % isolated), 0.5 s and 2 s isolated 69 % of all faults.
+BASELINE_NOMINAL = 0.5
+BASELINE_ESTIMATES = 0.02
+
 #: Default detection threshold, as a fraction of each drive's torque limit, before noise.
-THRESHOLD_FRACTION = 0.15
+THRESHOLD_FRACTION = 0.1
 #: Standard deviations of the noise-driven residual added to it.
 THRESHOLD_SIGMAS = 6.0
 
 
 def default_thresholds(nominal: Nominal, observer_gain: float, q_start: np.ndarray) -> np.ndarray:
-    """θ_j = 0.15 N τ_peak,j + 6 σ_ρ,j [N·m], (n,).
+    """θ_j = 0.1 N τ_peak,j + 6 σ_ρ,j [N·m], (n,).
 
-    The first term covers the model's own error (measured below 0.09 of the limit on the
-    bundled scenarios once φ̂ is frozen in saturation); the second, the residual that encoder
-    noise alone makes: ρ carries K_O M q̇_est, and white noise σ_q on the readings gives q̇_est a
-    standard deviation σ_v = σ_q √(2(1 − α)/(1 + α)) / T_c through the difference quotient and
-    the filter, so σ_ρ,j = K_O Σ_k |M_jk| σ_v,k, with the nominal M at the reference's start.
+    The first term covers the model's own error: with the nominal masses and the payload
+    estimated, the largest residual of the 50 fault-free runs of the fault benchmark (seed 0)
+    was 0.47 of the thresholds with 0.15 here, i.e. 0.07 of the limit (0.15 → 0.1 raised the
+    faults isolated within 50 ms from 69 to 72 % and 67 to 72 % with seeds 0 and 1, no
+    fault-free alarm; 0.08 gave 73/74 % but more alarms after a fault). The second term is
+    the residual that encoder noise alone makes: ρ carries K_O M q̇_est, and white noise σ_q
+    on the readings gives q̇_est a standard deviation σ_v = σ_q √(2(1 − α)/(1 + α)) / T_c
+    through the difference quotient and the filter, so σ_ρ,j = K_O Σ_k |M_jk| σ_v,k, with the
+    nominal M at the reference's start.
     """
     from ftcontrol.dynamics.analytic import AnalyticDynamics
 
@@ -646,7 +789,12 @@ class Momentum(Detector):
         "jump_tolerance": Param("number", 1e-3, positive=True, doc="encoder step test [rad]"),
         "stop_speed": Param("number", 0.02, positive=True, doc="a stopped joint [rad/s]"),
         "stall_window": Param("number", 0.006, positive=True, doc="stall test window [s]"),
-        "baseline_time": Param("number", 0.02, positive=True, doc="baseline time constant [s]"),
+        "baseline_time": Param(
+            "number",
+            positive=True,
+            doc='baseline time constant [s] (default: 0.5 with model = "nominal", 0.02 with '
+            '"estimates", whose own error moves with the estimates)',
+        ),
         "mass_uncertainty": Param(
             "vector",
             minimum=0.0,
@@ -655,8 +803,14 @@ class Momentum(Detector):
         "payload_allowance": Param(
             "number",
             minimum=0.0,
-            doc="an unmodelled point mass at the tool the thresholds allow for [kg] "
-            "(default 0)",
+            doc="an unmodelled point mass at the tool the thresholds allow for [kg] (default 0)",
+        ),
+        "payload_time": Param(
+            "number",
+            1.0,
+            minimum=0.0,
+            doc="memory of the estimate of an unmodelled payload at the tool, fitted to the "
+            "residual while it is healthy [s] (0: no estimate)",
         ),
         "model": Param(
             "string",
@@ -707,13 +861,18 @@ class Momentum(Detector):
         W[C_KO] = params["observer_gain"]
         W[C_JUMP] = params["jump_tolerance"]
         W[C_VSTOP] = params["stop_speed"]
-        W[C_BASE] = min(1.0, tc / params["baseline_time"])
+        base = params["baseline_time"]
+        if base is None:
+            base = BASELINE_NOMINAL if params["model"] == "nominal" else BASELINE_ESTIMATES
+        W[C_BASE] = min(1.0, tc / base)
         W[D_THETA] = theta
         W[D_THEFF] = theta
         unc = params["mass_uncertainty"]
         W[P_UNC] = np.zeros(n) if unc is None else unc
         payload = params["payload_allowance"]
         W[C_PAYLOAD] = 0.0 if payload is None else payload
+        tp = params["payload_time"]
+        W[C_PLAMBDA] = math.exp(-tc / tp) if tp > 0.0 else 0.0
         W[P_LCT] = p.com
         W[P_LCT, n - 1] = p.length[-1]
         res = nominal.encoder_resolution

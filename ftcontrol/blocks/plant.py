@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ftcontrol.arm import engage_lock
-from ftcontrol.blocks.sensors import EN_BIAS, EN_FROZEN_ON
+from ftcontrol.arm import engage_lock, release_lock
+from ftcontrol.blocks.sensors import EN_BIAS, EN_FROZEN_ON, EN_FROZEN_VAL
 from ftcontrol.drives import DriveParams
 
 (
@@ -118,3 +118,29 @@ def inject(fault, arm, model, data, pl: np.ndarray, enc: np.ndarray) -> None:
         enc[EN_FROZEN_ON, j] = 1.0
     else:  # the scenario validated the type; this is a programming error
         raise AssertionError(fault.type)
+
+
+def clear(fault, arm, model, data, pl: np.ndarray, enc: np.ndarray) -> bool:
+    """End an intermittent fault (:attr:`FaultConfig.duration`): the plant is healthy again.
+
+    A joint whose brake the supervisor has engaged stays held (the brake is the same
+    equality as the lock). Returns whether anything changed.
+    """
+    j = fault.joint
+    braked = pl[PL_BRAKE_AT, j] >= 0.0
+    if fault.type == "lock":
+        if braked:
+            return False
+        release_lock(arm, data, j)
+    elif fault.type in ("free_swing", "loss_of_effectiveness"):
+        pl[PL_EFF, j] = 1.0
+    elif fault.type == "stuck":
+        pl[PL_STUCK_ON, j] = 0.0
+    elif fault.type == "encoder_bias":
+        enc[EN_BIAS, j] -= fault.value
+    elif fault.type == "encoder_frozen":
+        enc[EN_FROZEN_ON, j] = 0.0
+        enc[EN_FROZEN_VAL, j] = np.nan
+    else:  # the scenario validated the type; this is a programming error
+        raise AssertionError(fault.type)
+    return True

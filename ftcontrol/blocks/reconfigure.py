@@ -11,7 +11,9 @@ with zero speed and acceleration):
   inverse kinematics on the Jacobian without the locked columns, q̈_r = J_r^# (ẍ_d − J̇ q̇_r +
   K_d (ẋ_d − J q̇_r) + K_p (x_d − FK(q_r))), with a damped pseudo-inverse J_r^#, integrated at the
   control rate. Near or beyond the reach the damping keeps it finite and it settles at the
-  nearest point it can reach.
+  nearest point it can reach. With a posture (a joint trajectory), the spare motion follows it
+  in the task's null space: how the reference returns to the table after a lock is withdrawn,
+  without leaving the path.
 
 :func:`blend` removes the step between the arm's state at the switch and the new references
 with a quintic offset that decays to zero over ``blend_time``.
@@ -77,7 +79,7 @@ def closed_form_lock2(l, theta2, sigma, margin, xd, q, qd, qdd, work):
 
 
 @njit(cache=True)
-def clik_step(l, locked, q, qd, qdd, xd, kp, kd, damping, tc, work):
+def clik_step(l, locked, q, qd, qdd, xd, kp, kd, damping, tc, work, posture=None, pkp=0.0, pkd=0.0):
     """One control tick of second-order CLIK with the ``locked`` joints held; updates q, q̇, q̈.
 
     Args:
@@ -89,7 +91,10 @@ def clik_step(l, locked, q, qd, qdd, xd, kp, kd, damping, tc, work):
         kp, kd: Task-space gains [1/s², 1/s].
         damping: λ of the damped pseudo-inverse [m].
         tc: Control period [s].
-        work: Scratch, at least 2n + 2 + 2 + 2 + 4 values... (size 6n + 12).
+        work: Scratch, (6n + 12,).
+        posture: A joint trajectory (q_t, q̇_t, q̈_t), (3n,), to follow in the task's null
+            space: q̈ += (I − J^# J)(q̈_t + k_d (q̇_t − q̇) + k_p (q_t − q)). None: no posture.
+        pkp, pkd: The posture's gains k_p [1/s²], k_d [1/s].
 
     Returns:
         The task-space position error ‖x_d − FK(q)‖ [m] before the step.
@@ -103,14 +108,14 @@ def clik_step(l, locked, q, qd, qdd, xd, kp, kd, damping, tc, work):
     jacobian(l, q, jac)
     jacobian_dot_qd(l, q, qd, jdq)
     ex, ey = xd[0] - x[0], xd[1] - x[1]
-    vx = jac[0, 0] * 0.0
+    vx = 0.0
     vy = 0.0
     for j in range(n):
         vx += jac[0, j] * qd[j]
         vy += jac[1, j] * qd[j]
     a[0] = xd[4] - jdq[0] + kd * (xd[2] - vx) + kp * ex
     a[1] = xd[5] - jdq[1] + kd * (xd[3] - vy) + kp * ey
-    # damped pseudo-inverse of the reduced Jacobian: J_rᵀ (J_r J_rᵀ + λ² I)⁻¹ a
+    # damped pseudo-inverse of the reduced Jacobian: J_rᵀ (J_r J_rᵀ + λ² I)⁻¹
     s00 = damping * damping
     s01 = 0.0
     s11 = damping * damping
@@ -121,6 +126,17 @@ def clik_step(l, locked, q, qd, qdd, xd, kp, kd, damping, tc, work):
         s01 += jac[0, j] * jac[1, j]
         s11 += jac[1, j] * jac[1, j]
     det = s00 * s11 - s01 * s01
+    if posture is not None:
+        # the posture's acceleration, less what of it the task would see: a −= J p, then
+        # q̈ = J^# a + p (p = 0 on the locked joints)
+        p = work[6 + 2 * n : 6 + 3 * n]
+        for j in range(n):
+            if locked[j] > 0.5:
+                p[j] = 0.0
+                continue
+            p[j] = posture[2 * n + j] + pkd * (posture[n + j] - qd[j]) + pkp * (posture[j] - q[j])
+            a[0] -= jac[0, j] * p[j]
+            a[1] -= jac[1, j] * p[j]
     b0 = (s11 * a[0] - s01 * a[1]) / det
     b1 = (-s01 * a[0] + s00 * a[1]) / det
     for j in range(n):
@@ -129,6 +145,8 @@ def clik_step(l, locked, q, qd, qdd, xd, kp, kd, damping, tc, work):
             qdd[j] = 0.0
             continue
         qdd[j] = jac[0, j] * b0 + jac[1, j] * b1
+        if posture is not None:
+            qdd[j] += work[6 + 2 * n + j]
         qd[j] += qdd[j] * tc
         q[j] += qd[j] * tc
     return math.hypot(ex, ey)

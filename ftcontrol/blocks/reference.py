@@ -5,7 +5,8 @@ physics step. After the supervisor switches it (:func:`add_lock`, :func:`remove_
 :func:`safe_stop`), it is recomputed at every control tick around the locked joints, along
 the same Cartesian path (the task): by the closed form of eq. 50-63 for joint 2 of a 3R arm
 alone, by second-order CLIK on the reduced Jacobian (:mod:`ftcontrol.blocks.reconfigure`), or
-brought to rest (a safe stop). It uses the nominal link lengths only.
+brought to rest (a safe stop); once no joint is locked any more, CLIK on the whole arm brings
+it back to the table along the path. It uses the nominal link lengths only.
 
 State (float64): ``ref_f`` rows ``RF_*`` (one column per joint; scalar settings repeated in
 every column), ``ref_i`` entries ``RI_*`` (int64), and the table (T, 3n + 6): q_d, q̇_d, q̈_d
@@ -56,9 +57,27 @@ from ftcontrol.trajectory import QuinticSpline, Sinusoids, Trajectory, minimum_j
     RI_ROWS,
 ) = range(7)
 #: Reference modes: the table (with a decaying blend offset after a return to it), the closed
-#: form of eq. 50-63, CLIK on the reduced Jacobian, a safe stop (a halt to rest).
-MODE_TABLE, MODE_CLOSED_FORM, MODE_CLIK, MODE_STOP = range(4)
-MODE_NAMES = ("table", "closed form, eq. 50-63", "Jacobian (CLIK)", "safe stop")
+#: form of eq. 50-63, CLIK on the reduced Jacobian, a safe stop (a halt to rest), and the
+#: return to the table once no joint is locked any more (CLIK on the whole arm, the table's
+#: joint trajectory followed in the task's null space, until the two meet).
+MODE_TABLE, MODE_CLOSED_FORM, MODE_CLIK, MODE_STOP, MODE_RETURN = range(5)
+MODE_NAMES = (
+    "table",
+    "closed form, eq. 50-63",
+    "Jacobian (CLIK)",
+    "safe stop",
+    "return to the table (CLIK, posture in the null space)",
+)
+#: The return meets the table when the reference is this close to it [rad], [rad/s].
+RETURN_Q_TOL = 1e-3
+RETURN_QD_TOL = 1e-2
+#: ... or, at the latest, after this many blend times (then blended as before).
+RETURN_LIMIT = 20.0
+#: The posture's natural frequency in the return [rad/s] (critically damped). Measured on a
+#: joint-2 lock released after 0.3 s (tests/test_faults.py): 3, 5, 7, 20 rad/s gave a steady RMS
+#: of 2.1, 2.1, 1.6, 6 mm (joint 1 saturated 0, 0, 5 %, more); the joint-space blend it
+#: replaces, 8.3 mm.
+RETURN_W = 5.0
 
 
 def build_trajectory(kind: str, spec: dict, arm: Arm | None = None) -> Trajectory:
@@ -235,8 +254,9 @@ def reference_step(tick, row, ref_f, ref_i):
             work,
         )
         _offset(tick, ref_f, ref_i, True)
-    elif mode == MODE_CLIK:
-        work = np.empty(6 + 2 * n)
+    elif mode == MODE_CLIK or mode == MODE_RETURN:
+        back = mode == MODE_RETURN  # the table's joint trajectory as the posture
+        work = np.empty(6 + 3 * n)
         clik_step(
             ref_f[RF_L],
             ref_f[RF_MASK],
@@ -249,7 +269,23 @@ def reference_step(tick, row, ref_f, ref_i):
             ref_f[RF_IKDAMP, 0],
             ref_f[RF_TC, 0],
             work,
+            row[0 : 3 * n] if back else None,
+            RETURN_W * RETURN_W,
+            2.0 * RETURN_W,
         )
+        if back:
+            dq = dv = 0.0
+            for j in range(n):
+                dq = max(dq, abs(ref_f[RF_Q, j] - row[j]))
+                dv = max(dv, abs(ref_f[RF_QD, j] - row[n + j]))
+            late = (tick - ref_i[RI_TICK]) * ref_f[RF_TC, 0] > RETURN_LIMIT * ref_f[RF_BLEND, 0]
+            if (dq < RETURN_Q_TOL and dv < RETURN_QD_TOL) or late:
+                # met: the table from now on, the small remaining step blended away
+                ref_i[RI_MODE] = MODE_TABLE
+                ref_i[RI_TICK] = tick
+                for j in range(n):
+                    ref_f[RF_D0, j] = ref_f[RF_Q, j] - row[j]
+                    ref_f[RF_V0, j] = ref_f[RF_QD, j] - row[n + j]
     else:  # a safe stop: to rest at RF_HOLD along the blend
         s = (tick - ref_i[RI_TICK]) * ref_f[RF_TC, 0]
         for j in range(n):
@@ -274,11 +310,12 @@ def _replan(ref_f, ref_i, q, v, tick, row):
     if ref_i[RI_MODE] == MODE_STOP:
         return
     ref_i[RI_TICK] = tick
-    if ref_i[RI_NLOCKED] == 0:  # back to the table, blended from the arm's state
-        ref_i[RI_MODE] = MODE_TABLE
+    if ref_i[RI_NLOCKED] == 0:  # back to the table along the path (MODE_RETURN)
+        ref_i[RI_MODE] = MODE_RETURN
         for i in range(n):
-            ref_f[RF_D0, i] = q[i] - row[i]
-            ref_f[RF_V0, i] = v[i] - row[n + i]
+            ref_f[RF_Q, i] = q[i]
+            ref_f[RF_QD, i] = v[i]
+            ref_f[RF_QDD, i] = 0.0
         return
     only2 = ref_i[RI_NLOCKED] == 1 and n == 3 and ref_f[RF_MASK, 1] > 0.5
     if ref_i[RI_METHOD] == 0 and only2:
@@ -325,8 +362,8 @@ def add_lock(ref_f, ref_i, j, angle, q, v, tick, row):
 
 @njit(cache=True)
 def remove_lock(ref_f, ref_i, j, q, v, tick, row):
-    """Joint j is free again (a lock diagnosis withdrawn): re-plan with the others, or return
-    to the table (blended) when none is left."""
+    """Joint j is free again (a lock diagnosis withdrawn): re-plan with the others, or, when
+    none is left, return to the table along the path (``MODE_RETURN``)."""
     if ref_f[RF_MASK, j] < 0.5:
         return
     ref_f[RF_MASK, j] = 0.0

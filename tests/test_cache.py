@@ -1,0 +1,72 @@
+"""Numba's cache: named by the code's fingerprint, so that a change anywhere compiles afresh."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from ftcontrol._cache import code_fingerprint
+
+PROBE = (
+    "import ftcontrol, numba.core.config as c, ftcontrol._cache as k; "
+    "print(c.CACHE_DIR); print(k.code_fingerprint())"
+)
+
+
+def _probe(env: dict[str, str]) -> list[str]:
+    full = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"} | env
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE], env=full, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout.split()
+
+
+def test_the_cache_is_named_by_the_code_and_old_ones_are_pruned(tmp_path: Path) -> None:
+    root = tmp_path / "ftcontrol"
+    old = root / "numba-0123456789abcdef"
+    recent = root / "numba-fedcba9876543210"
+    mine = root / "notes"  # not a cache ftcontrol made: kept
+    for d in (old, recent, mine):
+        d.mkdir(parents=True)
+    week = 8 * 24 * 3600
+    os.utime(old, (old.stat().st_atime - week, old.stat().st_mtime - week))
+    cache_dir, fp = _probe({"XDG_CACHE_HOME": str(tmp_path)})
+    assert fp == code_fingerprint() and len(fp) == 16
+    assert Path(cache_dir) == root / f"numba-{fp}" and Path(cache_dir).is_dir()
+    assert not old.exists() and recent.is_dir() and mine.is_dir()
+
+
+def test_a_cache_dir_the_user_set_is_left_alone(tmp_path: Path) -> None:
+    cache_dir, _ = _probe({"NUMBA_CACHE_DIR": str(tmp_path / "mine")})
+    assert Path(cache_dir) == tmp_path / "mine"
+
+
+def test_the_fingerprint_follows_every_source_file(tmp_path: Path) -> None:
+    import importlib.util
+    import shutil
+
+    src = Path(__file__).parents[1]
+    shutil.copytree(
+        src / "ftcontrol", tmp_path / "ftcontrol", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    shutil.copytree(src / "models", tmp_path / "models")
+
+    def fingerprint() -> str:
+        spec = importlib.util.spec_from_file_location(
+            "cache_copy", tmp_path / "ftcontrol" / "_cache.py"
+        )
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod.code_fingerprint()
+
+    first = fingerprint()
+    assert first == code_fingerprint()  # the copy is the same code
+    with open(tmp_path / "ftcontrol" / "blocks" / "reference.py", "a") as f:
+        f.write("# a change in a module other functions call\n")
+    second = fingerprint()
+    assert second != first
+    (tmp_path / "models" / "scara_3dof" / "scara_3dof.xml").write_text("<mujoco/>")
+    assert fingerprint() not in (first, second)
