@@ -541,3 +541,16 @@ def test_a_fault_duration_must_be_positive() -> None:
     data["faults"] = [{"joint": 2, "type": "stuck", "time": 0.5, "torque": 1.0, "duration": 0}]
     with pytest.raises(ftcontrol.ConfigError, match=r"faults\[0\]\.duration"):
         parse_scenario(data, "test")
+
+
+def test_a_bias_that_goes_away_is_followed() -> None:
+    """The step test keeps watching a biased encoder: when the bias goes (a 0.5 s bias), the
+    correction follows it back (measured: total 1.9e-6 rad left, steady RMS 0.59 mm; with the
+    encoder no longer watched the stale correction would stay, 0.01 rad off)."""
+    r = _run(
+        {"joint": 2, "type": "encoder_bias", "time": 0.5, "bias": 0.01, "duration": 0.5},
+        reconfigure_=True,
+    )
+    (d,) = r.diagnoses
+    assert d["type"] == "encoder_bias" and abs(d["final_parameter"]) < 2e-5
+    assert compute_metrics(r)["faults"]["steady"]["cartesian_rms_error_mm"] < 1.0

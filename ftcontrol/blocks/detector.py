@@ -9,7 +9,10 @@ mass estimates φ̂, and the drives' limits and L/R lag from the MJCF). From the
     ρ(t) = K_O [ p(t) − p(0) − ∫₀ᵗ (τ̂ + Vmᵀ q̇ − G − F(q̇) + ρ) dt ],
 
 a first-order filtered estimate of the torque that acts on each joint but that the controller
-did not expect: ρ̇ = K_O (τ_ext − ρ). τ̂ is the torque the controller expects its drive to
+did not expect: ρ̇ = K_O (τ_ext − ρ). An unmodelled payload at the tool is estimated from ρ
+itself while nothing looks wrong (:func:`_fit_payload`: recursive least squares of ρ on Φ, the
+residual a unit point mass at the tool makes, observed alongside; memory ``payload_time``),
+and its share Φ m̂ is taken out of ρ. τ̂ is the torque the controller expects its drive to
 deliver (its command through the known L/R lag, clipped to the drive's limit), and the momentum
 change that re-estimating φ̂ causes is not counted. The residual also carries the model's own
 error (M(φ̂) ≠ M while φ̂ adapts), which varies with the motion, while a fault changes it
@@ -35,8 +38,10 @@ correction of the readings, a reconfiguration, a withdrawal) the detector stays 
 models a diagnosed actuator fault (a stuck, weak or lost actuator's torque), so that the other
 joints' residuals stay consistent; a joint held by a lock or a brake acts on its own dof only.
 The residual's model uses the nominal masses (``model = "nominal"``; ``"estimates"``: the
-controller's φ̂), and the thresholds may widen by the residual an unmodelled payload at the
-tool would make (``payload_allowance``). Every diagnosis is provisional (:func:`_review`).
+controller's φ̂), and the thresholds may also widen by the residual an unmodelled payload at
+the tool would make (``payload_allowance``, off by default: the estimate does better). Every
+diagnosis is provisional (:func:`_review`): a lock that moves and an ``unknown`` are withdrawn,
+a stuck torque or a lost gain is renamed, refined or withdrawn on the evidence that follows.
 
 **Isolation**, over the window:
 
@@ -55,7 +60,8 @@ tool would make (``payload_allowance``). Every diagnosis is provisional (:func:`
   is a ``lock``;
 * otherwise :func:`classify_actuator`: the torque the joint got, τ_est = τ̂ + d (d undoing the
   observer's lag), against the torque the controller expected, τ̂: ``free_swing`` (it got almost
-  none), ``stuck`` (a constant torque), ``loss_of_effectiveness`` (a fraction k), ``unknown``.
+  none), else the better of two drive models, ``loss_of_effectiveness`` (τ_est = k τ̂) or
+  ``stuck`` (τ_est = c), or ``unknown`` (k ≥ 0.9).
 
 State: ``(W, I)`` — W float64 (rows ``D_*`` etc., one column per joint, then M and Vm as
 scratch, n rows each), I int64 (entries ``DI_*``, then per-joint blocks ``DB_*`` of n); the
@@ -96,17 +102,6 @@ from ftcontrol.errors import ConfigError
 K_NONE = 0.05
 #: k above this: no loss of effectiveness worth reporting.
 K_HEALTHY = 0.9
-
-
-@njit(cache=True)
-def regression(n_s, s_x, s_xx, s_y, s_xy):
-    """Least-squares line y = k x + c from the sums (n, Σx, Σx², Σy, Σxy); (k, c)."""
-    den = n_s * s_xx - s_x * s_x
-    if n_s < 2.0 or abs(den) < 1e-12 * max(1.0, n_s * s_xx):
-        c = s_y / n_s if n_s > 0 else 0.0
-        return 0.0, c
-    k = (n_s * s_xy - s_x * s_y) / den
-    return k, (s_y - k * s_x) / n_s
 
 
 @njit(cache=True)
@@ -318,7 +313,9 @@ def _read(k, tick, y, v, diag, state):
     for j in range(n):
         x = y[j]
         same[j] = 1.0 if x == W[D_QLAST, j] else 0.0
-        if tick > 1 and not _diagnosed(diag, j):
+        # a biased encoder stays watched: a further step (the bias changing, or going) adds up
+        biased = _diagnosed(diag, j) and diag[j, DG_TYPE] == F_ENCODER_BIAS
+        if tick > 1 and (biased or not _diagnosed(diag, j)):
             jb = DI_HEADER + DB_JUMP * n + j
             if I[jb] >= 0:
                 step = x - W[D_QLAST, j] - W[D_VOLD, j] * W[C_TC, j]
@@ -327,7 +324,7 @@ def _read(k, tick, y, v, diag, state):
                         diag[j, DG_DETECTED] = I[jb] * I[DI_DECIM]
                     diag[j, DG_DIAGNOSED] = I[jb] * I[DI_DECIM]
                     diag[j, DG_TYPE] = F_ENCODER_BIAS
-                    diag[j, DG_PARAM] = W[D_JUMP, j]
+                    diag[j, DG_PARAM] = W[D_JUMP, j] + (diag[j, DG_PARAM] if biased else 0.0)
                     I[DI_HEADER + DB_SINCE * n + j] = tick
                     _settle(I, n, I[jb])
                 I[jb] = -1
