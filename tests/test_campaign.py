@@ -41,6 +41,23 @@ def test_expansion_is_the_grid_times_the_samples_and_deterministic(tmp_path: Pat
     assert [r.run_id for r in load_campaign(path).runs] != [r.run_id for r in c.runs]
 
 
+def test_every_grid_point_gets_the_same_draws(tmp_path: Path) -> None:
+    """Common random numbers: runs that differ only by a grid value share their random draws
+    and their seed, so that grid points are compared on the same faults (paired)."""
+    body = TINY + "\n[random]\nsamples = 3\nmass_factor = {uniform = [0.3, 2.5]}\n"
+    c = load_campaign(_files(tmp_path, body))
+    by_draw: dict[tuple, list[dict]] = {}
+    for r in c.runs:
+        key = (r.values["mass_factor"], r.values["seed"])
+        by_draw.setdefault(key, []).append(r.values)
+    assert len(by_draw) == 3  # three draws, not one per run
+    points = {tuple(sorted((k, v) for k, v in r.values.items() if k in c.grid)) for r in c.runs}
+    for runs in by_draw.values():  # each draw is run at every grid point
+        assert {tuple(sorted((k, v) for k, v in x.items() if k in c.grid)) for x in runs} == points
+    times = sorted(k[0] for k in by_draw)
+    assert len(set(times)) == 3 and all(0.3 <= x <= 2.5 for x in times)
+
+
 @pytest.mark.parametrize(
     ("body", "message"),
     [
@@ -230,3 +247,25 @@ def test_the_price_of_the_lock_tolerant_redundancy(tmp_path: Path) -> None:
     assert paper["status"] == tolerant["status"] == "ok"
     assert tolerant["saturated_fraction.joint1"] > paper["saturated_fraction.joint1"]
     assert tolerant["cartesian_rms_error_mm"] > paper["cartesian_rms_error_mm"]
+
+
+def test_a_resume_runs_exactly_the_missing_runs(pool_rows, tmp_path: Path) -> None:
+    """Not the first rows but runs 1 and 4 kept (a pool finishes out of order): the resume
+    must run the other four, whatever their place, and the table then equals a whole run."""
+    import json
+    import shutil
+
+    tmp, whole = pool_rows
+    out = tmp_path / "out"
+    shutil.copytree(tmp / "out", out)
+    kept = [r for r in whole if r["index"] in (1, 4)]
+    (out / "results.parquet").unlink()
+    (out / "rows.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
+    c = load_campaign(tmp / "camp.toml")
+    report = run_campaign(c, out, jobs=2)
+    assert report.skipped == 2 and report.done == 6
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["index"] for r in rows] == list(range(6))
+    assert _comparable(sorted(rows, key=lambda r: r["index"])) == _comparable(
+        sorted(whole, key=lambda r: r["index"])
+    )

@@ -74,20 +74,21 @@ def test_injected_faults_act_on_the_plant_as_specified() -> None:
 # -- detection and isolation: what the controller concludes ---------------------------------
 
 CASES = [
-    # fault, bound on the detection delay [s] (measured: see README)
-    ({"joint": 2, "type": "lock", "time": 0.5}, 0.010),
-    ({"joint": 1, "type": "lock", "time": 0.5}, 0.010),
-    ({"joint": 3, "type": "lock", "time": 0.5}, 0.010),
-    ({"joint": 1, "type": "free_swing", "time": 0.5}, 0.020),
-    ({"joint": 2, "type": "free_swing", "time": 1.2}, 0.020),
-    ({"joint": 2, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.3}, 0.040),
-    ({"joint": 3, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.2}, 0.040),
-    ({"joint": 2, "type": "stuck", "time": 0.5, "torque": 10.0}, 0.020),
-    ({"joint": 3, "type": "stuck", "time": 1.0, "torque": -4.0}, 0.020),
-    ({"joint": 2, "type": "encoder_bias", "time": 0.5, "bias": 0.01}, 0.002),
-    ({"joint": 1, "type": "encoder_bias", "time": 0.5, "bias": -0.005}, 0.002),
-    ({"joint": 2, "type": "encoder_frozen", "time": 0.5}, 0.010),
-    ({"joint": 3, "type": "encoder_frozen", "time": 0.5}, 0.010),
+    # fault, bound on the detection delay [s]: 1.5× the measured delay (in the comment), at
+    # least one tick more
+    ({"joint": 2, "type": "lock", "time": 0.5}, 0.003),  # 2 ms
+    ({"joint": 1, "type": "lock", "time": 0.5}, 0.003),  # 2 ms
+    ({"joint": 3, "type": "lock", "time": 0.5}, 0.003),  # 2 ms
+    ({"joint": 1, "type": "free_swing", "time": 0.5}, 0.009),  # 6 ms
+    ({"joint": 2, "type": "free_swing", "time": 1.2}, 0.012),  # 8 ms
+    ({"joint": 2, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.3}, 0.020),  # 13
+    ({"joint": 3, "type": "loss_of_effectiveness", "time": 0.5, "effectiveness": 0.2}, 0.012),  # 8
+    ({"joint": 2, "type": "stuck", "time": 0.5, "torque": 10.0}, 0.008),  # 5 ms
+    ({"joint": 3, "type": "stuck", "time": 1.0, "torque": -4.0}, 0.012),  # 8 ms
+    ({"joint": 2, "type": "encoder_bias", "time": 0.5, "bias": 0.01}, 0.001),  # 0 ms
+    ({"joint": 1, "type": "encoder_bias", "time": 0.5, "bias": -0.005}, 0.001),  # 0 ms
+    ({"joint": 2, "type": "encoder_frozen", "time": 0.5}, 0.003),  # 2 ms
+    ({"joint": 3, "type": "encoder_frozen", "time": 0.5}, 0.003),  # 2 ms
 ]
 
 
@@ -554,3 +555,65 @@ def test_a_bias_that_goes_away_is_followed() -> None:
     (d,) = r.diagnoses
     assert d["type"] == "encoder_bias" and abs(d["final_parameter"]) < 2e-5
     assert compute_metrics(r)["faults"]["steady"]["cartesian_rms_error_mm"] < 1.0
+
+
+@pytest.mark.parametrize("confirm", [1, 2, 3])
+def test_detection_comes_confirm_ticks_after_the_residual_crosses(confirm: int) -> None:
+    """From the logged residual (ρ − baseline), independently of the detector's counters: the
+    detection is at the tick where |residual| has exceeded θ for ``confirm`` ticks in a row
+    (measured on a joint-2 lock: crossed at 0.501 s, detected at 0.501/0.502/0.503 s)."""
+    r = _run({"joint": 2, "type": "lock", "time": 0.5}, fdi__confirm=confirm)
+    over = (np.abs(r.residual[:, 1]) > r.thresholds[1]) & (r.t >= 0.5)
+    run = 0
+    for k in range(len(r.t)):
+        run = run + 1 if over[k] else 0
+        if run == confirm:
+            break
+    assert r.diagnoses[0]["detected_at"] == pytest.approx(r.t[k], abs=1e-9)
+
+
+def test_what_an_arm_with_one_free_joint_reaches() -> None:
+    """One free joint: the tool turns on a circle about that joint's axis. Points on it (within
+    the margin) are reachable, points off it are not — for a 2R arm with either joint locked
+    and a 3R arm with two (geometry computed here from the link lengths)."""
+    from ftcontrol.blocks.reference import RF_LOCKED, RF_MASK, reachable, reference_state
+
+    rng = np.random.default_rng(5)
+    for l, locked in (([0.5, 0.3], [0]), ([0.5, 0.3], [1]), ([0.4, 0.3, 0.2], [0, 2])):
+        n = len(l)
+        ref_f, _ = reference_state(
+            np.array(l), 1e-3, method="auto", blend_time=0.1, ik_gains=(900.0, 60.0),
+            ik_damping=0.01, reach_margin=0.005,
+        )  # fmt: skip
+        angles = rng.uniform(-2.0, 2.0, n)
+        for j in locked:
+            ref_f[RF_MASK, j] = 1.0
+            ref_f[RF_LOCKED, j] = angles[j]
+        free = next(j for j in range(n) if j not in locked)
+
+        lengths = np.array(l)
+
+        def fk(q, lengths=lengths):  # the tool by forward kinematics [m]
+            a = np.cumsum(q)
+            return np.array([np.sum(lengths * np.cos(a)), np.sum(lengths * np.sin(a))])
+
+        q0 = angles.copy()
+        q0[free] = 0.0
+        axis = (
+            sum(
+                l[k] * np.array([np.cos(np.sum(q0[: k + 1])), np.sin(np.sum(q0[: k + 1]))])
+                for k in range(free)
+            )
+            if free
+            else np.zeros(2)
+        )
+        for phi in rng.uniform(-np.pi, np.pi, 5):
+            q = q0.copy()
+            q[free] = phi
+            on = fk(q)  # the tool with the free joint at phi: on the circle
+            assert reachable(ref_f, np.r_[on, 0, 0, 0, 0])
+            radial = (on - axis) / np.linalg.norm(on - axis)
+            off = on + 0.02 * radial  # 20 mm off the circle, 4× the margin
+            assert not reachable(ref_f, np.r_[off, 0, 0, 0, 0])
+            near = on + 0.003 * radial  # within the 5 mm margin
+            assert reachable(ref_f, np.r_[near, 0, 0, 0, 0])

@@ -324,3 +324,15 @@ def test_bad_arguments(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="decimate"):
         write_recording(r, tmp_path / "x.rrd", decimate_3d=0)
     assert not (tmp_path / "x.rrd").exists()
+
+
+def test_the_paths_are_the_real_and_the_desired_one(case) -> None:
+    """What the viewer shows as the real path is x, as the desired one x_des: swapped or the
+    same, a tracking loss would not be seen."""
+    r, _, rec = case
+    assert np.max(np.abs(r.x - r.x_des)) > 1e-3  # the two differ in this result
+    for entity, xy in (("/arm/path_real", r.x), ("/arm/path_desired", r.x_des)):
+        (chunk,) = rec.static[entity]
+        strips = chunk.to_record_batch().column("LineStrips3D:strips").to_pylist()
+        pts = np.array(strips[0][0])
+        np.testing.assert_allclose(pts[:, :2], xy, atol=1e-6)

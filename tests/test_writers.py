@@ -204,3 +204,50 @@ def test_csv_rejects_a_name_that_breaks_the_header(tmp_path: Path) -> None:
     bad = dataclasses.replace(r, joint_names=("a,b", "c"))
     with pytest.raises(ValueError, match="a,b"):
         write_timeseries_csv(bad, tmp_path / "bad.csv")
+
+
+# -- what the figures draw (their artists' data, not their bytes) ---------------------------
+
+
+def _line(ax, label: str):
+    lines = [ln for ln in ax.get_lines() if ln.get_label() == label]
+    assert len(lines) == 1, (label, [ln.get_label() for ln in ax.get_lines()])
+    return lines[0]
+
+
+def test_the_torque_figure_draws_the_applied_and_the_commanded_torque() -> None:
+    from ftcontrol.writers.plots import figure_torques
+
+    r = synthetic_result(n=3)
+    fig = figure_torques(r)
+    axes = [ax for ax in fig.axes if ax.get_lines()]
+    assert len(axes) == r.n
+    for i, ax in enumerate(axes):
+        np.testing.assert_array_equal(_line(ax, "applied").get_ydata(), r.tau_applied[:, i])
+        np.testing.assert_array_equal(_line(ax, "commanded").get_ydata(), r.tau_cmd[:, i])
+        np.testing.assert_array_equal(_line(ax, "applied").get_xdata(), r.t)
+        ys = {float(y) for ln in ax.get_lines() for y in np.atleast_1d(ln.get_ydata())[:1]}
+        assert {r.tau_limit[i], -r.tau_limit[i]} <= ys  # the ± limit lines
+
+
+def test_the_joint_and_cartesian_figures_draw_the_real_and_the_desired_motion() -> None:
+    from ftcontrol.writers.plots import figure_cartesian, figure_joints
+
+    r = synthetic_result(n=3)
+    axes = [ax for ax in figure_joints(r).axes if ax.get_lines()]
+    for i, ax in enumerate(axes):
+        np.testing.assert_array_equal(_line(ax, "actual $q$").get_ydata(), r.q[:, i])
+        np.testing.assert_array_equal(_line(ax, "desired $q_d$").get_ydata(), r.q_des[:, i])
+    fig = figure_cartesian(r)
+    paths = [ax for ax in fig.axes if ax.get_aspect() == 1.0]
+    assert len(paths) == 1
+    drawn = {
+        ln.get_label(): np.column_stack([ln.get_xdata(), ln.get_ydata()])
+        for ln in paths[0].get_lines()
+    }
+    real = [v for v in drawn.values() if v.shape == r.x.shape and np.allclose(v, r.x)]
+    desired = [v for v in drawn.values() if v.shape == r.x.shape and np.allclose(v, r.x_des)]
+    assert real and desired
+    err = [ax for ax in fig.axes if ax not in paths and ax.get_lines()]
+    e_mm = 1e3 * np.linalg.norm(r.x - r.x_des, axis=1)
+    assert any(np.allclose(ln.get_ydata(), e_mm) for ax in err for ln in ax.get_lines())

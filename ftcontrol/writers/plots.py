@@ -248,7 +248,7 @@ def symmetric_limits(ax: Axes, value: float, label: str, color: str = "tab:purpl
         )
 
 
-def plot_joints(result: SimResult, path: Path) -> Path:
+def figure_joints(result: SimResult) -> Figure:
     """Joint angles (paper fig. 4): per joint, q_des (dashed) and q (solid) [rad] over t [s].
 
     After a reconfiguration, the reference the controller tracked instead (q_ref, recomputed
@@ -256,7 +256,7 @@ def plot_joints(result: SimResult, path: Path) -> Path:
     fault".
 
     Returns:
-        ``path`` (PNG written, parent directories created).
+        The figure (:func:`plot_joints` writes it).
     """
     n = result.n
     fig = _new_figure(WIDTH, ROW_HEIGHT * n + 0.6)
@@ -274,10 +274,15 @@ def plot_joints(result: SimResult, path: Path) -> Path:
     # One legend for all joints: "desired after the fault" is listed if any joint has it.
     _figure_legend(axes)
     _suptitle(fig, result, "joint angles")
-    return _save(fig, path)
+    return fig
 
 
-def plot_cartesian(result: SimResult, path: Path) -> Path:
+def plot_joints(result: SimResult, path: Path) -> Path:
+    """Write :func:`figure_joints` to ``path`` (PNG; parent directories created)."""
+    return _save(figure_joints(result), path)
+
+
+def figure_cartesian(result: SimResult) -> Figure:
     """Cartesian tracking (paper fig. 5).
 
     Left: end-effector path in the plane, desired (dashed) and actual (solid) [m], equal
@@ -285,7 +290,7 @@ def plot_cartesian(result: SimResult, path: Path) -> Path:
     Cartesian error ‖x − x_des‖ [mm] over t [s].
 
     Returns:
-        ``path`` (PNG written, parent directories created).
+        The figure (:func:`plot_cartesian` writes it).
     """
     fig = _new_figure(12.0, 5.2)
     ax_path, ax_err = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.0, 1.25]})
@@ -328,17 +333,22 @@ def plot_cartesian(result: SimResult, path: Path) -> Path:
     ax_err.legend(fontsize="small", loc="best")
 
     _suptitle(fig, result, "Cartesian tracking")
-    return _save(fig, path)
+    return fig
 
 
-def plot_torques(result: SimResult, path: Path) -> Path:
+def plot_cartesian(result: SimResult, path: Path) -> Path:
+    """Write :func:`figure_cartesian` to ``path`` (PNG; parent directories created)."""
+    return _save(figure_cartesian(result), path)
+
+
+def figure_torques(result: SimResult) -> Figure:
     """Joint torques (paper fig. 6) [N·m] over t [s], one subplot per joint.
 
     Applied torque (solid), commanded (thin dashed), ±tau_limit (dotted horizontal lines), and
     the intervals where the drive saturated shaded grey.
 
     Returns:
-        ``path`` (PNG written, parent directories created).
+        The figure (:func:`plot_torques` writes it).
     """
     n = result.n
     fig = _new_figure(WIDTH, ROW_HEIGHT * n + 0.6)
@@ -359,14 +369,19 @@ def plot_torques(result: SimResult, path: Path) -> Path:
     # One legend for all joints: "saturated" is listed if any joint saturated.
     _figure_legend(axes)
     _suptitle(fig, result, "joint torques")
-    return _save(fig, path)
+    return fig
 
 
-def plot_parameters(result: SimResult, path: Path) -> Path:
+def plot_torques(result: SimResult, path: Path) -> Path:
+    """Write :func:`figure_torques` to ``path`` (PNG; parent directories created)."""
+    return _save(figure_torques(result), path)
+
+
+def figure_parameters(result: SimResult) -> Figure:
     """Adapted parameters: phi_hat [kg] over t [s], true values (phi_true) dashed.
 
     Returns:
-        ``path`` (PNG written, parent directories created).
+        The figure (:func:`plot_parameters` writes it).
     """
     p = len(result.param_names)
     fig = _new_figure(WIDTH, max(4.5, 3.0 + 0.35 * p))
@@ -391,10 +406,15 @@ def plot_parameters(result: SimResult, path: Path) -> Path:
     _set_time_limits(ax, t)
     ax.legend(**_LEGEND_OUTSIDE)  # type: ignore[arg-type]
     _suptitle(fig, result, "adapted parameters")
-    return _save(fig, path)
+    return fig
 
 
-def plot_residuals(result: SimResult, path: Path) -> Path:
+def plot_parameters(result: SimResult, path: Path) -> Path:
+    """Write :func:`figure_parameters` to ``path`` (PNG; parent directories created)."""
+    return _save(figure_parameters(result), path)
+
+
+def figure_residuals(result: SimResult) -> Figure:
     """The fault detector: per joint, its residual ρ and the thresholds ±θ [N·m] over t [s].
 
     The detections and diagnoses of ``result.diagnoses`` are marked on the residual of their
@@ -403,7 +423,7 @@ def plot_residuals(result: SimResult, path: Path) -> Path:
     the thresholds are not finite or the residual is all zeros (the run had no detector).
 
     Returns:
-        ``path`` (PNG written, parent directories created).
+        The figure (:func:`plot_residuals` writes it).
     """
     n = result.n
     fig = _new_figure(WIDTH, ROW_HEIGHT * n + 0.6)
@@ -447,7 +467,12 @@ def plot_residuals(result: SimResult, path: Path) -> Path:
     if _detector_off(result):
         what += " (fault detector off)"
     _suptitle(fig, result, what)
-    return _save(fig, path)
+    return fig
+
+
+def plot_residuals(result: SimResult, path: Path) -> Path:
+    """Write :func:`figure_residuals` to ``path`` (PNG; parent directories created)."""
+    return _save(figure_residuals(result), path)
 
 
 def write_figures(result: SimResult, out_dir: Path) -> list[Path]:
