@@ -425,7 +425,9 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
     row["false_alarms"] = f.get("false_alarms", 0)
     row["n_faults"] = len(f.get("faults", []))
     row["faults_json"] = json.dumps(f.get("faults", []))
-    row["diagnoses_withdrawn"] = sum(1 for d in f.get("diagnoses", []) if d.get("ended"))
+    row["diagnoses_withdrawn"] = sum(
+        1 for d in f.get("diagnoses", []) if d.get("ended") == "withdrawn"
+    )
     stop = f.get("safe_stop") if f else None
     row["safe_stop_s"] = stop["started_s"] if stop else None
     row["steady_reachable_fraction"] = f.get("steady", {}).get("reachable_fraction") if f else None

@@ -246,3 +246,10 @@ def test_a_detectors_own_check_refuses_a_window_shorter_than_a_tick() -> None:
     data = _nominal(fdi={"window": 0.0005})
     with pytest.raises(ValueError, match=r"fdi.window = 0.0005 s is shorter than one control"):
         parse_scenario(data)
+
+
+def test_the_sign_of_a_speed_has_no_dead_zone() -> None:
+    """The controllers' Coulomb-friction feed-forward F_c sign(Q): any positive speed is +1."""
+    from ftcontrol.blocks.controllers import _sign
+
+    assert [_sign(x) for x in (1e-9, 0.5, -1e-9, -3.0, 0.0)] == [1.0, 1.0, -1.0, -1.0, 0.0]

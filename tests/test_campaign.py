@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -230,8 +231,15 @@ def test_the_bundled_campaigns_are_found() -> None:
 
 @pytest.mark.parametrize("path", CAMPAIGNS, ids=lambda p: p.stem)
 def test_every_bundled_campaign_expands_and_validates(path: Path) -> None:
-    c = load_campaign(path)
-    assert c.runs  # load_campaign validated every run's scenario and the cap
+    import math
+    import tomllib
+
+    c = load_campaign(path)  # validated every run's scenario and the cap
+    data = tomllib.loads(path.read_text())
+    grid = data.get("grid", {})
+    samples = data.get("random", {}).get("samples", 1)
+    assert len(c.runs) == math.prod(len(v) for v in grid.values()) * samples
+    assert len({r.run_id for r in c.runs}) == len(c.runs)
 
 
 def test_the_price_of_the_lock_tolerant_redundancy(tmp_path: Path) -> None:
@@ -268,4 +276,37 @@ def test_a_resume_runs_exactly_the_missing_runs(pool_rows, tmp_path: Path) -> No
     assert [r["index"] for r in rows] == list(range(6))
     assert _comparable(sorted(rows, key=lambda r: r["index"])) == _comparable(
         sorted(whole, key=lambda r: r["index"])
+    )
+
+
+def test_integer_draws_cover_their_inclusive_range(tmp_path: Path) -> None:
+    from ftcontrol.campaign import AXES, _draw
+
+    rng = np.random.default_rng(0)
+    got = {_draw({"integers": [1, 3]}, rng, AXES["fault_joint"], "x") for _ in range(200)}
+    assert got == {1, 2, 3}
+
+
+def test_a_row_counts_withdrawn_and_revised_diagnoses_apart() -> None:
+    """Benchmark run 209: a lost gain revised to stuck (a revision, not a withdrawal)."""
+    from ftcontrol.benchmark import draw_scenario
+    from ftcontrol.campaign import result_row
+    from ftcontrol.metrics import compute_metrics
+    from ftcontrol.scenario import parse_scenario
+    from ftcontrol.sim import simulate
+
+    data, _ = draw_scenario(0, 209)
+    r = simulate(parse_scenario(data, "bench 209"))
+    row = result_row(r, compute_metrics(r))
+    ended = [d["ended"] for d in r.diagnoses]
+    assert "revised" in ended
+    assert row["diagnoses_withdrawn"] == ended.count("withdrawn")
+    # where the fault hit: the joint's angle and the tool's position at the fault's instant
+    k = int(np.flatnonzero(np.isclose(r.t, 0.983, atol=1e-9))[0])
+    assert row["fault_joint_angle_rad"] == r.q[k, 0]
+    assert (row["fault_x_m"], row["fault_y_m"]) == tuple(r.x[k])
+    assert row["n_faults"] == 1 and row["false_alarms"] == sum(
+        1
+        for d in compute_metrics(r)["faults"]["diagnoses"]
+        if d["false_alarm"] and not d.get("revises")
     )

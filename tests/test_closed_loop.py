@@ -42,9 +42,12 @@ def test_tracking_error_falls_as_the_estimates_adapt(nominal) -> None:
     ex = np.linalg.norm(nominal.x - nominal.x_des, axis=1)
     first, last = ex[nominal.t < 1.0], ex[nominal.t >= 2.0]
     assert np.sqrt(np.mean(last**2)) < 0.2 * np.sqrt(np.mean(first**2))  # measured 0.091
-    # the estimates moved from the wrong guess (half the true masses)
+    # the estimates moved from the wrong guess (half the true masses) toward the truth: every
+    # error shrank (measured 3.25 → 2.84, 2.0 → 0.25, 1.4 → 0.05 kg)
     np.testing.assert_allclose(nominal.phi_hat[0], 0.5 * nominal.phi_true)
-    assert np.all(np.abs(nominal.phi_hat[-1] - nominal.phi_hat[0]) > 0.1)  # kg; measured ≥ 0.41
+    before = np.abs(nominal.phi_hat[0] - nominal.phi_true)
+    after = np.abs(nominal.phi_hat[-1] - nominal.phi_true)
+    assert np.all(after < 0.9 * before)
 
 
 def test_lyapunov_function_does_not_increase_without_saturation() -> None:

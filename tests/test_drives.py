@@ -47,13 +47,20 @@ def test_step_response_at_stall_is_first_order_with_time_constant_l_over_r(arm) 
     np.testing.assert_allclose(
         np.array(forces), dr.stall_step_response(t, cmd), rtol=1e-9, atol=1e-12
     )
-    # one time constant after the start the torque is 1 − 1/e of its final value
-    tau_e = dr.time_constant
-    np.testing.assert_allclose(
-        dr.stall_step_response(tau_e[None, 0:1].ravel(), cmd)[0, 0],
-        cmd[0] * (1 - np.exp(-tau_e[0] / tau_e[0])),
-        rtol=1e-12,
-    )
+
+
+def test_one_time_constant_after_a_step_the_torque_is_63_percent(scara) -> None:
+    """The data sheet's L/R (joint 1: 1.2 mH / 0.8 Ω = 1.5 ms), not the code's reading of it:
+    MuJoCo's simulated motor at stall reaches 1 − 1/e of a step command after 1.5 ms."""
+    tau_e = 1.2e-3 / 0.8
+    m, d = _held(scara)
+    m.opt.timestep = tau_e / 15
+    a = scara.actuator_of_joint[0]
+    cmd = 0.5 * DriveParams.from_model(scara).torque_peak[0]
+    d.ctrl[a] = cmd
+    for _ in range(15):  # after k steps the force is K i(k·dt) (actearly)
+        mujoco.mj_step(m, d)
+    assert d.actuator_force[a] / cmd == pytest.approx(1 - np.exp(-1.0), rel=1e-9)
 
 
 def test_saturation_and_stall_torque(arm) -> None:

@@ -109,20 +109,23 @@ def test_regressor_is_linear_in_the_masses(arm, dyn) -> None:
 
 
 def test_drive_regressor_gives_the_known_drive_torque(arm, dyn) -> None:
+    """Against MuJoCo's compiled dof arrays, not ftcontrol's reading of them."""
     hand, _, _ = dyn
-    p = arm.params
+    m, n = arm.model, arm.n
+    arma, damp, fric = m.dof_armature[:n], m.dof_damping[:n], m.dof_frictionloss[:n]
+    assert np.all(arma > 0) and np.all(damp > 0) and np.all(fric > 0)  # every term is tested
     for _, _, Q, Qd in _states(arm)[:10]:
         tau = hand.drive_regressor(Q, Qd) @ hand.drive_parameters()
-        _close(tau, p.armature * Qd + p.damping * Q + p.frictionloss * np.sign(Q))
+        _close(tau, arma * Qd + damp * Q + fric * np.sign(Q))
 
 
 def test_inverse_dynamics_matches_mj_inverse(arm, dyn) -> None:
     hand, pin_, mj = dyn
-    p = arm.params
+    fric, damp = arm.model.dof_frictionloss[: arm.n], arm.model.dof_damping[: arm.n]
     for q, qd, _, qdd in _states(arm):
         expected = mj.inverse(q, qd, qdd)  # constraints off: no Coulomb friction in it
-        _close(hand.inverse_dynamics(q, qd, qdd) - p.frictionloss * np.sign(qd), expected)
-        _close(pin_.inverse_dynamics(q, qd, qdd) + p.damping * qd, expected)
+        _close(hand.inverse_dynamics(q, qd, qdd) - fric * np.sign(qd), expected)
+        _close(pin_.inverse_dynamics(q, qd, qdd) + damp * qd, expected)
 
 
 def test_gravity_vanishes_for_vertical_axes(arm, dyn) -> None:

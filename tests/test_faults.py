@@ -261,6 +261,9 @@ def test_a_false_alarm_is_withdrawn_and_detection_stays_armed() -> None:
     r = simulate(parse_scenario(data, "low thresholds"))
     alarms = [d for d in r.diagnoses if d["type"] == "unknown"]
     assert len(alarms) >= 3 and all(d["ended"] == "withdrawn" for d in alarms)
+    # withdrawn once the observer has settled, 2.5/K_O = 50 ms after the diagnosis (a tick)
+    for d in alarms:
+        assert d["ended_at"] - d["diagnosed_at"] == pytest.approx(0.05, abs=1.5e-3)
     assert alarms[1]["detected_at"] > alarms[0]["ended_at"]  # not blind after a withdrawal
     assert compute_metrics(r)["faults"]["false_alarms"] >= len(alarms)
 
@@ -350,6 +353,17 @@ def test_recovery_is_the_last_entry_into_the_band() -> None:
     assert recovery_time(t, err, 0.5) == pytest.approx(0.9, abs=1e-9)
     err[-10:] = 3.0  # out again at the end: not recovered
     assert recovery_time(t, err, 0.5) is None
+    # up to t_end (excluded: the window [t_fault, t_end)), the rows from t_end on not counted
+    k_end = int(np.flatnonzero(np.isclose(t, 1.9))[0])
+    err[k_end:] = 3.0
+    assert recovery_time(t, err, 0.5, t_end=1.9) == pytest.approx(0.9, abs=1e-9)
+    err[k_end - 1] = 3.0  # the last row before t_end is out: not recovered
+    assert recovery_time(t, err, 0.5, t_end=1.9) is None
+    # the window starts at the fault's row: an error out of the band exactly then counts
+    err[:] = 0.5
+    assert recovery_time(t, err, 0.5) == 0.0
+    err[int(np.flatnonzero(np.isclose(t, 0.5))[0])] = 3.0
+    assert recovery_time(t, err, 0.5) == pytest.approx(0.001, abs=1e-9)
 
 
 def test_bias_is_subtracted_with_reconfiguration_on() -> None:
@@ -432,8 +446,10 @@ def test_a_stuck_drive_is_braked_and_held() -> None:
     assert [d["type"] for d in r.diagnoses] == ["stuck"]
     modes = [ACCOMMODATIONS[c] for c in r.mode[:, 1]]
     t_held = r.t[modes.index("held")]
-    # the brake holds brake_delay (10 ms) after it is commanded, and the joint stays put
-    assert 0.0 < t_held - r.diagnoses[0]["diagnosed_at"] < 0.02
+    # the brake holds brake_delay (10 ms) after it is commanded; the references are re-planned
+    # around it the tick after (measured: 11 ms after the diagnosis; 21 ms with 20 ms, 1 with
+    # 0), and the joint stays put
+    assert t_held - r.diagnoses[0]["diagnosed_at"] == pytest.approx(0.011, abs=1e-9)
     k = np.searchsorted(r.t, t_held + 0.01)
     assert np.ptp(r.q[k:, 1]) < 1e-3
     assert compute_metrics(r)["faults"]["steady"]["cartesian_rms_error_mm"] < 1.5
@@ -464,6 +480,12 @@ def test_a_frozen_encoder_ends_in_a_safe_stop() -> None:
 
     r = _run({"joint": 2, "type": "encoder_frozen", "time": 0.5}, reconfigure_=True)
     assert r.diagnoses[0]["type"] == "encoder_frozen" and r.diagnoses[0]["joint"] == 1
+    # the alarm raised on another joint during the halt is a false alarm, though a fault
+    # (on joint 2) came before it
+    m = compute_metrics(r)["faults"]
+    others = [d for d in m["diagnoses"] if d["joint"] != 1]
+    assert others and all(d["false_alarm"] for d in others)
+    assert m["false_alarms"] == len(others)
     stop = compute_metrics(r)["faults"]["safe_stop"]
     assert stop is not None and stop["halt_s"] < 0.35
     assert r.events_of("safe_stop")

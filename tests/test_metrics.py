@@ -46,3 +46,48 @@ def test_torque_and_saturation_figures(nominal) -> None:
     # saturated means the applied torque at the drive's limit
     at_limit = np.abs(r.tau_applied) >= r.tau_limit * (1 - 1e-6)
     assert np.array_equal(r.saturated[:, 0] & ~at_limit[:, 0], np.zeros(len(r.t), bool))
+
+
+def test_peak_over_limit_against_the_drives() -> None:
+    """Peak applied torque over the drive's limit; with no limit (saturation off) it is 0."""
+    import copy
+    import tomllib
+
+    from ftcontrol.scenario import parse_scenario
+
+    data = tomllib.loads((SCENARIOS / "planar_2dof_nominal.toml").read_text())
+    r = simulate(parse_scenario(data, "limited"))
+    tq = compute_metrics(r)["torques"]
+    peak = np.max(np.abs(r.tau_applied), axis=0)
+    np.testing.assert_allclose(tq["torque_peak_nm"], peak)
+    np.testing.assert_allclose(tq["torque_peak_over_limit"], peak / r.tau_limit)
+    free = copy.deepcopy(data)
+    free["drives"] = {"saturation": False}
+    r = simulate(parse_scenario(free, "unlimited"))
+    assert np.all(np.isinf(r.tau_limit))
+    assert compute_metrics(r)["torques"]["torque_peak_over_limit"] == [0.0] * r.n
+
+
+def test_the_parameters_start_where_the_scenario_puts_them(nominal) -> None:
+    """scara_nominal starts from half the true masses (mass_factor = 0.5)."""
+    r, m = nominal
+    par = m["parameters"]
+    np.testing.assert_allclose(par["initial_kg"], 0.5 * np.asarray(par["true_kg"]), rtol=1e-12)
+    np.testing.assert_allclose(par["final_kg"], r.phi_hat[-1], rtol=1e-12)
+    np.testing.assert_allclose(
+        par["final_relative_error"], (r.phi_hat[-1] - r.phi_true) / r.phi_true, rtol=1e-12
+    )
+
+
+def test_before_and_after_split_at_the_fault_instant() -> None:
+    """The paper's joint-2 lock at 0.5 s: "after" is every row from t = 0.5 s on, "before"
+    every row before it (computed here from x and x_des)."""
+    r = simulate(load_scenario(SCENARIOS / "scara_lock2_ft.toml"))
+    f = compute_metrics(r)["faults"]
+    err = 1e3 * np.hypot(*(r.x - r.x_des).T)
+    after = r.t >= 0.5 - 1e-12
+    assert f["first_fault_s"] == 0.5
+    assert f["after"]["cartesian_rms_error_mm"] == pytest.approx(np.sqrt(np.mean(err[after] ** 2)))
+    assert f["before"]["cartesian_max_error_mm"] == pytest.approx(err[~after].max())
+    peak = np.max(np.abs(r.tau_applied[after]), axis=0)
+    np.testing.assert_allclose(f["after"]["torque_peak_nm"], peak)
