@@ -10,8 +10,8 @@ a float by 10 %). Each mutant is written into the module in place (restored afte
 on Ctrl-C), checked to compile, and run against the module's tests (``pytest -x``) with its own
 empty Numba cache for a compiled module (Numba's cache would otherwise keep compiled callers of
 the old code); killed: the tests fail or exceed the time limit. The report lists each mutant
-and a count per module. Not a test (it asserts nothing); about 1 min a mutant of a compiled
-module on this 2-core machine, mostly compiling.
+and a count per module. Not a test (it asserts nothing); about 25 s a mutant on this 2-core
+machine, mostly compiling.
 """
 
 from __future__ import annotations

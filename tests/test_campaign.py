@@ -105,6 +105,8 @@ def test_a_tiny_campaign_on_the_local_pool(pool_rows) -> None:
     tmp, rows = pool_rows
     assert [r["index"] for r in rows] == list(range(6))
     assert all(r["status"] == "ok" for r in rows)
+    # a lock's row says how much of the rest of the path the reduced arm reaches
+    assert all(0.0 <= r["path_reachable_fraction"] <= 1.0 for r in rows)
     for r in rows:  # the detector isolated every lock, whichever controller
         assert r["detected"] and r["diagnosed_type"] == "lock" and r["diagnosis_correct"]
     ft = {r["in.fault_joint"]: r for r in rows if r["in.controller"] == "fault_tolerant"}
@@ -301,6 +303,7 @@ def test_a_row_counts_withdrawn_and_revised_diagnoses_apart() -> None:
     ended = [d["ended"] for d in r.diagnoses]
     assert "revised" in ended
     assert row["diagnoses_withdrawn"] == ended.count("withdrawn")
+    assert row["path_reachable_fraction"] is None  # a lock's geometry: not for a stuck drive
     # where the fault hit: the joint's angle and the tool's position at the fault's instant
     k = int(np.flatnonzero(np.isclose(r.t, 0.983, atol=1e-9))[0])
     assert row["fault_joint_angle_rad"] == r.q[k, 0]

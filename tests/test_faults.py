@@ -488,6 +488,10 @@ def test_a_frozen_encoder_ends_in_a_safe_stop() -> None:
     assert m["false_alarms"] == len(others)
     stop = compute_metrics(r)["faults"]["safe_stop"]
     assert stop is not None and stop["halt_s"] < 0.35
+    # at rest: the first instant after the stop began with every joint slower than 0.01 rad/s
+    k0 = int(np.searchsorted(r.t, stop["started_s"] - 1e-12))
+    slow = np.all(np.abs(r.qd[k0:]) < 0.01, axis=1)
+    assert stop["at_rest_s"] == pytest.approx(r.t[k0 + int(np.argmax(slow))], abs=1e-9)
     assert r.events_of("safe_stop")
     assert {ACCOMMODATIONS[c] for c in r.mode[-1]} == {"safe_stop"}
     # the truth: the arm (the frozen joint too) is at rest at the end
