@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -90,11 +89,11 @@ def _check_out_dir(out: Path, overwrite: bool) -> None:
                 "directory or pass --overwrite"
             )
         from ftcontrol.writers.compare import COMPARE_FILES
+        from ftcontrol.writers.plots import FIGURE_FILES
 
-        for name in (*RUN_FILES, *COMPARE_FILES):
+        # only what ftcontrol writes: a file of the user's stays, in figures/ too
+        for name in (*RUN_FILES, *COMPARE_FILES, *(f"figures/{f}" for f in FIGURE_FILES)):
             (out / name).unlink(missing_ok=True)
-        if (out / "figures").is_dir():
-            shutil.rmtree(out / "figures")
 
 
 def write_run(

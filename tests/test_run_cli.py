@@ -63,6 +63,14 @@ def test_a_non_empty_out_dir_is_refused_unless_overwrite(tmp_path: Path) -> None
     assert res.returncode == 0, res.stderr
     assert json.loads((out / "metrics.json").read_text())["run"]["complete"] is True
     assert not (out / "recording.rrd").exists()
+    # --overwrite removes only what ftcontrol writes: a user's file stays, in figures/ too
+    (out / "figures" / "my_notes.txt").write_text("mine")
+    (out / "mine.csv").write_text("a,b")
+    res = _run(str(SCENARIO), "--out", str(out), "--no-rerun", "--overwrite")
+    assert res.returncode == 0, res.stderr
+    assert (out / "figures" / "my_notes.txt").read_text() == "mine"
+    assert (out / "mine.csv").read_text() == "a,b"
+    assert (out / "figures" / "torques.png").is_file()
 
 
 def test_bad_scenario_writes_nothing(tmp_path: Path) -> None:

@@ -475,6 +475,10 @@ def plot_residuals(result: SimResult, path: Path) -> Path:
     return _save(figure_residuals(result), path)
 
 
+#: The files :func:`write_figures` writes.
+FIGURE_FILES = ("joints.png", "cartesian.png", "torques.png", "parameters.png", "residuals.png")
+
+
 def write_figures(result: SimResult, out_dir: Path) -> list[Path]:
     """Write all five figures into ``out_dir`` (created if missing).
 
@@ -484,10 +488,5 @@ def write_figures(result: SimResult, out_dir: Path) -> list[Path]:
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [
-        plot_joints(result, out_dir / "joints.png"),
-        plot_cartesian(result, out_dir / "cartesian.png"),
-        plot_torques(result, out_dir / "torques.png"),
-        plot_parameters(result, out_dir / "parameters.png"),
-        plot_residuals(result, out_dir / "residuals.png"),
-    ]
+    plots = (plot_joints, plot_cartesian, plot_torques, plot_parameters, plot_residuals)
+    return [plot(result, out_dir / name) for plot, name in zip(plots, FIGURE_FILES, strict=True)]
