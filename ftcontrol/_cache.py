@@ -57,8 +57,13 @@ def configure_numba_cache() -> Path | None:
         return None
     now = time.time()
     for old in root.iterdir():  # another checkout may still use a recent one: keep those
-        stale = now - old.stat().st_mtime > STALE_AFTER_S
-        if old != here and old.is_dir() and _NAME.match(old.name) and stale:
+        if old == here or not _NAME.match(old.name):
+            continue
+        try:  # another process may be removing it at the same time
+            stale = old.is_dir() and now - old.stat().st_mtime > STALE_AFTER_S
+        except OSError:
+            continue
+        if stale:
             shutil.rmtree(old, ignore_errors=True)
     os.environ["NUMBA_CACHE_DIR"] = str(here)
     import numba.core.config
