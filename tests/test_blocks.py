@@ -249,7 +249,7 @@ def test_a_detectors_own_check_refuses_a_window_shorter_than_a_tick() -> None:
 
 
 def test_the_sign_of_a_speed_has_no_dead_zone() -> None:
-    """The controllers' Coulomb-friction feed-forward F_c sign(Q): any positive speed is +1."""
-    from ftcontrol.blocks.controllers import _sign
+    """F_c sign(·) of the controllers and the detector: any positive speed gives +1."""
+    from ftcontrol.dynamics.planar import sign
 
-    assert [_sign(x) for x in (1e-9, 0.5, -1e-9, -3.0, 0.0)] == [1.0, 1.0, -1.0, -1.0, 0.0]
+    assert [sign(x) for x in (1e-9, 0.5, -1e-9, -3.0, 0.0)] == [1.0, 1.0, -1.0, -1.0, 0.0]

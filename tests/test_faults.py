@@ -422,8 +422,8 @@ def test_the_drive_model_that_fits_names_the_fault() -> None:
     ids=["j2_k0.3", "j3_k0.2", "j1_k0.5"],
 )
 def test_a_lost_gain_is_refined_within_5_percent_and_compensated(fault: dict) -> None:
-    """Measured k̂ 0.2734 → 0.2994, 0.1862 → 0.2016, 0.5194 → 0.5008 (the window's, then the
-    review's on the longer evidence); steady RMS 0.70, 0.89, 0.71 mm."""
+    """Measured k̂ 0.275 → 0.2997, 0.1682 → 0.2014, 0.5028 → 0.5006 (the window's, then the
+    review's on the longer evidence); steady RMS 0.70, 0.88, 0.69 mm."""
     from ftcontrol.blocks import ACCOMMODATIONS
 
     r = _run(fault, reconfigure_=True)
@@ -435,11 +435,11 @@ def test_a_lost_gain_is_refined_within_5_percent_and_compensated(fault: dict) ->
     assert ACCOMMODATIONS[r.mode[-1, j]] == "compensated"
     m = compute_metrics(r)["faults"]
     assert m["false_alarms"] == 0
-    assert m["steady"]["cartesian_rms_error_mm"] < 1.5
+    assert m["steady"]["cartesian_rms_error_mm"] < 1.35  # 1.5× the largest measured, 0.89 mm
 
 
 def test_a_stuck_drive_is_braked_and_held() -> None:
-    """Measured: diagnosed stuck at 10.86 N·m (true 10), braked, steady RMS 0.91 mm."""
+    """Measured: diagnosed stuck at 10.56 N·m (true 10), braked, steady RMS 0.81 mm."""
     from ftcontrol.blocks import ACCOMMODATIONS
 
     r = _run({"joint": 2, "type": "stuck", "time": 0.5, "torque": 10.0}, reconfigure_=True)
@@ -452,7 +452,8 @@ def test_a_stuck_drive_is_braked_and_held() -> None:
     assert t_held - r.diagnoses[0]["diagnosed_at"] == pytest.approx(0.011, abs=1e-9)
     k = np.searchsorted(r.t, t_held + 0.01)
     assert np.ptp(r.q[k:, 1]) < 1e-3
-    assert compute_metrics(r)["faults"]["steady"]["cartesian_rms_error_mm"] < 1.5
+    # measured 0.81 mm since the thresholds are 0.1 of the limit (0.91 before): 1.5× that
+    assert compute_metrics(r)["faults"]["steady"]["cartesian_rms_error_mm"] < 1.25
 
 
 def test_a_stuck_drive_first_named_a_lost_gain_is_renamed_and_braked() -> None:
@@ -468,7 +469,7 @@ def test_a_stuck_drive_first_named_a_lost_gain_is_renamed_and_braked() -> None:
     assert first["joint"] == second["joint"] == 0
     assert (first["type"], first["ended"]) == ("loss_of_effectiveness", "revised")
     assert second["type"] == "stuck" and second["revises"]
-    assert second["parameter"] == pytest.approx(-14.18, rel=0.1)
+    assert second["parameter"] == pytest.approx(-14.18, rel=0.1)  # measured −15.59 (9.9 %)
     assert second["diagnosed_at"] - first["diagnosed_at"] < 0.2
     modes = [ACCOMMODATIONS[c] for c in r.mode[:, 0]]
     assert "braking" in modes and "compensated" in modes
@@ -487,7 +488,7 @@ def test_a_frozen_encoder_ends_in_a_safe_stop() -> None:
     assert others and all(d["false_alarm"] for d in others)
     assert m["false_alarms"] == len(others)
     stop = compute_metrics(r)["faults"]["safe_stop"]
-    assert stop is not None and stop["halt_s"] < 0.35
+    assert stop is not None and stop["halt_s"] < 0.34  # 1.5× the measured 0.223 s
     # at rest: the first instant after the stop began with every joint slower than 0.01 rad/s
     k0 = int(np.searchsorted(r.t, stop["started_s"] - 1e-12))
     slow = np.all(np.abs(r.qd[k0:]) < 0.01, axis=1)
@@ -579,8 +580,9 @@ def test_a_bias_that_goes_away_is_followed() -> None:
         reconfigure_=True,
     )
     (d,) = r.diagnoses
+    # what is left is within the step test's reading of the two steps: 4 counts (1.9e-5 rad)
     assert d["type"] == "encoder_bias" and abs(d["final_parameter"]) < 2e-5
-    assert compute_metrics(r)["faults"]["steady"]["cartesian_rms_error_mm"] < 1.0
+    assert compute_metrics(r)["faults"]["steady"]["cartesian_rms_error_mm"] < 0.9  # 1.5× 0.59
 
 
 @pytest.mark.parametrize("confirm", [1, 2, 3])

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from ftcontrol.blocks.protocol import CheckContext, Controller, Nominal, Param
-from ftcontrol.dynamics.planar import regressor
+from ftcontrol.dynamics.planar import regressor, sign
 from ftcontrol.errors import ConfigError
 
 KIND_ADAPTIVE, KIND_COMPUTED_TORQUE, KIND_PD = 0, 1, 2
@@ -47,11 +47,6 @@ KIND_ADAPTIVE, KIND_COMPUTED_TORQUE, KIND_PD = 0, 1, 2
     C_ROWS,  # first of the n scratch rows of Y
 ) = range(21)
 CI_KIND, CI_KNOWN_DRIVE, CI_ADAPT, CI_FREEZE, CI_ROWS = range(5)
-
-
-@njit(cache=True)
-def _sign(x):
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 @njit(cache=True)
@@ -96,7 +91,7 @@ def control_law(kind, known_drive, W, q, v, qdes, qddes, qdddes, tau):
         for k in range(phi.shape[0]):
             acc += Y[i, k] * phi[k]
         if known_drive:
-            acc += P[P_ARM, i] * qrd[i] + P[P_DAMP, i] * qr[i] + P[P_FC, i] * _sign(qr[i])
+            acc += P[P_ARM, i] * qrd[i] + P[P_DAMP, i] * qr[i] + P[P_FC, i] * sign(qr[i])
         if kind == KIND_ADAPTIVE:
             acc += P[P_KV, i] * r[i]  # eq. 20
         tau[i] = acc

@@ -94,7 +94,7 @@ from ftcontrol.blocks.protocol import (
     Nominal,
     Param,
 )
-from ftcontrol.dynamics.planar import coriolis_matrix, mass_matrix
+from ftcontrol.dynamics.planar import coriolis_matrix, mass_matrix, sign
 from ftcontrol.errors import ConfigError
 
 # thresholds of the isolation rules
@@ -279,11 +279,6 @@ D_VK = 3
 # per-joint blocks after the header: I[DI_HEADER + b * n + j]
 # DB_SINCE: tick of j's diagnosis; DB_BAD: ticks its residual has contradicted it
 DB_COUNT, DB_JUMP, DB_SINCE, DB_BAD, DB_BLOCKS = range(5)
-
-
-@njit(cache=True)
-def _sign(x):
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 @njit(cache=True)
@@ -630,7 +625,7 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
     for j in range(n):
         dphi[j] = masses[j] - W[D_PHI, j]
         izz[j] = W[P_IPM, j] * dphi[j]
-        fric[j] = W[P_DAMP, j] * v[j] + W[P_FC, j] * _sign(v[j])
+        fric[j] = W[P_DAMP, j] * v[j] + W[P_FC, j] * sign(v[j])
         dp[j] = 0.0
         moved = moved or dphi[j] != 0.0
     if tick > 0 and moved:  # M is linear in the masses: what the re-estimate added

@@ -31,6 +31,12 @@ from numba import njit
 
 
 @njit(cache=True)
+def sign(x):
+    """sign(x) of the Coulomb term F_c sign(q̇): ±1, and 0 at exactly 0 (no dead zone)."""
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@njit(cache=True)
 def mass_matrix_2r(l, lc, m, izz, arm, q, out):
     """M(q) of the 2R arm, eq. 64 plus the rotor armature on the diagonal."""
     c2 = math.cos(q[1])
