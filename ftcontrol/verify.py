@@ -515,12 +515,14 @@ def _serial_checks(ck: _Checker, arm: Arm, s: _States, mj: MujocoDynamics) -> No
         ],
     )
     ck.compare(
-        "p, Cᵀq̇ (observer): serial vs Pinocchio",
-        "O(n) momentum terms vs M q̇ and Cᵀ q̇",
+        "p, Cᵀq̇, G (observer): serial vs Pinocchio",
+        "O(n) momentum terms vs M q̇, Cᵀ q̇ and G",
         [
             (
                 np.concatenate(sd.momentum(q, v)),
-                np.concatenate([pm.mass_matrix(q) @ v, pm.coriolis_matrix(q, v).T @ v]),
+                np.concatenate(
+                    [pm.mass_matrix(q) @ v, pm.coriolis_matrix(q, v).T @ v, pm.gravity(q)]
+                ),
             )
             for q, v, _, _ in states
         ],

@@ -228,12 +228,17 @@ def test_tool_position_jacobian_and_its_rate(chain) -> None:
 
 def test_the_observers_momentum_and_coriolis_transpose_terms(chain) -> None:
     """p = M q̇ and Cᵀ q̇ (the O(n) kinetic-energy gradient) against MuJoCo's M and
-    Pinocchio's Christoffel C, and Cᵀq̇ against a finite difference of T = ½ q̇ᵀ M q̇."""
+    Pinocchio's Christoffel C, G against MuJoCo's bias at rest, and Cᵀq̇ against a finite
+    difference of T = ½ q̇ᵀ M q̇."""
     model, sd, mj, pd = chain
+    data = mujoco.MjData(model)
     for q, v, _, _ in _states(model):
-        p, ctq = sd.momentum(q, v)
+        p, ctq, g = sd.momentum(q, v)
         _close(p, mj.mass_matrix(q) @ v)
         _close(ctq, pd.coriolis_matrix(q, v).T @ v)
+        data.qpos[:], data.qvel[:] = q, 0.0
+        mujoco.mj_forward(model, data)
+        _close(g, data.qfrc_bias)  # at rest the bias is gravity alone
         grad = _fd(
             lambda h, q=q, v=v: np.array(
                 [0.5 * v @ mj.mass_matrix(q + h * e) @ v for e in np.eye(model.nv)]

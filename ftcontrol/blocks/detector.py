@@ -182,64 +182,102 @@ def momentum_residual(p, ctq, tau_hat, friction, dp, acc, p0, rho, k_o, tc, firs
 
 
 @njit(cache=True)
-def model_momentum(W, S, masses, unit_izz, arm, q, v, M, V, p, ctq, lc, tool):
-    """The observer's p = M(q) q̇ and Cᵀ(q, q̇) q̇ (n,) for links of these ``masses`` (armature
-    ``arm``): the planar closed forms (rows P_L, COM distances ``lc``, I_zz ``unit_izz``; M and
-    Vm are left in ``M``, ``V``), or the serial chain S = (K, U, g, U_tool) of a spatial arm in
-    O(n) (:func:`ftcontrol.dynamics.serial.momentum_terms`; M and V are not written).
-    ``tool``: the last link's mass as a point at the tool (U_tool replaces its parameters)."""
+def model_momentum(W, masses, unit_izz, arm, q, v, M, V, p, ctq, lc):
+    """The observer's p = M(q) q̇ and Cᵀ(q, q̇) q̇ (n,) of a planar arm with links of these
+    ``masses`` (armature ``arm``), by the closed forms (rows P_L, COM distances ``lc``, I_zz
+    ``unit_izz``); M and Vm are left in ``M``, ``V``."""
     n = q.shape[0]
-    if W[C_SERIAL, 0] < 0.5:
-        mass_matrix(W[P_L], lc, masses, unit_izz, arm, q, M)
-        coriolis_matrix(W[P_L], lc, masses, q, v, V)
-        for i in range(n):
-            a = 0.0
-            b = 0.0
-            for j in range(n):
-                a += M[i, j] * v[j]
-                b += V[j, i] * v[j]
-            p[i] = a
-            ctq[i] = b
-        return
-    K, U, _, Ut, Rs, rs, P, V6, _, _, _ = S
-    _scale_into(U, Ut, masses, tool, P)
-    sr.momentum_terms_at(K, Rs, rs, P, arm, v, p, ctq, V6)
+    mass_matrix(W[P_L], lc, masses, unit_izz, arm, q, M)
+    coriolis_matrix(W[P_L], lc, masses, q, v, V)
+    for i in range(n):
+        a = 0.0
+        b = 0.0
+        for j in range(n):
+            a += M[i, j] * v[j]
+            b += V[j, i] * v[j]
+        p[i] = a
+        ctq[i] = b
+
+
+#: Rows of the model terms of a tick (T_p, T_c, T_g: p = M q̇, Cᵀq̇, G; (n + 3, n)): the
+#: residual's model, what this tick's re-estimate of the masses added (p only), then the
+#: observer of a unit mass on link k (T_UNIT + k), and of a unit point mass at the tool
+#: (T_UNIT + n).
+T_MODEL, T_ADDED, T_UNIT = range(3)
+#: The detector's model arrays after W and I (state[2:]): the serial chain (K, unit-mass
+#: parameters U, gravity g), its kinematics' scratch R (n, 3, 3) and r (n, 3), the parameter
+#: sets P (n + 3, n, 10) and armatures (n + 3, n) of the rows T_*, scratch V (n, 9) and
+#: H (n + 3, 10), the terms T_p, T_c, T_g (n + 3, n) and which rows are computed (n + 3,).
+S_K, S_U, S_G, S_RS, S_RT, S_P, S_ARM, S_V, S_H, S_TP, S_TC, S_TG, S_ON = range(13)
 
 
 @njit(cache=True)
 def serial_mass_matrix(W, S, masses, q, M):
     """M(q) of a spatial arm's model with these masses (armature included), for isolation."""
-    K, U, _, Ut, _, _, P = S[:7]
-    _scale_into(U, Ut, masses, False, P)
-    sr.mass_matrix(K, P, W[P_ARM], q, M)
+    K, U, P = S[S_K], S[S_U], S[S_P]
+    _scale_into(U, masses, P[T_ADDED])
+    sr.mass_matrix(K, P[T_ADDED], W[P_ARM], q, M)
 
 
 @njit(cache=True)
-def _scale_into(U, Ut, masses, tool, P):
+def _scale_into(U, masses, P):
     """P = the links' standard parameters for these masses, each link's unit-mass parameters
-    ``U`` (n, 10) held (the paper's parameterisation), in place; with
-    ``tool`` the last link's are a point mass at the tool (U_tool)."""
-    n = masses.shape[0]
-    for j in range(n):
+    ``U`` (n, 10) held (the paper's parameterisation), in place."""
+    for j in range(masses.shape[0]):
         for k in range(sr.N_STD):
             P[j, k] = masses[j] * U[j, k]
-    if tool:
-        for k in range(sr.N_STD):
-            P[n - 1, k] = masses[n - 1] * Ut[k]
 
 
 @njit(cache=True)
-def model_gravity(W, S, masses, q, out, tool):
-    """G(q) [N·m] (n,) of links of these masses (zeros on a planar arm with vertical axes);
-    ``tool``: the last link's mass as a point at the tool."""
+def _models(W, S, q, v, masses, dphi, added, links, tool):
+    """This tick's model terms into T_p, T_c, T_g (rows :data:`T_MODEL` …): the residual's
+    model (masses, armature), what the re-estimate added (``dphi``, if ``added``), the unit
+    masses' observers on the links (if ``links``) and at the tool (if ``tool``). A spatial
+    arm's in one velocity pass (:func:`ftcontrol.dynamics.serial.observer_terms_at`); a planar
+    arm's by the closed forms (M and Vm of the model left in the scratch rows, for isolation;
+    G = 0: vertical axes)."""
     n = q.shape[0]
-    if W[C_SERIAL, 0] < 0.5:
-        for j in range(n):
-            out[j] = 0.0
+    Tp, Tc, Tg, on = S[S_TP], S[S_TC], S[S_TG], S[S_ON]
+    for s in range(n + 3):
+        on[s] = 0.0
+    on[T_MODEL] = 1.0
+    on[T_ADDED] = 1.0 if added else 0.0
+    for k in range(n):
+        on[T_UNIT + k] = 1.0 if links else 0.0
+    on[T_UNIT + n] = 1.0 if tool else 0.0
+    if W[C_SERIAL, 0] > 0.5:
+        K, U, g, Rs, rs = S[S_K], S[S_U], S[S_G], S[S_RS], S[S_RT]
+        P, arm, V9, H = S[S_P], S[S_ARM], S[S_V], S[S_H]
+        sr._kinematics(K, q, Rs, rs)
+        _scale_into(U, masses, P[T_MODEL])
+        _scale_into(U, dphi, P[T_ADDED])
+        sr.observer_terms_at(K, Rs, rs, P, arm, g, v, on, Tp, Tc, Tg, V9, H)
         return
-    K, U, g, Ut, Rs, rs, P, _, W3, Wd3, A3 = S
-    _scale_into(U, Ut, masses, tool, P)
-    sr.gravity_at(K, Rs, rs, P, g, out, W3, Wd3, A3)
+    izz, unit, uizz = W[X_IZZ], W[X_UNIT], W[X_UIZZ]
+    M = W[D_ROWS : D_ROWS + n]
+    V = W[D_ROWS + n : D_ROWS + 2 * n]
+    Mk = W[D_ROWS + D_MK * n : D_ROWS + (D_MK + 1) * n]
+    Vk = W[D_ROWS + D_VK * n : D_ROWS + (D_VK + 1) * n]
+    if added:  # M is linear in the masses
+        for j in range(n):
+            izz[j] = W[P_IPM, j] * dphi[j]
+        model_momentum(W, dphi, izz, W[X_ZERO], q, v, Mk, Vk, Tp[T_ADDED], Tc[T_ADDED], W[P_LC])
+    for j in range(n):
+        izz[j] = W[P_IPM, j] * masses[j]
+    model_momentum(W, masses, izz, W[P_ARM], q, v, M, V, Tp[T_MODEL], Tc[T_MODEL], W[P_LC])
+    for s in range(T_UNIT, n + 3):
+        if on[s] <= 0.0:
+            continue
+        kk = s - T_UNIT
+        at_tool = kk == n
+        for i in range(n):
+            unit[i] = 1.0 if i == (n - 1 if at_tool else kk) else 0.0
+            uizz[i] = 0.0 if at_tool else W[P_IPM, i] * unit[i]
+        lc = W[P_LCT] if at_tool else W[P_LC]
+        model_momentum(W, unit, uizz, W[X_ZERO], q, v, Mk, Vk, Tp[s], Tc[s], lc)
+    for s in range(n + 3):
+        for j in range(n):
+            Tg[s, j] = 0.0
 
 
 # -- the bundled detector's state -------------------------------------------------------------
@@ -309,13 +347,8 @@ def model_gravity(W, S, masses, q, out, tool):
     X_PSR,  # column 0: its sum Σλ Φ ρ/θ² [1/kg]
     C_PLAMBDA,  # column 0: forgetting factor of the payload estimate per tick (0: off)
     C_SERIAL,  # column 0: 1 for a spatial arm (the serial chain's model, gravity), 0 planar
-    X_G,  # scratch: G(q) of a model [N·m]
-    X_P,  # scratch: a model's momentum M q̇ [N·m·s]
-    X_CTQ,  # scratch: a model's Cᵀ q̇ [N·m]
-    X_PU,  # scratch: a unit mass's momentum [N·m·s/kg]
-    X_CTU,  # scratch: its Cᵀ q̇ [N·m/kg]
     D_HIST,  # first of H_ROWS rows: ring buffer of the measured angle [rad]
-) = range(70)
+) = range(65)
 #: Length of the ring buffers of measured and reference angles (the longest stall window).
 H_ROWS = 16
 D_HREF = D_HIST + H_ROWS  # first of H_ROWS rows: ring buffer of the reference angle [rad]
@@ -682,63 +715,41 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
     for j in range(n):
         W[D_HIST + tick % H_ROWS, j] = q[j]
         W[D_HREF + tick % H_ROWS, j] = q_ref[j]
-    M = W[D_ROWS : D_ROWS + n]
-    V = W[D_ROWS + n : D_ROWS + 2 * n]
-    izz, fric, dphi, dp = W[X_IZZ], W[X_FRIC], W[X_DPHI], W[X_DP]
+    fric, dphi, dp = W[X_FRIC], W[X_DPHI], W[X_DP]
     if W[C_NOMINAL, 0] > 0.5:
         masses = W[P_MASS]
     moved = False
     for j in range(n):
         dphi[j] = masses[j] - W[D_PHI, j]
-        izz[j] = W[P_IPM, j] * dphi[j]
         fric[j] = W[P_DAMP, j] * v[j] + W[P_FC, j] * sign(v[j])
         dp[j] = 0.0
         moved = moved or dphi[j] != 0.0
-    pv, ctq = W[X_P], W[X_CTQ]
-    if W[C_SERIAL, 0] > 0.5:  # the chain's kinematics at q, once for every model this tick
-        sr._kinematics(S[0], q, S[4], S[5])
-    if tick > 0 and moved:  # M is linear in the masses: what the re-estimate added
-        model_momentum(W, S, dphi, izz, W[X_ZERO], q, v, M, V, dp, ctq, W[P_LC], False)
-    for j in range(n):
-        izz[j] = W[P_IPM, j] * masses[j]
-        W[D_PHI, j] = masses[j]
-    model_momentum(W, S, masses, izz, W[P_ARM], q, v, M, V, pv, ctq, W[P_LC], False)
-    grav = W[X_G]
-    model_gravity(W, S, masses, q, grav, False)
-    for j in range(n):  # the observer's ṗ = τ + Cᵀq̇ − G − F: G enters with the friction
-        fric[j] += grav[j]
-    for j in range(n):
-        W[D_RHOPREV, j] = W[D_RHO, j]
     restart = tick == 0 or rebased > 0.5 or I[DI_RESTART] == 1
-    # the residual an error of mass k would make, Φ_k (ρ ≈ Σ_k δm_k Φ_k): its observer on the
-    # unit-mass model, with no torque; the threshold widens by Σ_k |Φ_kj| u_k
-    unit, uizz = W[X_UNIT], W[X_UIZZ]
-    b0 = D_ROWS
-    bp = D_ROWS + 4 * n
     links = False  # the link masses' observers serve only their threshold widening
     for kk in range(n):
         links = links or W[P_UNC, kk] > 0.0
+    tool = W[C_PLAMBDA, 0] > 0.0 or W[C_PAYLOAD, 0] > 0.0
+    _models(W, S, q, v, masses, dphi, tick > 0 and moved, links, tool)
+    Tp, Tc, Tg, on = S[S_TP], S[S_TC], S[S_TG], S[S_ON]
+    for j in range(n):
+        W[D_PHI, j] = masses[j]
+        if tick > 0 and moved:  # what the re-estimate added
+            dp[j] = Tp[T_ADDED, j]
+        # the observer's ṗ = τ + Cᵀq̇ − G − F: G enters with the friction
+        fric[j] += Tg[T_MODEL, j]
+        W[D_RHOPREV, j] = W[D_RHO, j]
+    # the residual an error of mass k would make, Φ_k (ρ ≈ Σ_k δm_k Φ_k): its observer on the
+    # unit-mass model, with no torque; the threshold widens by Σ_k |Φ_kj| u_k
+    bp = D_ROWS + 4 * n
     for kk in range(n + 1):
-        tool = kk == n
-        if not tool and not links:
+        if on[T_UNIT + kk] <= 0.0:
             continue
-        if tool and W[C_PLAMBDA, 0] <= 0.0 and W[C_PAYLOAD, 0] <= 0.0:
-            continue
-        for i in range(n):
-            unit[i] = 1.0 if i == (n - 1 if tool else kk) else 0.0
-            uizz[i] = 0.0 if tool else W[P_IPM, i] * unit[i]
-        lc = W[P_LCT] if tool else W[P_LC]
-        Mk = W[b0 + D_MK * n : b0 + (D_MK + 1) * n]
-        Vk = W[b0 + D_VK * n : b0 + (D_VK + 1) * n]
         # the unit mass's residual M_u q̈ + C_u q̇ + G_u: its gravity enters as the friction
-        pu, ctu = W[X_PU], W[X_CTU]
-        model_momentum(W, S, unit, uizz, W[X_ZERO], q, v, Mk, Vk, pu, ctu, lc, tool)
-        model_gravity(W, S, unit, q, grav, tool)
         momentum_residual(
-            pu,
-            ctu,
+            Tp[T_UNIT + kk],
+            Tc[T_UNIT + kk],
             W[X_ZERO],
-            grav,
+            Tg[T_UNIT + kk],
             W[X_ZERO],
             W[bp + (n + 1) + kk],
             W[bp + 2 * (n + 1) + kk],
@@ -753,8 +764,8 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
             widen += abs(W[bp + kk, j]) * W[P_UNC, kk]
         W[D_THEFF, j] = W[D_THETA, j] + widen
     momentum_residual(
-        pv,
-        ctq,
+        Tp[T_MODEL],
+        Tc[T_MODEL],
         W[D_TAUHAT],
         fric,
         dp,
@@ -957,27 +968,35 @@ class Momentum(Detector):
         I[DI_REFRACTORY] = max(1, round(2.5 / params["observer_gain"] / tc))
         I[DI_OPEN] = -1
         I[DI_HEADER + DB_JUMP * n : DI_HEADER + (DB_JUMP + 1) * n] = -1
+        # the model's arrays (S_*): the unit masses' parameter sets are constant, set here
+        P = np.zeros((n + 3, n, 10))
+        arm = np.zeros((n + 3, n))
+        arm[T_MODEL] = W[P_ARM]
         if chain is not None:
+            U = chain.unit_params
+            for k in range(n):
+                P[T_UNIT + k, k] = U[k]
             t = chain.tool
-            tool = np.array(
+            P[T_UNIT + n, n - 1] = (
                 [1.0, *t, t[1] ** 2 + t[2] ** 2, -t[0] * t[1], t[0] ** 2 + t[2] ** 2,
                  -t[0] * t[2], -t[1] * t[2], t[0] ** 2 + t[1] ** 2]
             )  # fmt: skip  # a unit point mass at the tool, about the last link's origin
-            S = (chain.K.copy(), chain.unit_params, chain.gravity.copy(), tool)
+            model = (chain.K.copy(), U, chain.gravity.copy())
         else:
-            S = (np.zeros((n, 17)), np.zeros((n, 10)), np.zeros(3), np.zeros(10))
-        # scratch of the serial models: R, r of every joint, the scaled parameters, and the
-        # passes' rows (so that a tick allocates almost nothing)
+            model = (np.zeros((n, 17)), np.zeros((n, 10)), np.zeros(3))
         scratch = (
             np.zeros((n, 3, 3)),
             np.zeros((n, 3)),
-            np.zeros((n, 10)),
-            np.zeros((n, 6)),
-            np.zeros((n, 3)),
-            np.zeros((n, 3)),
-            np.zeros((n, 3)),
+            P,
+            arm,
+            np.zeros((n, 9)),
+            np.zeros((n + 3, 10)),
+            np.zeros((n + 3, n)),
+            np.zeros((n + 3, n)),
+            np.zeros((n + 3, n)),
+            np.zeros(n + 3),
         )
-        self._state = (W, I, *S, *scratch)
+        self._state = (W, I, *model, *scratch)
 
     read = staticmethod(_read)
     update = staticmethod(_update)

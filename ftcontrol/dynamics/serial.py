@@ -251,8 +251,10 @@ def _cross(a, b, out):
 
 
 @njit(cache=True)
-def _joint_transform(K, j, qj, Rout, rout):
-    """Rotation R (child → parent coordinates) and child origin r in the parent frame."""
+def _joint_transform(K, j, qj, Rs, rs):
+    """Joint j's rotation (child → parent coordinates) into Rs[j] and the child origin in the
+    parent frame into rs[j], at the angle qj. Rows are indexed, not sliced: a slice is a new
+    array object, whose reference counting cost as much as the arithmetic here."""
     d = qj - K[j, K_Q0]
     x, y, z = K[j, K_AXIS], K[j, K_AXIS + 1], K[j, K_AXIS + 2]
     if K[j, K_TYPE] == HINGE:
@@ -263,34 +265,34 @@ def _joint_transform(K, j, qj, Rout, rout):
         r20, r21, r22 = z * x * C - y * s, z * y * C + x * s, c + z * z * C
         for a in range(3):
             e0, e1, e2 = K[j, K_E + 3 * a], K[j, K_E + 3 * a + 1], K[j, K_E + 3 * a + 2]
-            Rout[a, 0] = e0 * r00 + e1 * r10 + e2 * r20
-            Rout[a, 1] = e0 * r01 + e1 * r11 + e2 * r21
-            Rout[a, 2] = e0 * r02 + e1 * r12 + e2 * r22
-            rout[a] = K[j, K_R + a]
+            Rs[j, a, 0] = e0 * r00 + e1 * r10 + e2 * r20
+            Rs[j, a, 1] = e0 * r01 + e1 * r11 + e2 * r21
+            Rs[j, a, 2] = e0 * r02 + e1 * r12 + e2 * r22
+            rs[j, a] = K[j, K_R + a]
     else:
         for a in range(3):
             e0, e1, e2 = K[j, K_E + 3 * a], K[j, K_E + 3 * a + 1], K[j, K_E + 3 * a + 2]
-            Rout[a, 0], Rout[a, 1], Rout[a, 2] = e0, e1, e2
-            rout[a] = K[j, K_R + a] + (e0 * x + e1 * y + e2 * z) * d
+            Rs[j, a, 0], Rs[j, a, 1], Rs[j, a, 2] = e0, e1, e2
+            rs[j, a] = K[j, K_R + a] + (e0 * x + e1 * y + e2 * z) * d
 
 
 @njit(cache=True)
 def _kinematics(K, q, Rs, rs):
     """Every joint's R (child → parent coordinates) (n, 3, 3) and r (n, 3) at q."""
     for j in range(q.shape[0]):
-        _joint_transform(K, j, q[j], Rs[j], rs[j])
+        _joint_transform(K, j, q[j], Rs, rs)
 
 
 @njit(cache=True)
-def _forward(K, Rs, rs, gx, gy, gz, v, a, W, Wd, A):
-    """Forward pass at fixed kinematics: per link, ω, ω̇ and the origin's acceleration (gravity
-    as a base acceleration −g) in the link frame, rows of W, Wd, A (n, 3)."""
+def _forward(K, Rs, rs, gx, gy, gz, v, a, Mo, k):
+    """Forward pass at fixed kinematics: per link j, ω, ω̇ and the origin's acceleration
+    (gravity as a base acceleration −g) in the link frame, into Mo[k, j, 0:9] (Mo: the passes'
+    motions, (passes, n, 9))."""
     n = v.shape[0]
     wx = wy = wz = 0.0
     dx = dy = dz = 0.0
     ax, ay, az = -gx, -gy, -gz
     for j in range(n):
-        R = Rs[j]
         rx, ry, rz = rs[j, 0], rs[j, 1], rs[j, 2]
         # the parent's rigid motion carried to the child origin (parent coordinates)
         t1x, t1y, t1z = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx  # ω × r
@@ -298,15 +300,15 @@ def _forward(K, Rs, rs, gx, gy, gz, v, a, W, Wd, A):
         py = ay + (dz * rx - dx * rz) + (wz * t1x - wx * t1z)
         pz = az + (dx * ry - dy * rx) + (wx * t1y - wy * t1x)
         # into the child's coordinates (Rᵀ)
-        cw0 = R[0, 0] * wx + R[1, 0] * wy + R[2, 0] * wz
-        cw1 = R[0, 1] * wx + R[1, 1] * wy + R[2, 1] * wz
-        cw2 = R[0, 2] * wx + R[1, 2] * wy + R[2, 2] * wz
-        cd0 = R[0, 0] * dx + R[1, 0] * dy + R[2, 0] * dz
-        cd1 = R[0, 1] * dx + R[1, 1] * dy + R[2, 1] * dz
-        cd2 = R[0, 2] * dx + R[1, 2] * dy + R[2, 2] * dz
-        ca0 = R[0, 0] * px + R[1, 0] * py + R[2, 0] * pz
-        ca1 = R[0, 1] * px + R[1, 1] * py + R[2, 1] * pz
-        ca2 = R[0, 2] * px + R[1, 2] * py + R[2, 2] * pz
+        cw0 = Rs[j, 0, 0] * wx + Rs[j, 1, 0] * wy + Rs[j, 2, 0] * wz
+        cw1 = Rs[j, 0, 1] * wx + Rs[j, 1, 1] * wy + Rs[j, 2, 1] * wz
+        cw2 = Rs[j, 0, 2] * wx + Rs[j, 1, 2] * wy + Rs[j, 2, 2] * wz
+        cd0 = Rs[j, 0, 0] * dx + Rs[j, 1, 0] * dy + Rs[j, 2, 0] * dz
+        cd1 = Rs[j, 0, 1] * dx + Rs[j, 1, 1] * dy + Rs[j, 2, 1] * dz
+        cd2 = Rs[j, 0, 2] * dx + Rs[j, 1, 2] * dy + Rs[j, 2, 2] * dz
+        ca0 = Rs[j, 0, 0] * px + Rs[j, 1, 0] * py + Rs[j, 2, 0] * pz
+        ca1 = Rs[j, 0, 1] * px + Rs[j, 1, 1] * py + Rs[j, 2, 1] * pz
+        ca2 = Rs[j, 0, 2] * px + Rs[j, 1, 2] * py + Rs[j, 2, 2] * pz
         zx, zy, zz = K[j, K_AXIS], K[j, K_AXIS + 1], K[j, K_AXIS + 2]
         # ω_in × z
         c0, c1, c2 = cw1 * zz - cw2 * zy, cw2 * zx - cw0 * zz, cw0 * zy - cw1 * zx
@@ -322,80 +324,84 @@ def _forward(K, Rs, rs, gx, gy, gz, v, a, W, Wd, A):
             ax = ca0 + zx * a[j] + 2.0 * c0 * v[j]
             ay = ca1 + zy * a[j] + 2.0 * c1 * v[j]
             az = ca2 + zz * a[j] + 2.0 * c2 * v[j]
-        W[j, 0], W[j, 1], W[j, 2] = wx, wy, wz
-        Wd[j, 0], Wd[j, 1], Wd[j, 2] = dx, dy, dz
-        A[j, 0], A[j, 1], A[j, 2] = ax, ay, az
+        Mo[k, j, 0], Mo[k, j, 1], Mo[k, j, 2] = wx, wy, wz
+        Mo[k, j, 3], Mo[k, j, 4], Mo[k, j, 5] = dx, dy, dz
+        Mo[k, j, 6], Mo[k, j, 7], Mo[k, j, 8] = ax, ay, az
 
 
 @njit(cache=True)
-def _wrench(p, scale, w, wd, acc, out):
-    """Add scale × (f, n) of a body with parameters p (10,) to out (6,): f = m a + ω̇ × h +
-    ω × (ω × h), n = I_o ω̇ + ω × I_o ω + h × a (link frame, about its origin)."""
-    m, hx, hy, hz = p[0], p[1], p[2], p[3]
-    xx, xy, yy, xz, yz, zz = p[4], p[5], p[6], p[7], p[8], p[9]
-    wx, wy, wz = w[0], w[1], w[2]
-    dx, dy, dz = wd[0], wd[1], wd[2]
-    ax, ay, az = acc[0], acc[1], acc[2]
+def _wrench(P, i, scale, Mo, k, j, out, r):
+    """Add scale × (f, n) of a body with parameters P[i] (10,), moving as Mo[k, j] (ω, ω̇, a),
+    to row r of out (·, 6): f = m a + ω̇ × h + ω × (ω × h), n = I_o ω̇ + ω × I_o ω + h × a
+    (link frame, about its origin). Rows are indexed, not sliced: a slice is a new array
+    object, whose reference counting costs as much as the arithmetic here."""
+    m, hx, hy, hz = P[i, 0], P[i, 1], P[i, 2], P[i, 3]
+    xx, xy, yy, xz, yz, zz = P[i, 4], P[i, 5], P[i, 6], P[i, 7], P[i, 8], P[i, 9]
+    wx, wy, wz = Mo[k, j, 0], Mo[k, j, 1], Mo[k, j, 2]
+    dx, dy, dz = Mo[k, j, 3], Mo[k, j, 4], Mo[k, j, 5]
+    ax, ay, az = Mo[k, j, 6], Mo[k, j, 7], Mo[k, j, 8]
     t0, t1, t2 = wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx  # ω × h
-    out[0] += scale * (m * ax + (dy * hz - dz * hy) + (wy * t2 - wz * t1))
-    out[1] += scale * (m * ay + (dz * hx - dx * hz) + (wz * t0 - wx * t2))
-    out[2] += scale * (m * az + (dx * hy - dy * hx) + (wx * t1 - wy * t0))
+    out[r, 0] += scale * (m * ax + (dy * hz - dz * hy) + (wy * t2 - wz * t1))
+    out[r, 1] += scale * (m * ay + (dz * hx - dx * hz) + (wz * t0 - wx * t2))
+    out[r, 2] += scale * (m * az + (dx * hy - dy * hx) + (wx * t1 - wy * t0))
     i0 = xx * wx + xy * wy + xz * wz
     i1 = xy * wx + yy * wy + yz * wz
     i2 = xz * wx + yz * wy + zz * wz
-    out[3] += scale * (xx * dx + xy * dy + xz * dz + (wy * i2 - wz * i1) + (hy * az - hz * ay))
-    out[4] += scale * (xy * dx + yy * dy + yz * dz + (wz * i0 - wx * i2) + (hz * ax - hx * az))
-    out[5] += scale * (xz * dx + yz * dy + zz * dz + (wx * i1 - wy * i0) + (hx * ay - hy * ax))
+    out[r, 3] += scale * (xx * dx + xy * dy + xz * dz + (wy * i2 - wz * i1) + (hy * az - hz * ay))
+    out[r, 4] += scale * (xy * dx + yy * dy + yz * dz + (wz * i0 - wx * i2) + (hz * ax - hx * az))
+    out[r, 5] += scale * (xz * dx + yz * dy + zz * dz + (wx * i1 - wy * i0) + (hx * ay - hy * ax))
 
 
 @njit(cache=True)
-def _down(K, Rs, rs, j, f):
-    """Carry the wrench f (6,) (link j's coordinates, about its origin) to link j − 1's."""
-    R = Rs[j]
+def _down(K, Rs, rs, j, f, r):
+    """Carry the wrench in row r of f (·, 6) (link j's coordinates, about its origin) to link
+    j − 1's."""
     rx, ry, rz = rs[j, 0], rs[j, 1], rs[j, 2]
-    fx = R[0, 0] * f[0] + R[0, 1] * f[1] + R[0, 2] * f[2]
-    fy = R[1, 0] * f[0] + R[1, 1] * f[1] + R[1, 2] * f[2]
-    fz = R[2, 0] * f[0] + R[2, 1] * f[1] + R[2, 2] * f[2]
-    nx = R[0, 0] * f[3] + R[0, 1] * f[4] + R[0, 2] * f[5]
-    ny = R[1, 0] * f[3] + R[1, 1] * f[4] + R[1, 2] * f[5]
-    nz = R[2, 0] * f[3] + R[2, 1] * f[4] + R[2, 2] * f[5]
-    f[0], f[1], f[2] = fx, fy, fz
-    f[3] = nx + ry * fz - rz * fy
-    f[4] = ny + rz * fx - rx * fz
-    f[5] = nz + rx * fy - ry * fx
+    f0, f1, f2, f3, f4, f5 = f[r, 0], f[r, 1], f[r, 2], f[r, 3], f[r, 4], f[r, 5]
+    fx = Rs[j, 0, 0] * f0 + Rs[j, 0, 1] * f1 + Rs[j, 0, 2] * f2
+    fy = Rs[j, 1, 0] * f0 + Rs[j, 1, 1] * f1 + Rs[j, 1, 2] * f2
+    fz = Rs[j, 2, 0] * f0 + Rs[j, 2, 1] * f1 + Rs[j, 2, 2] * f2
+    nx = Rs[j, 0, 0] * f3 + Rs[j, 0, 1] * f4 + Rs[j, 0, 2] * f5
+    ny = Rs[j, 1, 0] * f3 + Rs[j, 1, 1] * f4 + Rs[j, 1, 2] * f5
+    nz = Rs[j, 2, 0] * f3 + Rs[j, 2, 1] * f4 + Rs[j, 2, 2] * f5
+    f[r, 0], f[r, 1], f[r, 2] = fx, fy, fz
+    f[r, 3] = nx + ry * fz - rz * fy
+    f[r, 4] = ny + rz * fx - rx * fz
+    f[r, 5] = nz + rx * fy - ry * fx
 
 
 @njit(cache=True)
-def _project(K, j, f):
-    """Joint j's share of the wrench f (its link's coordinates): axis·n (hinge), axis·f (slide)."""
+def _project(K, j, f, r):
+    """Joint j's share of the wrench in row r of f (·, 6) (its link's coordinates): axis·n
+    (hinge), axis·f (slide)."""
     o = 3 if K[j, K_TYPE] == HINGE else 0
-    return K[j, K_AXIS] * f[o] + K[j, K_AXIS + 1] * f[o + 1] + K[j, K_AXIS + 2] * f[o + 2]
+    return K[j, K_AXIS] * f[r, o] + K[j, K_AXIS + 1] * f[r, o + 1] + K[j, K_AXIS + 2] * f[r, o + 2]
 
 
 @njit(cache=True)
-def _backward(K, Rs, rs, P, passes, weights, out):
-    """τ_j = Σ over the passes (ω, ω̇, a in ``passes``: a tuple of (W, Wd, A)) weighted, of the
-    links' wrenches carried down to joint j, into out (n,)."""
+def _backward(K, Rs, rs, P, Mo, weights, out):
+    """τ_j = Σ_k weights[k] × the links' wrenches in the motions Mo[k] (:func:`_forward`),
+    carried down to joint j, into out (n,)."""
     n = out.shape[0]
-    f = np.zeros(6)
+    f = np.zeros((1, 6))
     for j in range(n - 1, -1, -1):
         if j < n - 1:
-            _down(K, Rs, rs, j + 1, f)
-        for k in range(len(passes)):
-            W, Wd, A = passes[k]
-            _wrench(P[j], weights[k], W[j], Wd[j], A[j], f)
-        out[j] = _project(K, j, f)
+            _down(K, Rs, rs, j + 1, f, 0)
+        for k in range(weights.shape[0]):
+            _wrench(P, j, weights[k], Mo, k, j, f, 0)
+        out[j] = _project(K, j, f, 0)
 
 
 @njit(cache=True)
-def _work(n):
-    return (
-        np.empty((n, 3, 3)),
-        np.empty((n, 3)),
-        np.empty((n, 3)),
-        np.empty((n, 3)),
-        np.empty((n, 3)),
-    )
+def _work(n, passes):
+    """Scratch: every joint's R (n, 3, 3), r (n, 3), and the passes' motions (passes, n, 9)."""
+    return np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((passes, n, 9))
+
+
+#: Weight of a single pass.
+ONE = np.ones(1)
+#: Weights of the polarized pair ¼ h(q̇ + Q) − ¼ h(q̇ − Q) = C(q, q̇) Q.
+PAIR = np.array([0.25, -0.25])
 
 
 @njit(cache=True)
@@ -403,10 +409,10 @@ def rnea(K, P, armature, g, q, v, a, out):
     """τ = M(q) a + C(q, v) v + G(q) [N·m or N] (n,), written into ``out``; the armature term
     armature·a included. ``g`` the gravity [m/s²] (3,) (zeros: no gravity)."""
     n = q.shape[0]
-    Rs, rs, W, Wd, A = _work(n)
+    Rs, rs, Mo = _work(n, 1)
     _kinematics(K, q, Rs, rs)
-    _forward(K, Rs, rs, g[0], g[1], g[2], v, a, W, Wd, A)
-    _backward(K, Rs, rs, P, ((W, Wd, A),), (1.0,), out)
+    _forward(K, Rs, rs, g[0], g[1], g[2], v, a, Mo, 0)
+    _backward(K, Rs, rs, P, Mo, ONE, out)
     for j in range(n):
         out[j] += armature[j] * a[j]
 
@@ -416,15 +422,15 @@ def mass_matrix(K, P, armature, q, out):
     """M(q) [kg·m²] (n, n), armature included, into ``out`` (one pass per column at fixed
     kinematics)."""
     n = q.shape[0]
-    Rs, rs, W, Wd, A = _work(n)
+    Rs, rs, Mo = _work(n, 1)
     _kinematics(K, q, Rs, rs)
     zero = np.zeros(n)
     e = np.zeros(n)
     col = np.empty(n)
     for j in range(n):
         e[j] = 1.0
-        _forward(K, Rs, rs, 0.0, 0.0, 0.0, zero, e, W, Wd, A)
-        _backward(K, Rs, rs, P, ((W, Wd, A),), (1.0,), col)
+        _forward(K, Rs, rs, 0.0, 0.0, 0.0, zero, e, Mo, 0)
+        _backward(K, Rs, rs, P, Mo, ONE, col)
         e[j] = 0.0
         for i in range(n):
             out[i, j] = col[i]
@@ -440,82 +446,76 @@ def mass_matrix(K, P, armature, q, out):
 def gravity(K, P, g, q, out):
     """G(q) [N·m] (n,), into ``out``."""
     n = q.shape[0]
-    Rs, rs, W, Wd, A = _work(n)
+    Rs, rs, Mo = _work(n, 1)
     _kinematics(K, q, Rs, rs)
-    gravity_at(K, Rs, rs, P, g, out, W, Wd, A)
-
-
-@njit(cache=True)
-def gravity_at(K, Rs, rs, P, g, out, W, Wd, A):
-    """:func:`gravity` at kinematics already computed, with scratch W, Wd, A (n, 3)."""
-    n = out.shape[0]
     zero = np.zeros(n)
-    _forward(K, Rs, rs, g[0], g[1], g[2], zero, zero, W, Wd, A)
-    _backward(K, Rs, rs, P, ((W, Wd, A),), (1.0,), out)
+    _forward(K, Rs, rs, g[0], g[1], g[2], zero, zero, Mo, 0)
+    _backward(K, Rs, rs, P, Mo, ONE, out)
 
 
 @njit(cache=True)
 def coriolis_times(K, P, q, qd, Q, out):
     """C(q, q̇) Q [N·m] (n,) with the Christoffel C, by polarization (two passes)."""
     n = q.shape[0]
-    Rs, rs, W, Wd, A = _work(n)
-    W2, Wd2, A2 = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    Rs, rs, Mo = _work(n, 2)
     _kinematics(K, q, Rs, rs)
     zero = np.zeros(n)
-    _forward(K, Rs, rs, 0.0, 0.0, 0.0, qd + Q, zero, W, Wd, A)
-    _forward(K, Rs, rs, 0.0, 0.0, 0.0, qd - Q, zero, W2, Wd2, A2)
-    _backward(K, Rs, rs, P, ((W, Wd, A), (W2, Wd2, A2)), (0.25, -0.25), out)
+    _forward(K, Rs, rs, 0.0, 0.0, 0.0, qd + Q, zero, Mo, 0)
+    _forward(K, Rs, rs, 0.0, 0.0, 0.0, qd - Q, zero, Mo, 1)
+    _backward(K, Rs, rs, P, Mo, PAIR, out)
 
 
 @njit(cache=True)
 def coriolis_matrix(K, P, q, qd, out):
     """The Christoffel C(q, q̇) [N·m·s] (n, n), into ``out`` (column j = C e_j)."""
     n = q.shape[0]
-    Rs, rs, W, Wd, A = _work(n)
-    W2, Wd2, A2 = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    Rs, rs, Mo = _work(n, 2)
     _kinematics(K, q, Rs, rs)
     zero = np.zeros(n)
     u = qd.copy()
     col = np.empty(n)
     for j in range(n):
         u[j] = qd[j] + 1.0
-        _forward(K, Rs, rs, 0.0, 0.0, 0.0, u, zero, W, Wd, A)
+        _forward(K, Rs, rs, 0.0, 0.0, 0.0, u, zero, Mo, 0)
         u[j] = qd[j] - 1.0
-        _forward(K, Rs, rs, 0.0, 0.0, 0.0, u, zero, W2, Wd2, A2)
+        _forward(K, Rs, rs, 0.0, 0.0, 0.0, u, zero, Mo, 1)
         u[j] = qd[j]
-        _backward(K, Rs, rs, P, ((W, Wd, A), (W2, Wd2, A2)), (0.25, -0.25), col)
+        _backward(K, Rs, rs, P, Mo, PAIR, col)
         for i in range(n):
             out[i, j] = col[i]
 
 
 #: Weights of the three passes of :func:`_slotine_li_passes`: M Q̇ + G, then ¼ h(q̇ + Q) −
 #: ¼ h(q̇ − Q) = C(q, q̇) Q (polarization of the symmetric bilinear Christoffel term).
-POLARIZED = (1.0, 0.25, -0.25)
+POLARIZED = np.array([1.0, 0.25, -0.25])
 
 
 @njit(cache=True)
 def _slotine_li_passes(K, g, q, qd, Q, Qd):
     """The kinematics at q and the three forward passes whose wrenches, weighted by
     :data:`POLARIZED`, give the Slotine–Li torque: (0, Q̇) with gravity, (q̇ + Q, 0) and
-    (q̇ − Q, 0) without."""
+    (q̇ − Q, 0) without. Returns Rs, rs, Mo (:func:`_work`)."""
     n = q.shape[0]
-    Rs, rs, W, Wd, A = _work(n)
-    W2, Wd2, A2 = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-    W3, Wd3, A3 = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    Rs, rs, Mo = _work(n, 3)
     _kinematics(K, q, Rs, rs)
-    zero = np.zeros(n)
-    _forward(K, Rs, rs, g[0], g[1], g[2], zero, Qd, W, Wd, A)
-    _forward(K, Rs, rs, 0.0, 0.0, 0.0, qd + Q, zero, W2, Wd2, A2)
-    _forward(K, Rs, rs, 0.0, 0.0, 0.0, qd - Q, zero, W3, Wd3, A3)
-    return Rs, rs, ((W, Wd, A), (W2, Wd2, A2), (W3, Wd3, A3))
+    u = np.empty((2, n))  # the second argument of the speed-only passes, unused
+    for j in range(n):
+        u[0, j] = 0.0
+        u[1, j] = qd[j] + Q[j]
+    _forward(K, Rs, rs, g[0], g[1], g[2], u[0], Qd, Mo, 0)
+    _forward(K, Rs, rs, 0.0, 0.0, 0.0, u[1], u[0], Mo, 1)
+    for j in range(n):
+        u[1, j] = qd[j] - Q[j]
+    _forward(K, Rs, rs, 0.0, 0.0, 0.0, u[1], u[0], Mo, 2)
+    return Rs, rs, Mo
 
 
 @njit(cache=True)
 def slotine_li(K, P, armature, g, q, qd, Q, Qd, out):
     """M(q) Q̇ + C(q, q̇) Q + G(q) [N·m] (n,), into ``out`` (three forward passes at fixed
     kinematics, one backward)."""
-    Rs, rs, passes = _slotine_li_passes(K, g, q, qd, Q, Qd)
-    _backward(K, Rs, rs, P, passes, POLARIZED, out)
+    Rs, rs, Mo = _slotine_li_passes(K, g, q, qd, Q, Qd)
+    _backward(K, Rs, rs, P, Mo, POLARIZED, out)
     for j in range(q.shape[0]):
         out[j] += armature[j] * Qd[j]
 
@@ -525,40 +525,39 @@ def regressor_standard(K, g, q, v, a, out):
     """Y_std(q, v, a) (n, 10 n) with Y_std π = M a + C v + G without the armature, into
     ``out``; π the links' standard parameters stacked (``SerialChain.P.ravel()``)."""
     n = q.shape[0]
-    Rs, rs, W, Wd, A = _work(n)
+    Rs, rs, Mo = _work(n, 1)
     _kinematics(K, q, Rs, rs)
-    _forward(K, Rs, rs, g[0], g[1], g[2], v, a, W, Wd, A)
-    _regressor_from_passes(K, Rs, rs, ((W, Wd, A),), (1.0,), out)
+    _forward(K, Rs, rs, g[0], g[1], g[2], v, a, Mo, 0)
+    _regressor_from_passes(K, Rs, rs, Mo, ONE, out)
 
 
 @njit(cache=True)
-def _regressor_from_passes(K, Rs, rs, passes, weights, out):
+def _regressor_from_passes(K, Rs, rs, Mo, weights, out):
     n = Rs.shape[0]
     for i in range(n):
         for k in range(N_STD * n):
             out[i, k] = 0.0
-    f = np.empty(6)
-    e = np.zeros(10)
+    f = np.empty((1, 6))
+    e = np.zeros((1, 10))
     for i in range(n):  # link i's columns, each carried down to the base
         for k in range(10):
-            e[k] = 1.0
+            e[0, k] = 1.0
             for c in range(6):
-                f[c] = 0.0
-            for p in range(len(passes)):
-                W, Wd, A = passes[p]
-                _wrench(e, weights[p], W[i], Wd[i], A[i], f)
-            e[k] = 0.0
+                f[0, c] = 0.0
+            for p in range(weights.shape[0]):
+                _wrench(e, 0, weights[p], Mo, p, i, f, 0)
+            e[0, k] = 0.0
             for j in range(i, -1, -1):
-                out[j, N_STD * i + k] = _project(K, j, f)
+                out[j, N_STD * i + k] = _project(K, j, f, 0)
                 if j > 0:
-                    _down(K, Rs, rs, j, f)
+                    _down(K, Rs, rs, j, f, 0)
 
 
 @njit(cache=True)
 def regressor_slotine_li_standard(K, g, q, qd, Q, Qd, out):
     """Y(q, q̇, Q, Q̇) (n, 10 n): Y π = M Q̇ + C(q, q̇) Q + G without the armature (polarized)."""
-    Rs, rs, passes = _slotine_li_passes(K, g, q, qd, Q, Qd)
-    _regressor_from_passes(K, Rs, rs, passes, POLARIZED, out)
+    Rs, rs, Mo = _slotine_li_passes(K, g, q, qd, Q, Qd)
+    _regressor_from_passes(K, Rs, rs, Mo, POLARIZED, out)
 
 
 @njit(cache=True)
@@ -566,60 +565,80 @@ def regressor_mass(K, unit, g, q, qd, Q, Qd, out):
     """The paper's Y(q, q̇, Q, Q̇) (n, n): Y m = M Q̇ + C(q, q̇) Q + G without the armature,
     ``unit`` each link's standard parameters per unit mass (n, 10) (held known). Column j is
     link j's unit-mass wrench (three forward passes, polarized) carried down the chain."""
-    Rs, rs, passes = _slotine_li_passes(K, g, q, qd, Q, Qd)
+    Rs, rs, Mo = _slotine_li_passes(K, g, q, qd, Q, Qd)
     n = q.shape[0]
-    f = np.empty(6)
+    f = np.empty((1, 6))
     for i in range(n):
         for c in range(6):
-            f[c] = 0.0
-        for k in range(3):
-            W, Wd, A = passes[k]
-            _wrench(unit[i], POLARIZED[k], W[i], Wd[i], A[i], f)
+            f[0, c] = 0.0
+        _wrench(unit, i, 1.0, Mo, 0, i, f, 0)
+        _wrench(unit, i, 0.25, Mo, 1, i, f, 0)
+        _wrench(unit, i, -0.25, Mo, 2, i, f, 0)
         for j in range(n - 1, i, -1):
             out[j, i] = 0.0
         for j in range(i, -1, -1):
-            out[j, i] = _project(K, j, f)
+            out[j, i] = _project(K, j, f, 0)
             if j > 0:
-                _down(K, Rs, rs, j, f)
+                _down(K, Rs, rs, j, f, 0)
 
 
 @njit(cache=True)
-def momentum_terms(K, P, armature, q, qd, p_out, ctq_out):
-    """The generalized momentum p = M(q) q̇ [N·m·s] (armature included) and Cᵀ(q, q̇) q̇ [N·m]
-    (n,) each, the terms of a momentum observer, in O(n): one velocity pass, one backward sum.
-
-    Cᵀq̇ is the gradient of the kinetic energy ∂T/∂q (with the Christoffel C, Ṁ = C + Cᵀ and
-    C q̇ = Ṁ q̇ − ½ ∂(q̇ᵀMq̇)/∂q). Turning joint k turns its subtree about the screw S_k, and
-    ∂T/∂q_k = −(S_k × v_k) · H_k, with v_k link k's spatial velocity and H_k the spatial
-    momentum of the links from k to the tip; p_k = S_k · H_k.
-    """
+def momentum_terms(K, P, armature, g, q, qd, p_out, ctq_out, g_out):
+    """The terms of a momentum observer, each (n,): the generalized momentum p = M(q) q̇
+    [N·m·s] (armature included), Cᵀ(q, q̇) q̇ [N·m] and G(q) [N·m], in O(n), one velocity pass
+    (:func:`observer_terms_at`, the detector's per-tick path)."""
     n = q.shape[0]
     Rs = np.empty((n, 3, 3))
     rs = np.empty((n, 3))
     _kinematics(K, q, Rs, rs)
-    momentum_terms_at(K, Rs, rs, P, armature, qd, p_out, ctq_out, np.empty((n, 6)))
+    out = np.empty((3, 1, n))
+    observer_terms_at(
+        K, Rs, rs, np.ascontiguousarray(P).reshape((1, n, N_STD)),
+        np.ascontiguousarray(armature).reshape((1, n)), g, qd, np.ones(1), out[0], out[1],
+        out[2], np.empty((n, 9)), np.empty((1, 10)),
+    )  # fmt: skip
+    for j in range(n):
+        p_out[j] = out[0, 0, j]
+        ctq_out[j] = out[1, 0, j]
+        g_out[j] = out[2, 0, j]
 
 
 @njit(cache=True)
-def momentum_terms_at(K, Rs, rs, P, armature, qd, p_out, ctq_out, V):
-    """:func:`momentum_terms` at kinematics already computed (:func:`_kinematics`), with a
-    scratch V (n, 6): no allocation but the subtree momentum's 6 numbers."""
+def observer_terms_at(K, Rs, rs, Ps, arm, g, qd, active, p, ctq, G, V, H):
+    """A momentum observer's terms for S parameter sets of one chain at once, at kinematics
+    already computed (:func:`_kinematics`): for each set s with active[s] > 0, p = M q̇
+    [N·m·s] (armature arm[s] included), Cᵀ(q, q̇) q̇ [N·m] and G(q) [N·m] into rows s of p, ctq,
+    G (S, n). One velocity pass serves every set; a set costs one backward sweep.
+
+    Ps (S, n, 10) the sets' standard parameters, arm (S, n), g the gravity [m/s²] (3,);
+    scratch V (n, 9) and H (S, 10). Cᵀq̇ is the gradient of the kinetic energy ∂T/∂q (with the
+    Christoffel C, Ṁ = C + Cᵀ and C q̇ = Ṁ q̇ − ½ ∂(q̇ᵀMq̇)/∂q). Turning joint k turns its
+    subtree about the screw S_k, and ∂T/∂q_k = −(S_k × v_k) · H_k, with v_k link k's spatial
+    velocity and H_k the spatial momentum of the links from k to the tip; p_k = S_k · H_k.
+    G_k is the subtree's weight's moment: z_k · (h_k × a_k) (hinge), z_k · m_k a_k (slide), with
+    m_k, h_k its mass and first moment about joint k and a_k = −g in link k's frame.
+    """
     n = qd.shape[0]
-    # (ω, v of the origin), link coordinates
+    # per link: ω, the origin's v, and −g, in link coordinates
     wx = wy = wz = 0.0
     vx = vy = vz = 0.0
+    ax, ay, az = -g[0], -g[1], -g[2]
     for j in range(n):
-        R = Rs[j]
         rx, ry, rz = rs[j, 0], rs[j, 1], rs[j, 2]
         px = vx + (wy * rz - wz * ry)
         py = vy + (wz * rx - wx * rz)
         pz = vz + (wx * ry - wy * rx)
-        cw0 = R[0, 0] * wx + R[1, 0] * wy + R[2, 0] * wz
-        cw1 = R[0, 1] * wx + R[1, 1] * wy + R[2, 1] * wz
-        cw2 = R[0, 2] * wx + R[1, 2] * wy + R[2, 2] * wz
-        vx = R[0, 0] * px + R[1, 0] * py + R[2, 0] * pz
-        vy = R[0, 1] * px + R[1, 1] * py + R[2, 1] * pz
-        vz = R[0, 2] * px + R[1, 2] * py + R[2, 2] * pz
+        cw0 = Rs[j, 0, 0] * wx + Rs[j, 1, 0] * wy + Rs[j, 2, 0] * wz
+        cw1 = Rs[j, 0, 1] * wx + Rs[j, 1, 1] * wy + Rs[j, 2, 1] * wz
+        cw2 = Rs[j, 0, 2] * wx + Rs[j, 1, 2] * wy + Rs[j, 2, 2] * wz
+        vx = Rs[j, 0, 0] * px + Rs[j, 1, 0] * py + Rs[j, 2, 0] * pz
+        vy = Rs[j, 0, 1] * px + Rs[j, 1, 1] * py + Rs[j, 2, 1] * pz
+        vz = Rs[j, 0, 2] * px + Rs[j, 1, 2] * py + Rs[j, 2, 2] * pz
+        ax, ay, az = (
+            Rs[j, 0, 0] * ax + Rs[j, 1, 0] * ay + Rs[j, 2, 0] * az,
+            Rs[j, 0, 1] * ax + Rs[j, 1, 1] * ay + Rs[j, 2, 1] * az,
+            Rs[j, 0, 2] * ax + Rs[j, 1, 2] * ay + Rs[j, 2, 2] * az,
+        )
         zx, zy, zz = K[j, K_AXIS], K[j, K_AXIS + 1], K[j, K_AXIS + 2]
         if K[j, K_TYPE] == HINGE:
             wx, wy, wz = cw0 + zx * qd[j], cw1 + zy * qd[j], cw2 + zz * qd[j]
@@ -627,30 +646,53 @@ def momentum_terms_at(K, Rs, rs, P, armature, qd, p_out, ctq_out, V):
             wx, wy, wz = cw0, cw1, cw2
             vx, vy, vz = vx + zx * qd[j], vy + zy * qd[j], vz + zz * qd[j]
         V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5] = wx, wy, wz, vx, vy, vz
-    H = np.zeros(6)  # (linear l, angular L about the origin) of the subtree
-    for j in range(n - 1, -1, -1):
-        if j < n - 1:
-            _down(K, Rs, rs, j + 1, H)
-        p = P[j]
-        m, hx, hy, hz = p[0], p[1], p[2], p[3]
-        xx, xy, yy, xz, yz, zz_ = p[4], p[5], p[6], p[7], p[8], p[9]
-        w0, w1, w2, u0, u1, u2 = V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5]
-        H[0] += m * u0 + (w1 * hz - w2 * hy)
-        H[1] += m * u1 + (w2 * hx - w0 * hz)
-        H[2] += m * u2 + (w0 * hy - w1 * hx)
-        H[3] += xx * w0 + xy * w1 + xz * w2 + (hy * u2 - hz * u1)
-        H[4] += xy * w0 + yy * w1 + yz * w2 + (hz * u0 - hx * u2)
-        H[5] += xz * w0 + yz * w1 + zz_ * w2 + (hx * u1 - hy * u0)
-        zx, zy, zz = K[j, K_AXIS], K[j, K_AXIS + 1], K[j, K_AXIS + 2]
-        if K[j, K_TYPE] == HINGE:  # S = (z, 0): S × v = (z × ω, z × v_o)
-            a0, a1, a2 = zy * w2 - zz * w1, zz * w0 - zx * w2, zx * w1 - zy * w0
-            b0, b1, b2 = zy * u2 - zz * u1, zz * u0 - zx * u2, zx * u1 - zy * u0
-            p_out[j] = zx * H[3] + zy * H[4] + zz * H[5] + armature[j] * qd[j]
-        else:  # S = (0, z): S × v = (0, z × ω)
-            a0 = a1 = a2 = 0.0
-            b0, b1, b2 = zy * w2 - zz * w1, zz * w0 - zx * w2, zx * w1 - zy * w0
-            p_out[j] = zx * H[0] + zy * H[1] + zz * H[2] + armature[j] * qd[j]
-        ctq_out[j] = -(a0 * H[3] + a1 * H[4] + a2 * H[5] + b0 * H[0] + b1 * H[1] + b2 * H[2])
+        V[j, 6], V[j, 7], V[j, 8] = ax, ay, az
+    # per set: the subtree's momentum (linear l, angular L about the origin) in H[s, 0:6],
+    # its mass and first moment in H[s, 6:10]
+    for s in range(Ps.shape[0]):
+        if active[s] <= 0.0:
+            continue
+        for c in range(10):
+            H[s, c] = 0.0
+        for j in range(n - 1, -1, -1):
+            if j < n - 1:
+                _down(K, Rs, rs, j + 1, H, s)
+                mc, h0, h1, h2 = H[s, 6], H[s, 7], H[s, 8], H[s, 9]
+                R = j + 1
+                H[s, 7] = Rs[R, 0, 0] * h0 + Rs[R, 0, 1] * h1 + Rs[R, 0, 2] * h2 + mc * rs[R, 0]
+                H[s, 8] = Rs[R, 1, 0] * h0 + Rs[R, 1, 1] * h1 + Rs[R, 1, 2] * h2 + mc * rs[R, 1]
+                H[s, 9] = Rs[R, 2, 0] * h0 + Rs[R, 2, 1] * h1 + Rs[R, 2, 2] * h2 + mc * rs[R, 2]
+            m, hx, hy, hz = Ps[s, j, 0], Ps[s, j, 1], Ps[s, j, 2], Ps[s, j, 3]
+            xx, xy, yy = Ps[s, j, 4], Ps[s, j, 5], Ps[s, j, 6]
+            xz, yz, zz_ = Ps[s, j, 7], Ps[s, j, 8], Ps[s, j, 9]
+            w0, w1, w2, u0, u1, u2 = V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5]
+            H[s, 0] += m * u0 + (w1 * hz - w2 * hy)
+            H[s, 1] += m * u1 + (w2 * hx - w0 * hz)
+            H[s, 2] += m * u2 + (w0 * hy - w1 * hx)
+            H[s, 3] += xx * w0 + xy * w1 + xz * w2 + (hy * u2 - hz * u1)
+            H[s, 4] += xy * w0 + yy * w1 + yz * w2 + (hz * u0 - hx * u2)
+            H[s, 5] += xz * w0 + yz * w1 + zz_ * w2 + (hx * u1 - hy * u0)
+            H[s, 6] += m
+            H[s, 7] += hx
+            H[s, 8] += hy
+            H[s, 9] += hz
+            l0, l1, l2, L0, L1, L2 = H[s, 0], H[s, 1], H[s, 2], H[s, 3], H[s, 4], H[s, 5]
+            ga0, ga1, ga2 = V[j, 6], V[j, 7], V[j, 8]
+            zx, zy, zz = K[j, K_AXIS], K[j, K_AXIS + 1], K[j, K_AXIS + 2]
+            if K[j, K_TYPE] == HINGE:  # S = (z, 0): S × v = (z × ω, z × v_o)
+                a0, a1, a2 = zy * w2 - zz * w1, zz * w0 - zx * w2, zx * w1 - zy * w0
+                b0, b1, b2 = zy * u2 - zz * u1, zz * u0 - zx * u2, zx * u1 - zy * u0
+                p[s, j] = zx * L0 + zy * L1 + zz * L2 + arm[s, j] * qd[j]
+                g0 = H[s, 8] * ga2 - H[s, 9] * ga1  # h × a
+                g1 = H[s, 9] * ga0 - H[s, 7] * ga2
+                g2 = H[s, 7] * ga1 - H[s, 8] * ga0
+                G[s, j] = zx * g0 + zy * g1 + zz * g2
+            else:  # S = (0, z): S × v = (0, z × ω)
+                a0 = a1 = a2 = 0.0
+                b0, b1, b2 = zy * w2 - zz * w1, zz * w0 - zx * w2, zx * w1 - zy * w0
+                p[s, j] = zx * l0 + zy * l1 + zz * l2 + arm[s, j] * qd[j]
+                G[s, j] = H[s, 6] * (zx * ga0 + zy * ga1 + zz * ga2)
+            ctq[s, j] = -(a0 * L0 + a1 * L1 + a2 * L2 + b0 * l0 + b1 * l1 + b2 * l2)
 
 
 @njit(cache=True)
@@ -681,16 +723,16 @@ def tool_pose(K, tool, q, qd, x, Rt, J, jdqd):
     w = np.zeros(3)  # angular velocity (world)
     zs = np.empty((n, 3))
     os_ = np.empty((n, 3))
-    R = np.empty((3, 3))
-    r = np.empty(3)
+    Rs = np.empty((n, 3, 3))
+    rs = np.empty((n, 3))
+    _kinematics(K, q, Rs, rs)
     Rn = np.empty((3, 3))
     for j in range(n):
-        _joint_transform(K, j, q[j], R, r)
         for i in range(3):
-            o[i] += Rw[i, 0] * r[0] + Rw[i, 1] * r[1] + Rw[i, 2] * r[2]
+            o[i] += Rw[i, 0] * rs[j, 0] + Rw[i, 1] * rs[j, 1] + Rw[i, 2] * rs[j, 2]
         for a in range(3):
             for b in range(3):
-                Rn[a, b] = Rw[a, 0] * R[0, b] + Rw[a, 1] * R[1, b] + Rw[a, 2] * R[2, b]
+                Rn[a, b] = Rw[a, 0] * Rs[j, 0, b] + Rw[a, 1] * Rs[j, 1, b] + Rw[a, 2] * Rs[j, 2, b]
         for a in range(3):
             for b in range(3):
                 Rw[a, b] = Rn[a, b]
@@ -759,17 +801,17 @@ def chain_positions(K, tool, q, out):
     n = q.shape[0]
     Rw = np.eye(3)
     o = np.zeros(3)
-    R = np.empty((3, 3))
-    r = np.empty(3)
+    Rs = np.empty((n, 3, 3))
+    rs = np.empty((n, 3))
+    _kinematics(K, q, Rs, rs)
     Rn = np.empty((3, 3))
     for j in range(n):
-        _joint_transform(K, j, q[j], R, r)
         for i in range(3):
-            o[i] += Rw[i, 0] * r[0] + Rw[i, 1] * r[1] + Rw[i, 2] * r[2]
+            o[i] += Rw[i, 0] * rs[j, 0] + Rw[i, 1] * rs[j, 1] + Rw[i, 2] * rs[j, 2]
             out[j, i] = o[i]
         for a in range(3):
             for b in range(3):
-                Rn[a, b] = Rw[a, 0] * R[0, b] + Rw[a, 1] * R[1, b] + Rw[a, 2] * R[2, b]
+                Rn[a, b] = Rw[a, 0] * Rs[j, 0, b] + Rw[a, 1] * Rs[j, 1, b] + Rw[a, 2] * Rs[j, 2, b]
         Rw[:, :] = Rn
     for i in range(3):
         out[n, i] = o[i] + Rw[i, 0] * tool[0] + Rw[i, 1] * tool[1] + Rw[i, 2] * tool[2]
@@ -893,12 +935,14 @@ class SerialDynamics:
         )  # fmt: skip
         return out
 
-    def momentum(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(p = M(q) q̇ [N·m·s], Cᵀ(q, q̇) q̇ [N·m]), each (n,) (:func:`momentum_terms`)."""
-        p, ctq = np.empty(self.n), np.empty(self.n)
+    def momentum(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(p = M(q) q̇ [N·m·s], Cᵀ(q, q̇) q̇ [N·m], G(q) [N·m]), each (n,): a momentum
+        observer's terms, in O(n) (:func:`momentum_terms`)."""
+        p, ctq, g = np.empty(self.n), np.empty(self.n), np.empty(self.n)
         c = self.chain
-        momentum_terms(c.K, c.P, c.armature, self._v("q", q), self._v("qd", qd), p, ctq)
-        return p, ctq
+        q, qd = self._v("q", q), self._v("qd", qd)
+        momentum_terms(c.K, c.P, c.armature, c.gravity, q, qd, p, ctq, g)
+        return p, ctq, g
 
     def pose(self, q: np.ndarray, qd: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
         """(x [m] (3,), R (3, 3) of the last link, J (6, n), J̇ q̇ (6,)) in the world frame."""
