@@ -33,6 +33,10 @@ class ModelCompileError(FtcontrolError):
         super().__init__(f"MuJoCo could not compile {path}: {message}")
 
 
+class ReferenceModelError(FtcontrolError):
+    """Pinocchio's MJCF parser could not build the reference model of a file; names the file."""
+
+
 class NotPlanarChainError(FtcontrolError):
     """The model is not a planar revolute chain, so the hand-derived dynamics do not apply."""
 

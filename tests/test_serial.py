@@ -296,6 +296,47 @@ def test_pinocchios_parser_is_flagged_where_it_reads_another_inertia(tmp_path) -
     )
 
 
+def test_an_included_files_own_defaults_are_merged_for_pinocchio(tmp_path) -> None:
+    """Menagerie style: the arm in an included file with its own <default> section (joint
+    damping and armature through a class); Pinocchio's parser reads only the first section, so
+    the sections are merged before it parses, and its M then agrees with MuJoCo's."""
+    (tmp_path / "arm.xml").write_text(
+        '<mujoco><default><default class="arm"><joint armature="0.2" axis="0 1 0"/>'
+        "</default></default><worldbody>"
+        '<body name="a"><joint name="j0" class="arm"/>'
+        '<inertial pos="0.2 0 0" mass="2" diaginertia="0.01 0.02 0.03"/>'
+        '<body name="b" pos="0.4 0 0"><joint name="j1" class="arm"/>'
+        '<inertial pos="0.15 0 0.01" mass="1" diaginertia="0.01 0.01 0.01"/></body></body>'
+        "</worldbody></mujoco>"
+    )
+    scene = tmp_path / "scene.xml"
+    scene.write_text(
+        '<mujoco><default><geom rgba="1 0 0 1"/></default><include file="arm.xml"/>'
+        '<worldbody><light pos="0 0 3"/></worldbody></mujoco>'
+    )
+    model = mujoco.MjModel.from_xml_path(str(scene))
+    pd = PinocchioDynamics.from_mjcf(scene)
+    q = np.array([0.3, -0.7])
+    np.testing.assert_allclose(pd.mass_matrix(q), MujocoDynamics(model).mass_matrix(q), atol=1e-13)
+    assert model.dof_armature[0] == 0.2  # the class applied: the check is not trivially true
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "<mujoco><worldbody><body><joint type='hinge'/></worldbody></mujoco>",  # not XML
+        "<mujoco><worldbody><body><joint class='nosuch'/><geom size='0.1'/></body>"
+        "</worldbody></mujoco>",  # Pinocchio's parser raises unordered_map::at
+    ],
+    ids=["malformed", "parser"],
+)
+def test_pinocchios_parser_failure_names_the_file(tmp_path, text: str) -> None:
+    path = tmp_path / "bad.xml"
+    path.write_text(text)
+    with pytest.raises(ftcontrol.ReferenceModelError, match=r"bad\.xml"):
+        PinocchioDynamics.from_mjcf(path)
+
+
 def test_the_tool_pose_its_jacobian_and_rates(chain) -> None:
     """The last link's orientation against MuJoCo's xmat, the angular rows of J against
     mj_jacBody, and J̇ q̇ (all 6 rows) against a finite difference of J q̇."""

@@ -33,16 +33,19 @@ def _inline_includes(path: Path) -> ET.Element:
 
     Pinocchio's parser does not follow ``<include>``, and ``MjSpec.to_xml`` prints numbers to
     6 significant digits (a rotated inertia then differs from MuJoCo's by 1e-7), so the
-    files are merged here, text for text. Repeated top-level ``<worldbody>`` sections are
-    merged into the first, which is the one Pinocchio reads.
+    files are merged here, text for text. Repeated top-level sections (an included file's own
+    ``<default>``, ``<asset>``, ``<worldbody>`` …) are merged into the first, the only one
+    Pinocchio reads (a second ``<default>`` left apart made its parser fail with
+    ``unordered_map::at``): the main class's element defaults attribute by attribute, later
+    ones winning as in MuJoCo, nested classes appended.
     """
-    root = ET.parse(path).getroot()
+    root = _parse(path)
 
     def expand(elem: ET.Element, base: Path) -> None:
         for i, child in enumerate(list(elem)):
             if child.tag == "include":
                 inc = (base / child.attrib["file"]).resolve()
-                inc_root = ET.parse(inc).getroot()
+                inc_root = _parse(inc)
                 expand(inc_root, inc.parent)
                 elem.remove(child)
                 for k, grand in enumerate(list(inc_root)):
@@ -51,11 +54,34 @@ def _inline_includes(path: Path) -> ET.Element:
                 expand(child, base)
 
     expand(root, path.parent)
-    worlds = root.findall("worldbody")
-    for extra in worlds[1:]:
-        worlds[0].extend(list(extra))
-        root.remove(extra)
+    for tag in {child.tag for child in root}:
+        sections = root.findall(tag)
+        for extra in sections[1:]:
+            _merge_section(sections[0], extra)
+            root.remove(extra)
     return root
+
+
+def _parse(path: Path) -> ET.Element:
+    from ftcontrol.errors import ReferenceModelError
+
+    try:
+        return ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise ReferenceModelError(f"{path}: cannot be read as MJCF ({exc})") from exc
+
+
+def _merge_section(first: ET.Element, extra: ET.Element) -> None:
+    """Append ``extra``'s children to ``first``; in a ``<default>``, an element default the
+    first already has (``<joint>``, ``<geom>`` … of the main class) takes the later
+    attributes instead of a second copy."""
+    first.attrib.update(extra.attrib)
+    for child in list(extra):
+        same = first.find(child.tag) if first.tag == "default" and child.tag != "default" else None
+        if same is not None:
+            same.attrib.update(child.attrib)
+        else:
+            first.append(child)
 
 
 def build_pinocchio_model(path: str | Path) -> pin.Model:
@@ -73,7 +99,16 @@ def build_pinocchio_model(path: str | Path) -> pin.Model:
     try:
         with os.fdopen(fd, "w") as f:
             f.write(xml)
-        model = pin.buildModelFromMJCF(tmp)
+        try:
+            model = pin.buildModelFromMJCF(tmp)
+        except (RuntimeError, IndexError, ValueError) as exc:  # its messages name no file
+            from ftcontrol.errors import ReferenceModelError
+
+            raise ReferenceModelError(
+                f"{path}: Pinocchio's MJCF parser failed ({exc}); "
+                "PinocchioDynamics.from_mujoco(model) builds the reference from MuJoCo's "
+                "compiled model instead"
+            ) from exc
     finally:
         os.unlink(tmp)
     mj = mujoco.MjModel.from_xml_path(str(path))
