@@ -52,6 +52,7 @@ def test_the_7dof_arm_tracks_its_path_in_3d_with_gravity(panda_nominal) -> None:
     assert np.sqrt(np.mean(e**2)) < 0.55
     assert e.max() < 1.9
     assert not _events(r, "detection")
+    assert not r.saturated.any()
     # the tool position is MuJoCo's end_effector site, not the ftcontrol's own FK only
     arm = ftcontrol.load_arm("panda_7dof")
     import mujoco
@@ -61,6 +62,26 @@ def test_the_7dof_arm_tracks_its_path_in_3d_with_gravity(panda_nominal) -> None:
         d.qpos[:] = r.q[k]
         mujoco.mj_kinematics(arm.model, d)
         np.testing.assert_allclose(r.x[k], d.site_xpos[arm.end_effector_site], atol=1e-12)
+
+
+def test_a_start_off_the_reference_saturates_a_drive_briefly_and_adaptation_waits() -> None:
+    """Measured (panda_start_offset): joint 2 at its 87 N·m limit for 14 ms, joint 4 for 5 ms,
+    the others never; every command beyond a limit leaves φ̂ unchanged (anti-windup); 0.37 mm
+    RMS after 0.5 s. The nominal run (no offset) never saturates: the offset does it."""
+    r = _run("panda_start_offset")
+    sat_ms = r.saturated.sum(axis=0) * r.dt * 1e3
+    assert 5.0 <= sat_ms[1] <= 60.0 and sat_ms[[0, 2, 4, 5, 6]].max() == 0.0
+    assert r.t[r.saturated.any(axis=1)].max() < 0.1  # brief: only the start
+    # the applied torque stays within the limit while the command goes beyond it
+    assert np.abs(r.tau_applied).max(axis=0)[1] <= r.tau_limit[1] * (1 + 1e-9)
+    beyond = np.flatnonzero((np.abs(r.tau_cmd) > r.tau_limit).any(axis=1))
+    assert len(beyond) >= 5
+    step = np.abs(np.diff(r.phi_hat, axis=0))
+    assert step[beyond[beyond > 0] - 1].max() == 0.0  # frozen while beyond
+    assert step[beyond[-1] + 1 : beyond[-1] + 20].max() > 0.0  # and adapting again after
+    e = _error_mm(r)
+    assert np.sqrt(np.mean(e[r.t > 0.5] ** 2)) < 0.55
+    assert not _events(r, "detection")  # a saturated drive is not a fault
 
 
 def test_the_masses_move_toward_the_truth(panda_nominal) -> None:
