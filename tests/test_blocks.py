@@ -115,6 +115,36 @@ def test_python_and_native_paths_are_one_wiring() -> None:
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
 
 
+def test_the_cached_native_step_is_the_step_compiled_per_process(monkeypatch) -> None:
+    """The bundled blocks' step comes from Numba's on-disk cache (a generated module under
+    NUMBA_CACHE_DIR/steps, named by the block functions and the arrays' layout); a run with it
+    equals, bit for bit, a run with the step compiled in this process, the old way. A
+    plug-in's step is never taken from the cache."""
+    import os
+
+    from ftcontrol.blocks import diagram as dg
+
+    sc = parse_scenario(_faulty() | {"faults": [{"joint": 2, "type": "lock", "time": 0.15}]})
+    loop = prepare(sc)
+    fns, (flat, nest) = loop.functions, dg._flatten(loop.args())
+    cached = dg._cached_run(fns, dg._layout(flat), tuple(nest))
+    assert cached is not None
+    steps = Path(os.environ["NUMBA_CACHE_DIR"]) / "steps"
+    modules = [sys.modules.get(f"_ftcontrol_{p.stem}") for p in steps.glob("step_*.py")]
+    assert any(getattr(m, "run", None) is cached for m in modules)
+    a = run(loop)
+    monkeypatch.setattr(dg, "_cached_run", lambda *args: None)
+    monkeypatch.setattr(dg, "_CALLBACKS", {})
+    b = run(prepare(sc))
+    assert [d["type"] for d in a.diagnoses] == ["lock"]
+    for field in ("q", "tau_cmd", "tau_applied", "phi_hat", "residual", "q_ref"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    plugin = prepare(load_scenario(EXAMPLES / "scara_sliding_mode.toml"))
+    flat, nest = dg._flatten(plugin.args())
+    monkeypatch.undo()
+    assert dg._cached_run(plugin.functions, dg._layout(flat), tuple(nest)) is None
+
+
 def test_a_numba_plugin_runs_natively_from_a_scenario() -> None:
     loop = prepare(load_scenario(EXAMPLES / "scara_sliding_mode.toml"))
     assert loop.native

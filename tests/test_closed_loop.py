@@ -12,6 +12,7 @@ import pytest
 
 import ftcontrol
 from ftcontrol.blocks import controllers as ct
+from ftcontrol.dynamics.serial import workspace
 from ftcontrol.metrics import compute_metrics
 from ftcontrol.scenario import load_scenario, parse_scenario
 from ftcontrol.sim import simulate
@@ -167,6 +168,7 @@ def test_the_kernel_law_is_the_analytic_inverse_dynamics(scara, serial: int) -> 
         tau = np.empty(3)
         ct.control_law(
             ct.KIND_COMPUTED_TORQUE, 1, serial, W, chain.K, chain.unit_params, chain.gravity,
+            workspace(3),
             q, v, q, v, a, tau,
         )  # fmt: skip
         np.testing.assert_allclose(tau, hand.inverse_dynamics(q, v, a), rtol=1e-12, atol=1e-12)
@@ -196,7 +198,7 @@ def test_the_adaptive_law_is_slotine_lis(scara, serial: int) -> None:
         r, Q, Qd = lam * e + ed, vd + lam * e, ad + lam * ed
         tau = np.empty(3)
         ct.control_law(
-            ct.KIND_ADAPTIVE, 1, serial, W, chain.K, chain.unit_params, chain.gravity,
+            ct.KIND_ADAPTIVE, 1, serial, W, chain.K, chain.unit_params, chain.gravity, workspace(3),
             q, v, qd, vd, ad, tau,
         )  # fmt: skip
         friction = p.damping * Q + p.frictionloss * np.sign(Q)

@@ -11,6 +11,8 @@ rotation, the wrong anchor) is off by 1e-3 or more.
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -245,6 +247,34 @@ def test_the_observers_momentum_and_coriolis_transpose_terms(chain) -> None:
             )
         )
         np.testing.assert_allclose(ctq, grad, rtol=0, atol=1e-8 * max(1.0, np.abs(grad).max()))
+
+
+def test_the_observer_terms_of_several_parameter_sets_in_one_sweep(chain) -> None:
+    """observer_terms_at (the detector's per-tick call) for three sets at once — the chain,
+    the chain with its masses scaled, and an inactive set of garbage — against one set at a
+    time through SerialDynamics.momentum; the inactive rows are left as they were."""
+    from ftcontrol.dynamics import serial as sr
+
+    model, sd, _, _ = chain
+    c = sd.chain
+    n = c.n
+    scaled = dataclasses.replace(c, P=c.P * np.linspace(0.5, 2.0, n)[:, None])
+    Ps = np.stack([c.P, scaled.P, np.full_like(c.P, np.nan)])
+    arm = np.stack([c.armature, np.zeros(n), np.zeros(n)])
+    for q, v, _, _ in _states(model, 4):
+        Rs, rs = np.empty((n, 3, 3)), np.empty((n, 3))
+        sr._kinematics(c.K, q, Rs, rs)
+        out = np.full((3, 3, n), -7.0)
+        sr.observer_terms_at(
+            c.K, Rs, rs, Ps, arm, c.gravity, v, np.array([1.0, 1.0, 0.0]), out[0], out[1],
+            out[2], np.empty((n, 9)), np.empty((3, 10)),
+        )  # fmt: skip
+        alone = [sd.momentum(q, v), SerialDynamics(dataclasses.replace(scaled,
+                 armature=np.zeros(n))).momentum(q, v)]  # fmt: skip
+        for s in range(2):
+            for t in range(3):
+                _close(out[t, s], alone[s][t])
+        assert np.all(out[:, 2] == -7.0)
 
 
 def test_verify_refuses_a_scene_with_a_free_body_by_name(tmp_path) -> None:

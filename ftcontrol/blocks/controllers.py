@@ -12,10 +12,12 @@ and from the compiled recursive Newton–Euler of any serial chain otherwise, gr
 (:mod:`ftcontrol.dynamics.serial`); the two agree to 1e-15 where both apply
 (tests/test_serial.py).
 
-State: ``(W, I, K, U, g)`` — W float64 (C_ROWS + n, n): the rows ``P_*`` (nominal model,
+State: ``(W, I, K, U, g, *work)`` — W float64 (C_ROWS + n, n): the rows ``P_*`` (nominal model,
 gains), ``A_*`` (the estimates φ̂: one link mass per joint, Γ, the projection floor), ``S_*``
 (this tick's signals), then Y (n rows, scratch); I int64 entries ``CI_*``; K (n, 17), U (n, 10)
-and g (3,) the nominal serial chain's kinematics, parameters per unit mass and gravity.
+and g (3,) the nominal serial chain's kinematics, parameters per unit mass and gravity; work
+the regressor's scratch (:func:`ftcontrol.dynamics.serial.workspace`), so that a tick
+allocates nothing.
 """
 
 from __future__ import annotations
@@ -27,7 +29,12 @@ from numba import njit
 
 from ftcontrol.blocks.protocol import CheckContext, Controller, Nominal, Param
 from ftcontrol.dynamics.planar import regressor, sign
-from ftcontrol.dynamics.serial import N_STD, regressor_mass, regressor_slotine_li_standard
+from ftcontrol.dynamics.serial import (
+    N_STD,
+    regressor_mass_at,
+    regressor_slotine_li_standard,
+    workspace,
+)
 from ftcontrol.errors import ConfigError
 
 KIND_ADAPTIVE, KIND_COMPUTED_TORQUE, KIND_PD, KIND_PD_GRAVITY = 0, 1, 2, 3
@@ -72,7 +79,7 @@ def _sliding(W):
 
 
 @njit(cache=True)
-def control_law(kind, known_drive, serial, W, K, U, g, q, v, qdes, qddes, qdddes, tau):
+def control_law(kind, known_drive, serial, W, K, U, g, work, q, v, qdes, qddes, qdddes, tau):
     """Joint torque [N·m] of one controller into ``tau`` (n,).
 
     Args:
@@ -82,6 +89,7 @@ def control_law(kind, known_drive, serial, W, K, U, g, q, v, qdes, qddes, qdddes
             closed form (rows P_L, P_LC, P_IPM).
         W: The state (module docstring); writes e, ė, Q, Q̇, r and Y into it.
         K, U, g: The nominal serial chain (module docstring).
+        work: The serial regressor's scratch (:func:`ftcontrol.dynamics.serial.workspace`).
         q, v: Measured angles [rad] and estimated speeds [rad/s], (n,).
         qdes, qddes, qdddes: Reference q_d, q̇_d, q̈_d, (n,).
         tau: Output, (n,).
@@ -105,7 +113,7 @@ def control_law(kind, known_drive, serial, W, K, U, g, q, v, qdes, qddes, qdddes
             qr[j] = 0.0
             qrd[j] = 0.0
         if serial:
-            regressor_mass(K, U, g, q, v, qr, qrd, Y)
+            regressor_mass_at(K, U, g, q, v, qr, qrd, Y, *work)
         else:
             regressor(P[P_L], P[P_LC], P[P_IPM], q, v, qr, qrd, Y)
         for i in range(n):
@@ -125,7 +133,7 @@ def control_law(kind, known_drive, serial, W, K, U, g, q, v, qdes, qddes, qdddes
             qr[j] = v[j]
             qrd[j] = qdddes[j] + P[P_KD, j] * ed[j] + P[P_KP, j] * e[j]
     if serial:
-        regressor_mass(K, U, g, q, v, qr, qrd, Y)
+        regressor_mass_at(K, U, g, q, v, qr, qrd, Y, *work)
     else:
         regressor(P[P_L], P[P_LC], P[P_IPM], q, v, qr, qrd, Y)
     for i in range(n):
@@ -160,10 +168,10 @@ def adapt(W, dt, enabled):
 
 @njit(cache=True)
 def _compute(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
-    W, I, K, U, g = state
+    W, I, K, U, g = state[:5]
     control_law(
-        I[CI_KIND], I[CI_KNOWN_DRIVE], I[CI_SERIAL], W, K, U, g, q, v, q_ref, qd_ref, qdd_ref,
-        tau,
+        I[CI_KIND], I[CI_KNOWN_DRIVE], I[CI_SERIAL], W, K, U, g, state[5:], q, v, q_ref,
+        qd_ref, qdd_ref, tau,
     )  # fmt: skip
 
 
@@ -247,7 +255,7 @@ class _Bundled(Controller):
             K, U, g = chain.K.copy(), chain.unit_params, chain.gravity.copy()
         else:  # a planar arm built without its chain (a hand-made Nominal): unused
             K, U, g = np.zeros((n, 17)), np.zeros((n, 10)), np.zeros(3)
-        self._state = (W, I, K, U, g)
+        self._state = (W, I, K, U, g, *workspace(n))
 
     def initial_masses(self) -> np.ndarray:
         given = self.config.get("initial_masses")

@@ -250,7 +250,8 @@ def _models(W, S, q, v, masses, dphi, added, links, tool):
         P, arm, V9, H = S[S_P], S[S_ARM], S[S_V], S[S_H]
         sr._kinematics(K, q, Rs, rs)
         _scale_into(U, masses, P[T_MODEL])
-        _scale_into(U, dphi, P[T_ADDED])
+        if added:
+            _scale_into(U, dphi, P[T_ADDED])
         sr.observer_terms_at(K, Rs, rs, P, arm, g, v, on, Tp, Tc, Tg, V9, H)
         return
     izz, unit, uizz = W[X_IZZ], W[X_UNIT], W[X_UIZZ]
@@ -760,8 +761,9 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
         )
     for j in range(n):
         widen = abs(W[bp + n, j]) * W[C_PAYLOAD, 0]
-        for kk in range(n):
-            widen += abs(W[bp + kk, j]) * W[P_UNC, kk]
+        if links:
+            for kk in range(n):
+                widen += abs(W[bp + kk, j]) * W[P_UNC, kk]
         W[D_THEFF, j] = W[D_THETA, j] + widen
     momentum_residual(
         Tp[T_MODEL],

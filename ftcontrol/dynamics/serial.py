@@ -4,15 +4,15 @@ included, compiled with Numba for the per-step path (no Python per call).
 The chain is read once from MuJoCo's **compiled** model (:func:`serial_chain`): its bodies'
 poses at ``qpos0``, joint axes and anchors, masses, centres of mass and inertias (bodies
 welded to a link without a joint of their own are merged into it), the rotor armature. Every
-per-step quantity then comes from one recursive Newton–Euler pass (:func:`rnea`):
+per-step quantity then comes from one recursive Newton–Euler pass (:func:`slotine_li`):
 
 * M(q) [kg·m²] (n, n), column j = RNEA(q, 0, e_j) without gravity, armature on the diagonal;
 * the Christoffel C(q, q̇) [N·m·s] (n, n): C(q, v) w is the symmetric bilinear form
-  Γ(v, w), so by polarization C(q, q̇) Q = ¼ [h(q̇ + Q) − h(q̇ − Q)] with h(v) = RNEA(q, v, 0)
-  without gravity (two passes, exact up to round-off; Ṁ − 2C is then skew-symmetric);
+  Γ(v, w) of the recursion's velocity products, so one pass polarized in (v, w) gives
+  C(q, q̇) Q exactly (Ṁ − 2C is then skew-symmetric); column j = C e_j;
 * G(q) [N·m] (n,) = RNEA(q, 0, 0) with gravity;
-* the Slotine–Li torque M(q) Q̇ + C(q, q̇) Q + G(q) [N·m] (n,) (:func:`slotine_li`), three
-  passes;
+* the Slotine–Li torque M(q) Q̇ + C(q, q̇) Q + G(q) [N·m] (n,) (:func:`slotine_li`), one
+  forward pass and one backward (the plain RNEA is its case Q = q̇);
 * its regressor in two parameterisations, linear in the inertial parameters:
   :func:`regressor_standard` (n, 10 n), the standard 10 parameters per link
   π = [m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz] in the link frame (inertia
@@ -257,7 +257,16 @@ def _joint_transform(K, j, qj, Rs, rs):
     array object, whose reference counting cost as much as the arithmetic here."""
     d = qj - K[j, K_Q0]
     x, y, z = K[j, K_AXIS], K[j, K_AXIS + 1], K[j, K_AXIS + 2]
-    if K[j, K_TYPE] == HINGE:
+    if K[j, K_TYPE] == HINGE and x == 0.0 and y == 0.0 and z == 1.0:
+        # the common case (a link frame with its z on the axis): Rot_z, a third of the work
+        c, s = math.cos(d), math.sin(d)
+        for a in range(3):
+            e0, e1, e2 = K[j, K_E + 3 * a], K[j, K_E + 3 * a + 1], K[j, K_E + 3 * a + 2]
+            Rs[j, a, 0] = e0 * c + e1 * s
+            Rs[j, a, 1] = e1 * c - e0 * s
+            Rs[j, a, 2] = e2
+            rs[j, a] = K[j, K_R + a]
+    elif K[j, K_TYPE] == HINGE:
         c, s = math.cos(d), math.sin(d)
         C = 1.0 - c
         r00, r01, r02 = c + x * x * C, x * y * C - z * s, x * z * C + y * s
@@ -284,25 +293,38 @@ def _kinematics(K, q, Rs, rs):
 
 
 @njit(cache=True)
-def _forward(K, Rs, rs, gx, gy, gz, v, a, Mo, k):
-    """Forward pass at fixed kinematics: per link j, ω, ω̇ and the origin's acceleration
-    (gravity as a base acceleration −g) in the link frame, into Mo[k, j, 0:9] (Mo: the passes'
-    motions, (passes, n, 9))."""
+def _forward(K, Rs, rs, gx, gy, gz, v, Q, Qd, Mo):
+    """The forward pass of the Slotine–Li recursion at fixed kinematics: per link j, in its
+    frame, ω_v and ω_Q (the angular velocities of the joint speeds v and Q), the acceleration
+    terms ω̇ and a (the origin's; gravity as a base acceleration −g) of M Q̇ + C(q, v) Q + G,
+    into Mo[j, 0:12] (n, 12).
+
+    The Christoffel term C(q, v) Q is the symmetric bilinear form Γ(v, Q) of the plain Newton–
+    Euler velocity products, polarized: ω × z q̇ becomes ½ (ω_v × z Q_j + ω_Q × z v_j),
+    ω × (ω × r) becomes ½ (ω_v × (ω_Q × r) + ω_Q × (ω_v × r)) (Niemeyer and Slotine 1991).
+    With Q = v it is the plain recursion: M Q̇ + C(q, v) v + G.
+    """
     n = v.shape[0]
-    wx = wy = wz = 0.0
-    dx = dy = dz = 0.0
+    wx = wy = wz = 0.0  # ω_v
+    ux = uy = uz = 0.0  # ω_Q
+    dx = dy = dz = 0.0  # ω̇
     ax, ay, az = -gx, -gy, -gz
     for j in range(n):
         rx, ry, rz = rs[j, 0], rs[j, 1], rs[j, 2]
-        # the parent's rigid motion carried to the child origin (parent coordinates)
-        t1x, t1y, t1z = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx  # ω × r
-        px = ax + (dy * rz - dz * ry) + (wy * t1z - wz * t1y)
-        py = ay + (dz * rx - dx * rz) + (wz * t1x - wx * t1z)
-        pz = az + (dx * ry - dy * rx) + (wx * t1y - wy * t1x)
+        # the parent's rigid motion carried to the child origin (parent coordinates):
+        # a + ω̇ × r + ½ (ω_v × (ω_Q × r) + ω_Q × (ω_v × r))
+        sx, sy, sz = uy * rz - uz * ry, uz * rx - ux * rz, ux * ry - uy * rx  # ω_Q × r
+        tx, ty, tz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx  # ω_v × r
+        px = ax + (dy * rz - dz * ry) + 0.5 * ((wy * sz - wz * sy) + (uy * tz - uz * ty))
+        py = ay + (dz * rx - dx * rz) + 0.5 * ((wz * sx - wx * sz) + (uz * tx - ux * tz))
+        pz = az + (dx * ry - dy * rx) + 0.5 * ((wx * sy - wy * sx) + (ux * ty - uy * tx))
         # into the child's coordinates (Rᵀ)
         cw0 = Rs[j, 0, 0] * wx + Rs[j, 1, 0] * wy + Rs[j, 2, 0] * wz
         cw1 = Rs[j, 0, 1] * wx + Rs[j, 1, 1] * wy + Rs[j, 2, 1] * wz
         cw2 = Rs[j, 0, 2] * wx + Rs[j, 1, 2] * wy + Rs[j, 2, 2] * wz
+        cu0 = Rs[j, 0, 0] * ux + Rs[j, 1, 0] * uy + Rs[j, 2, 0] * uz
+        cu1 = Rs[j, 0, 1] * ux + Rs[j, 1, 1] * uy + Rs[j, 2, 1] * uz
+        cu2 = Rs[j, 0, 2] * ux + Rs[j, 1, 2] * uy + Rs[j, 2, 2] * uz
         cd0 = Rs[j, 0, 0] * dx + Rs[j, 1, 0] * dy + Rs[j, 2, 0] * dz
         cd1 = Rs[j, 0, 1] * dx + Rs[j, 1, 1] * dy + Rs[j, 2, 1] * dz
         cd2 = Rs[j, 0, 2] * dx + Rs[j, 1, 2] * dy + Rs[j, 2, 2] * dz
@@ -310,46 +332,66 @@ def _forward(K, Rs, rs, gx, gy, gz, v, a, Mo, k):
         ca1 = Rs[j, 0, 1] * px + Rs[j, 1, 1] * py + Rs[j, 2, 1] * pz
         ca2 = Rs[j, 0, 2] * px + Rs[j, 1, 2] * py + Rs[j, 2, 2] * pz
         zx, zy, zz = K[j, K_AXIS], K[j, K_AXIS + 1], K[j, K_AXIS + 2]
-        # ω_in × z
-        c0, c1, c2 = cw1 * zz - cw2 * zy, cw2 * zx - cw0 * zz, cw0 * zy - cw1 * zx
+        # ½ (ω_v,in × z Q_j + ω_Q,in × z v_j)
+        vj, qj = v[j], Q[j]
+        b0 = 0.5 * ((cw1 * zz - cw2 * zy) * qj + (cu1 * zz - cu2 * zy) * vj)
+        b1 = 0.5 * ((cw2 * zx - cw0 * zz) * qj + (cu2 * zx - cu0 * zz) * vj)
+        b2 = 0.5 * ((cw0 * zy - cw1 * zx) * qj + (cu0 * zy - cu1 * zx) * vj)
         if K[j, K_TYPE] == HINGE:
-            wx, wy, wz = cw0 + zx * v[j], cw1 + zy * v[j], cw2 + zz * v[j]
-            dx = cd0 + zx * a[j] + c0 * v[j]
-            dy = cd1 + zy * a[j] + c1 * v[j]
-            dz = cd2 + zz * a[j] + c2 * v[j]
+            wx, wy, wz = cw0 + zx * vj, cw1 + zy * vj, cw2 + zz * vj
+            ux, uy, uz = cu0 + zx * qj, cu1 + zy * qj, cu2 + zz * qj
+            dx, dy, dz = cd0 + zx * Qd[j] + b0, cd1 + zy * Qd[j] + b1, cd2 + zz * Qd[j] + b2
             ax, ay, az = ca0, ca1, ca2
-        else:
+        else:  # the slide's Coriolis term 2 ω × z ḋ, polarized
             wx, wy, wz = cw0, cw1, cw2
+            ux, uy, uz = cu0, cu1, cu2
             dx, dy, dz = cd0, cd1, cd2
-            ax = ca0 + zx * a[j] + 2.0 * c0 * v[j]
-            ay = ca1 + zy * a[j] + 2.0 * c1 * v[j]
-            az = ca2 + zz * a[j] + 2.0 * c2 * v[j]
-        Mo[k, j, 0], Mo[k, j, 1], Mo[k, j, 2] = wx, wy, wz
-        Mo[k, j, 3], Mo[k, j, 4], Mo[k, j, 5] = dx, dy, dz
-        Mo[k, j, 6], Mo[k, j, 7], Mo[k, j, 8] = ax, ay, az
+            ax = ca0 + zx * Qd[j] + 2.0 * b0
+            ay = ca1 + zy * Qd[j] + 2.0 * b1
+            az = ca2 + zz * Qd[j] + 2.0 * b2
+        Mo[j, 0], Mo[j, 1], Mo[j, 2] = wx, wy, wz
+        Mo[j, 3], Mo[j, 4], Mo[j, 5] = ux, uy, uz
+        Mo[j, 6], Mo[j, 7], Mo[j, 8] = dx, dy, dz
+        Mo[j, 9], Mo[j, 10], Mo[j, 11] = ax, ay, az
 
 
 @njit(cache=True)
-def _wrench(P, i, scale, Mo, k, j, out, r):
-    """Add scale × (f, n) of a body with parameters P[i] (10,), moving as Mo[k, j] (ω, ω̇, a),
-    to row r of out (·, 6): f = m a + ω̇ × h + ω × (ω × h), n = I_o ω̇ + ω × I_o ω + h × a
-    (link frame, about its origin). Rows are indexed, not sliced: a slice is a new array
-    object, whose reference counting costs as much as the arithmetic here."""
+def _wrench(P, i, Mo, j, out, r):
+    """Add the wrench (f, n) of a body with parameters P[i] (10,), moving as Mo[j]
+    (:func:`_forward`), to row r of out (·, 6), in the link frame about its origin:
+    f = m a + ω̇ × h + ½ (ω_v × (ω_Q × h) + ω_Q × (ω_v × h)),
+    n = I_o ω̇ + ½ (ω_v × I_o ω_Q + ω_Q × I_o ω_v) + h × a.
+    Rows are indexed, not sliced: a slice is a new array object, whose reference counting
+    costs as much as the arithmetic here."""
     m, hx, hy, hz = P[i, 0], P[i, 1], P[i, 2], P[i, 3]
     xx, xy, yy, xz, yz, zz = P[i, 4], P[i, 5], P[i, 6], P[i, 7], P[i, 8], P[i, 9]
-    wx, wy, wz = Mo[k, j, 0], Mo[k, j, 1], Mo[k, j, 2]
-    dx, dy, dz = Mo[k, j, 3], Mo[k, j, 4], Mo[k, j, 5]
-    ax, ay, az = Mo[k, j, 6], Mo[k, j, 7], Mo[k, j, 8]
-    t0, t1, t2 = wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx  # ω × h
-    out[r, 0] += scale * (m * ax + (dy * hz - dz * hy) + (wy * t2 - wz * t1))
-    out[r, 1] += scale * (m * ay + (dz * hx - dx * hz) + (wz * t0 - wx * t2))
-    out[r, 2] += scale * (m * az + (dx * hy - dy * hx) + (wx * t1 - wy * t0))
-    i0 = xx * wx + xy * wy + xz * wz
-    i1 = xy * wx + yy * wy + yz * wz
-    i2 = xz * wx + yz * wy + zz * wz
-    out[r, 3] += scale * (xx * dx + xy * dy + xz * dz + (wy * i2 - wz * i1) + (hy * az - hz * ay))
-    out[r, 4] += scale * (xy * dx + yy * dy + yz * dz + (wz * i0 - wx * i2) + (hz * ax - hx * az))
-    out[r, 5] += scale * (xz * dx + yz * dy + zz * dz + (wx * i1 - wy * i0) + (hx * ay - hy * ax))
+    wx, wy, wz = Mo[j, 0], Mo[j, 1], Mo[j, 2]
+    ux, uy, uz = Mo[j, 3], Mo[j, 4], Mo[j, 5]
+    dx, dy, dz = Mo[j, 6], Mo[j, 7], Mo[j, 8]
+    ax, ay, az = Mo[j, 9], Mo[j, 10], Mo[j, 11]
+    s0, s1, s2 = uy * hz - uz * hy, uz * hx - ux * hz, ux * hy - uy * hx  # ω_Q × h
+    t0, t1, t2 = wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx  # ω_v × h
+    out[r, 0] += m * ax + (dy * hz - dz * hy) + 0.5 * ((wy * s2 - wz * s1) + (uy * t2 - uz * t1))
+    out[r, 1] += m * ay + (dz * hx - dx * hz) + 0.5 * ((wz * s0 - wx * s2) + (uz * t0 - ux * t2))
+    out[r, 2] += m * az + (dx * hy - dy * hx) + 0.5 * ((wx * s1 - wy * s0) + (ux * t1 - uy * t0))
+    i0 = xx * ux + xy * uy + xz * uz  # I ω_Q
+    i1 = xy * ux + yy * uy + yz * uz
+    i2 = xz * ux + yz * uy + zz * uz
+    k0 = xx * wx + xy * wy + xz * wz  # I ω_v
+    k1 = xy * wx + yy * wy + yz * wz
+    k2 = xz * wx + yz * wy + zz * wz
+    out[r, 3] += (
+        xx * dx + xy * dy + xz * dz
+        + 0.5 * ((wy * i2 - wz * i1) + (uy * k2 - uz * k1)) + (hy * az - hz * ay)
+    )  # fmt: skip
+    out[r, 4] += (
+        xy * dx + yy * dy + yz * dz
+        + 0.5 * ((wz * i0 - wx * i2) + (uz * k0 - ux * k2)) + (hz * ax - hx * az)
+    )  # fmt: skip
+    out[r, 5] += (
+        xz * dx + yz * dy + zz * dz
+        + 0.5 * ((wx * i1 - wy * i0) + (ux * k1 - uy * k0)) + (hx * ay - hy * ax)
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -379,42 +421,31 @@ def _project(K, j, f, r):
 
 
 @njit(cache=True)
-def _backward(K, Rs, rs, P, Mo, weights, out):
-    """τ_j = Σ_k weights[k] × the links' wrenches in the motions Mo[k] (:func:`_forward`),
-    carried down to joint j, into out (n,)."""
+def _backward(K, Rs, rs, P, Mo, f, out):
+    """τ_j = the links' wrenches in the motion Mo (:func:`_forward`) carried down to joint j,
+    into out (n,); f scratch (1, 6)."""
     n = out.shape[0]
-    f = np.zeros((1, 6))
+    for c in range(6):
+        f[0, c] = 0.0
     for j in range(n - 1, -1, -1):
         if j < n - 1:
             _down(K, Rs, rs, j + 1, f, 0)
-        for k in range(weights.shape[0]):
-            _wrench(P, j, weights[k], Mo, k, j, f, 0)
+        _wrench(P, j, Mo, j, f, 0)
         out[j] = _project(K, j, f, 0)
 
 
 @njit(cache=True)
-def _work(n, passes):
-    """Scratch: every joint's R (n, 3, 3), r (n, 3), and the passes' motions (passes, n, 9)."""
-    return np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((passes, n, 9))
-
-
-#: Weight of a single pass.
-ONE = np.ones(1)
-#: Weights of the polarized pair ¼ h(q̇ + Q) − ¼ h(q̇ − Q) = C(q, q̇) Q.
-PAIR = np.array([0.25, -0.25])
+def workspace(n):
+    """Scratch of the recursions (for the ``_at`` variants, which then allocate nothing): every
+    joint's R (n, 3, 3), r (n, 3), the motion (n, 12), a wrench (1, 6)."""
+    return np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 12)), np.empty((1, 6))
 
 
 @njit(cache=True)
 def rnea(K, P, armature, g, q, v, a, out):
     """τ = M(q) a + C(q, v) v + G(q) [N·m or N] (n,), written into ``out``; the armature term
     armature·a included. ``g`` the gravity [m/s²] (3,) (zeros: no gravity)."""
-    n = q.shape[0]
-    Rs, rs, Mo = _work(n, 1)
-    _kinematics(K, q, Rs, rs)
-    _forward(K, Rs, rs, g[0], g[1], g[2], v, a, Mo, 0)
-    _backward(K, Rs, rs, P, Mo, ONE, out)
-    for j in range(n):
-        out[j] += armature[j] * a[j]
+    slotine_li(K, P, armature, g, q, v, v, a, out)
 
 
 @njit(cache=True)
@@ -422,15 +453,15 @@ def mass_matrix(K, P, armature, q, out):
     """M(q) [kg·m²] (n, n), armature included, into ``out`` (one pass per column at fixed
     kinematics)."""
     n = q.shape[0]
-    Rs, rs, Mo = _work(n, 1)
+    Rs, rs, Mo, f = workspace(n)
     _kinematics(K, q, Rs, rs)
     zero = np.zeros(n)
     e = np.zeros(n)
     col = np.empty(n)
     for j in range(n):
         e[j] = 1.0
-        _forward(K, Rs, rs, 0.0, 0.0, 0.0, zero, e, Mo, 0)
-        _backward(K, Rs, rs, P, Mo, ONE, col)
+        _forward(K, Rs, rs, 0.0, 0.0, 0.0, zero, zero, e, Mo)
+        _backward(K, Rs, rs, P, Mo, f, col)
         e[j] = 0.0
         for i in range(n):
             out[i, j] = col[i]
@@ -446,77 +477,46 @@ def mass_matrix(K, P, armature, q, out):
 def gravity(K, P, g, q, out):
     """G(q) [N·m] (n,), into ``out``."""
     n = q.shape[0]
-    Rs, rs, Mo = _work(n, 1)
-    _kinematics(K, q, Rs, rs)
     zero = np.zeros(n)
-    _forward(K, Rs, rs, g[0], g[1], g[2], zero, zero, Mo, 0)
-    _backward(K, Rs, rs, P, Mo, ONE, out)
+    slotine_li(K, P, zero, g, q, zero, zero, zero, out)
 
 
 @njit(cache=True)
 def coriolis_times(K, P, q, qd, Q, out):
-    """C(q, q̇) Q [N·m] (n,) with the Christoffel C, by polarization (two passes)."""
+    """C(q, q̇) Q [N·m] (n,) with the Christoffel C (the polarized recursion, no gravity)."""
     n = q.shape[0]
-    Rs, rs, Mo = _work(n, 2)
-    _kinematics(K, q, Rs, rs)
     zero = np.zeros(n)
-    _forward(K, Rs, rs, 0.0, 0.0, 0.0, qd + Q, zero, Mo, 0)
-    _forward(K, Rs, rs, 0.0, 0.0, 0.0, qd - Q, zero, Mo, 1)
-    _backward(K, Rs, rs, P, Mo, PAIR, out)
+    slotine_li(K, P, zero, np.zeros(3), q, qd, Q, zero, out)
 
 
 @njit(cache=True)
 def coriolis_matrix(K, P, q, qd, out):
     """The Christoffel C(q, q̇) [N·m·s] (n, n), into ``out`` (column j = C e_j)."""
     n = q.shape[0]
-    Rs, rs, Mo = _work(n, 2)
+    Rs, rs, Mo, f = workspace(n)
     _kinematics(K, q, Rs, rs)
     zero = np.zeros(n)
-    u = qd.copy()
+    e = np.zeros(n)
     col = np.empty(n)
     for j in range(n):
-        u[j] = qd[j] + 1.0
-        _forward(K, Rs, rs, 0.0, 0.0, 0.0, u, zero, Mo, 0)
-        u[j] = qd[j] - 1.0
-        _forward(K, Rs, rs, 0.0, 0.0, 0.0, u, zero, Mo, 1)
-        u[j] = qd[j]
-        _backward(K, Rs, rs, P, Mo, PAIR, col)
+        e[j] = 1.0
+        _forward(K, Rs, rs, 0.0, 0.0, 0.0, qd, e, zero, Mo)
+        e[j] = 0.0
+        _backward(K, Rs, rs, P, Mo, f, col)
         for i in range(n):
             out[i, j] = col[i]
 
 
-#: Weights of the three passes of :func:`_slotine_li_passes`: M Q̇ + G, then ¼ h(q̇ + Q) −
-#: ¼ h(q̇ − Q) = C(q, q̇) Q (polarization of the symmetric bilinear Christoffel term).
-POLARIZED = np.array([1.0, 0.25, -0.25])
-
-
-@njit(cache=True)
-def _slotine_li_passes(K, g, q, qd, Q, Qd):
-    """The kinematics at q and the three forward passes whose wrenches, weighted by
-    :data:`POLARIZED`, give the Slotine–Li torque: (0, Q̇) with gravity, (q̇ + Q, 0) and
-    (q̇ − Q, 0) without. Returns Rs, rs, Mo (:func:`_work`)."""
-    n = q.shape[0]
-    Rs, rs, Mo = _work(n, 3)
-    _kinematics(K, q, Rs, rs)
-    u = np.empty((2, n))  # the second argument of the speed-only passes, unused
-    for j in range(n):
-        u[0, j] = 0.0
-        u[1, j] = qd[j] + Q[j]
-    _forward(K, Rs, rs, g[0], g[1], g[2], u[0], Qd, Mo, 0)
-    _forward(K, Rs, rs, 0.0, 0.0, 0.0, u[1], u[0], Mo, 1)
-    for j in range(n):
-        u[1, j] = qd[j] - Q[j]
-    _forward(K, Rs, rs, 0.0, 0.0, 0.0, u[1], u[0], Mo, 2)
-    return Rs, rs, Mo
-
-
 @njit(cache=True)
 def slotine_li(K, P, armature, g, q, qd, Q, Qd, out):
-    """M(q) Q̇ + C(q, q̇) Q + G(q) [N·m] (n,), into ``out`` (three forward passes at fixed
-    kinematics, one backward)."""
-    Rs, rs, Mo = _slotine_li_passes(K, g, q, qd, Q, Qd)
-    _backward(K, Rs, rs, P, Mo, POLARIZED, out)
-    for j in range(q.shape[0]):
+    """M(q) Q̇ + C(q, q̇) Q + G(q) [N·m] (n,), armature·Q̇ included, into ``out`` (one forward
+    pass of the polarized recursion, one backward)."""
+    n = q.shape[0]
+    Rs, rs, Mo, f = workspace(n)
+    _kinematics(K, q, Rs, rs)
+    _forward(K, Rs, rs, g[0], g[1], g[2], qd, Q, Qd, Mo)
+    _backward(K, Rs, rs, P, Mo, f, out)
+    for j in range(n):
         out[j] += armature[j] * Qd[j]
 
 
@@ -524,28 +524,26 @@ def slotine_li(K, P, armature, g, q, qd, Q, Qd, out):
 def regressor_standard(K, g, q, v, a, out):
     """Y_std(q, v, a) (n, 10 n) with Y_std π = M a + C v + G without the armature, into
     ``out``; π the links' standard parameters stacked (``SerialChain.P.ravel()``)."""
-    n = q.shape[0]
-    Rs, rs, Mo = _work(n, 1)
-    _kinematics(K, q, Rs, rs)
-    _forward(K, Rs, rs, g[0], g[1], g[2], v, a, Mo, 0)
-    _regressor_from_passes(K, Rs, rs, Mo, ONE, out)
+    regressor_slotine_li_standard(K, g, q, v, v, a, out)
 
 
 @njit(cache=True)
-def _regressor_from_passes(K, Rs, rs, Mo, weights, out):
-    n = Rs.shape[0]
+def regressor_slotine_li_standard(K, g, q, qd, Q, Qd, out):
+    """Y(q, q̇, Q, Q̇) (n, 10 n): Y π = M Q̇ + C(q, q̇) Q + G without the armature."""
+    n = q.shape[0]
+    Rs, rs, Mo, f = workspace(n)
+    _kinematics(K, q, Rs, rs)
+    _forward(K, Rs, rs, g[0], g[1], g[2], qd, Q, Qd, Mo)
     for i in range(n):
         for k in range(N_STD * n):
             out[i, k] = 0.0
-    f = np.empty((1, 6))
     e = np.zeros((1, 10))
     for i in range(n):  # link i's columns, each carried down to the base
         for k in range(10):
             e[0, k] = 1.0
             for c in range(6):
                 f[0, c] = 0.0
-            for p in range(weights.shape[0]):
-                _wrench(e, 0, weights[p], Mo, p, i, f, 0)
+            _wrench(e, 0, Mo, i, f, 0)
             e[0, k] = 0.0
             for j in range(i, -1, -1):
                 out[j, N_STD * i + k] = _project(K, j, f, 0)
@@ -554,26 +552,24 @@ def _regressor_from_passes(K, Rs, rs, Mo, weights, out):
 
 
 @njit(cache=True)
-def regressor_slotine_li_standard(K, g, q, qd, Q, Qd, out):
-    """Y(q, q̇, Q, Q̇) (n, 10 n): Y π = M Q̇ + C(q, q̇) Q + G without the armature (polarized)."""
-    Rs, rs, Mo = _slotine_li_passes(K, g, q, qd, Q, Qd)
-    _regressor_from_passes(K, Rs, rs, Mo, POLARIZED, out)
-
-
-@njit(cache=True)
 def regressor_mass(K, unit, g, q, qd, Q, Qd, out):
     """The paper's Y(q, q̇, Q, Q̇) (n, n): Y m = M Q̇ + C(q, q̇) Q + G without the armature,
     ``unit`` each link's standard parameters per unit mass (n, 10) (held known). Column j is
-    link j's unit-mass wrench (three forward passes, polarized) carried down the chain."""
-    Rs, rs, Mo = _slotine_li_passes(K, g, q, qd, Q, Qd)
+    link j's unit-mass wrench carried down the chain."""
     n = q.shape[0]
-    f = np.empty((1, 6))
+    regressor_mass_at(K, unit, g, q, qd, Q, Qd, out, *workspace(n))
+
+
+@njit(cache=True)
+def regressor_mass_at(K, unit, g, q, qd, Q, Qd, out, Rs, rs, Mo, f):
+    """:func:`regressor_mass` with its scratch given (:func:`workspace`): no allocation."""
+    n = q.shape[0]
+    _kinematics(K, q, Rs, rs)
+    _forward(K, Rs, rs, g[0], g[1], g[2], qd, Q, Qd, Mo)
     for i in range(n):
         for c in range(6):
             f[0, c] = 0.0
-        _wrench(unit, i, 1.0, Mo, 0, i, f, 0)
-        _wrench(unit, i, 0.25, Mo, 1, i, f, 0)
-        _wrench(unit, i, -0.25, Mo, 2, i, f, 0)
+        _wrench(unit, i, Mo, i, f, 0)
         for j in range(n - 1, i, -1):
             out[j, i] = 0.0
         for j in range(i, -1, -1):
@@ -648,50 +644,74 @@ def observer_terms_at(K, Rs, rs, Ps, arm, g, qd, active, p, ctq, G, V, H):
         V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5] = wx, wy, wz, vx, vy, vz
         V[j, 6], V[j, 7], V[j, 8] = ax, ay, az
     # per set: the subtree's momentum (linear l, angular L about the origin) in H[s, 0:6],
-    # its mass and first moment in H[s, 6:10]
-    for s in range(Ps.shape[0]):
-        if active[s] <= 0.0:
-            continue
+    # its mass and first moment in H[s, 6:10]; link by link, every set (the link's R and r
+    # read once)
+    S = Ps.shape[0]
+    for s in range(S):
         for c in range(10):
             H[s, c] = 0.0
-        for j in range(n - 1, -1, -1):
-            if j < n - 1:
-                _down(K, Rs, rs, j + 1, H, s)
-                mc, h0, h1, h2 = H[s, 6], H[s, 7], H[s, 8], H[s, 9]
-                R = j + 1
-                H[s, 7] = Rs[R, 0, 0] * h0 + Rs[R, 0, 1] * h1 + Rs[R, 0, 2] * h2 + mc * rs[R, 0]
-                H[s, 8] = Rs[R, 1, 0] * h0 + Rs[R, 1, 1] * h1 + Rs[R, 1, 2] * h2 + mc * rs[R, 1]
-                H[s, 9] = Rs[R, 2, 0] * h0 + Rs[R, 2, 1] * h1 + Rs[R, 2, 2] * h2 + mc * rs[R, 2]
+    for j in range(n - 1, -1, -1):
+        carry = j < n - 1
+        if carry:  # link j + 1's R and r: the subtree's sums into link j's frame
+            c = j + 1
+            r00, r01, r02 = Rs[c, 0, 0], Rs[c, 0, 1], Rs[c, 0, 2]
+            r10, r11, r12 = Rs[c, 1, 0], Rs[c, 1, 1], Rs[c, 1, 2]
+            r20, r21, r22 = Rs[c, 2, 0], Rs[c, 2, 1], Rs[c, 2, 2]
+            ox, oy, oz = rs[c, 0], rs[c, 1], rs[c, 2]
+        w0, w1, w2, u0, u1, u2 = V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5]
+        ga0, ga1, ga2 = V[j, 6], V[j, 7], V[j, 8]
+        zx, zy, zz = K[j, K_AXIS], K[j, K_AXIS + 1], K[j, K_AXIS + 2]
+        hinge = K[j, K_TYPE] == HINGE
+        if hinge:  # S = (z, 0): S × v = (z × ω, z × v_o)
+            a0, a1, a2 = zy * w2 - zz * w1, zz * w0 - zx * w2, zx * w1 - zy * w0
+            b0, b1, b2 = zy * u2 - zz * u1, zz * u0 - zx * u2, zx * u1 - zy * u0
+        else:  # S = (0, z): S × v = (0, z × ω)
+            a0 = a1 = a2 = 0.0
+            b0, b1, b2 = zy * w2 - zz * w1, zz * w0 - zx * w2, zx * w1 - zy * w0
+        for s in range(S):
+            if active[s] <= 0.0:
+                continue
+            l0, l1, l2, L0, L1, L2 = H[s, 0], H[s, 1], H[s, 2], H[s, 3], H[s, 4], H[s, 5]
+            mc, h0, h1, h2 = H[s, 6], H[s, 7], H[s, 8], H[s, 9]
+            if carry:
+                fx = r00 * l0 + r01 * l1 + r02 * l2
+                fy = r10 * l0 + r11 * l1 + r12 * l2
+                fz = r20 * l0 + r21 * l1 + r22 * l2
+                L0, L1, L2 = (
+                    r00 * L0 + r01 * L1 + r02 * L2 + oy * fz - oz * fy,
+                    r10 * L0 + r11 * L1 + r12 * L2 + oz * fx - ox * fz,
+                    r20 * L0 + r21 * L1 + r22 * L2 + ox * fy - oy * fx,
+                )
+                l0, l1, l2 = fx, fy, fz
+                h0, h1, h2 = (
+                    r00 * h0 + r01 * h1 + r02 * h2 + mc * ox,
+                    r10 * h0 + r11 * h1 + r12 * h2 + mc * oy,
+                    r20 * h0 + r21 * h1 + r22 * h2 + mc * oz,
+                )
             m, hx, hy, hz = Ps[s, j, 0], Ps[s, j, 1], Ps[s, j, 2], Ps[s, j, 3]
             xx, xy, yy = Ps[s, j, 4], Ps[s, j, 5], Ps[s, j, 6]
             xz, yz, zz_ = Ps[s, j, 7], Ps[s, j, 8], Ps[s, j, 9]
-            w0, w1, w2, u0, u1, u2 = V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5]
-            H[s, 0] += m * u0 + (w1 * hz - w2 * hy)
-            H[s, 1] += m * u1 + (w2 * hx - w0 * hz)
-            H[s, 2] += m * u2 + (w0 * hy - w1 * hx)
-            H[s, 3] += xx * w0 + xy * w1 + xz * w2 + (hy * u2 - hz * u1)
-            H[s, 4] += xy * w0 + yy * w1 + yz * w2 + (hz * u0 - hx * u2)
-            H[s, 5] += xz * w0 + yz * w1 + zz_ * w2 + (hx * u1 - hy * u0)
-            H[s, 6] += m
-            H[s, 7] += hx
-            H[s, 8] += hy
-            H[s, 9] += hz
-            l0, l1, l2, L0, L1, L2 = H[s, 0], H[s, 1], H[s, 2], H[s, 3], H[s, 4], H[s, 5]
-            ga0, ga1, ga2 = V[j, 6], V[j, 7], V[j, 8]
-            zx, zy, zz = K[j, K_AXIS], K[j, K_AXIS + 1], K[j, K_AXIS + 2]
-            if K[j, K_TYPE] == HINGE:  # S = (z, 0): S × v = (z × ω, z × v_o)
-                a0, a1, a2 = zy * w2 - zz * w1, zz * w0 - zx * w2, zx * w1 - zy * w0
-                b0, b1, b2 = zy * u2 - zz * u1, zz * u0 - zx * u2, zx * u1 - zy * u0
+            l0 += m * u0 + (w1 * hz - w2 * hy)
+            l1 += m * u1 + (w2 * hx - w0 * hz)
+            l2 += m * u2 + (w0 * hy - w1 * hx)
+            L0 += xx * w0 + xy * w1 + xz * w2 + (hy * u2 - hz * u1)
+            L1 += xy * w0 + yy * w1 + yz * w2 + (hz * u0 - hx * u2)
+            L2 += xz * w0 + yz * w1 + zz_ * w2 + (hx * u1 - hy * u0)
+            mc += m
+            h0 += hx
+            h1 += hy
+            h2 += hz
+            H[s, 0], H[s, 1], H[s, 2], H[s, 3], H[s, 4], H[s, 5] = l0, l1, l2, L0, L1, L2
+            H[s, 6], H[s, 7], H[s, 8], H[s, 9] = mc, h0, h1, h2
+            if hinge:
                 p[s, j] = zx * L0 + zy * L1 + zz * L2 + arm[s, j] * qd[j]
-                g0 = H[s, 8] * ga2 - H[s, 9] * ga1  # h × a
-                g1 = H[s, 9] * ga0 - H[s, 7] * ga2
-                g2 = H[s, 7] * ga1 - H[s, 8] * ga0
+                g0 = h1 * ga2 - h2 * ga1  # h × a
+                g1 = h2 * ga0 - h0 * ga2
+                g2 = h0 * ga1 - h1 * ga0
                 G[s, j] = zx * g0 + zy * g1 + zz * g2
-            else:  # S = (0, z): S × v = (0, z × ω)
-                a0 = a1 = a2 = 0.0
-                b0, b1, b2 = zy * w2 - zz * w1, zz * w0 - zx * w2, zx * w1 - zy * w0
+            else:
                 p[s, j] = zx * l0 + zy * l1 + zz * l2 + arm[s, j] * qd[j]
-                G[s, j] = H[s, 6] * (zx * ga0 + zy * ga1 + zz * ga2)
+                G[s, j] = mc * (zx * ga0 + zy * ga1 + zz * ga2)
             ctq[s, j] = -(a0 * L0 + a1 * L1 + a2 * L2 + b0 * l0 + b1 * l1 + b2 * l2)
 
 
