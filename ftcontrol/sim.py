@@ -310,6 +310,7 @@ def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockA
         ranges=np.array(m.jnt_range[:n], dtype=float),
         task=rc.task,
         orientation_margin=rc.orientation_margin,
+        torque_limit=nominal.torque_limit,
     )
     qadr = m.jnt_qposadr[:n].copy()
     pl, idx = plant_state(

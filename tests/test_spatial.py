@@ -15,6 +15,7 @@ import pytest
 
 import ftcontrol
 from ftcontrol.blocks import reference as rf
+from ftcontrol.dynamics.serial import SerialDynamics
 from ftcontrol.scenario import load_scenario, merge, parse_scenario
 from ftcontrol.sim import prepare, simulate, tool_positions
 
@@ -82,6 +83,51 @@ def test_a_start_off_the_reference_saturates_a_drive_briefly_and_adaptation_wait
     e = _error_mm(r)
     assert np.sqrt(np.mean(e[r.t > 0.5] ** 2)) < 0.55
     assert not _events(r, "detection")  # a saturated drive is not a fault
+
+
+def test_the_null_space_unloads_a_drive_near_its_torque_limit() -> None:
+    """A CLIK step at rest on its target: with every drive far from its limit, q̈ = 0; with
+    joint 2's nominal gravity load at 90 % of a (lowered) limit, q̈ leaves the tool still
+    (J q̈ ≈ 0) and is the null-space projection of −Γ ∇H, H = ½ (|G_2|/τ_2 − 0.8)², ∇H here by
+    central differences of SerialDynamics.gravity: it lowers the load."""
+    from ftcontrol.blocks.reconfigure import SPATIAL_TORQUE_GAIN, spatial_clik_step
+
+    arm = ftcontrol.load_arm("panda_7dof")
+    c = arm.chain
+    sd = SerialDynamics(c)
+    n = c.n
+    lo, hi = arm.model.jnt_range[:n, 0].copy(), arm.model.jnt_range[:n, 1].copy()
+    q0 = np.array([0.0, 0.6, 0.0, -1.5, 0.0, 1.8, 0.8])  # leaning forward: joint 2 carries
+    x, R, J, _ = sd.pose(q0)
+    xd = np.zeros(24)
+    xd[0:3], xd[9:18] = x, R.ravel()
+
+    def step(tau_max: np.ndarray) -> np.ndarray:
+        q, qd, qdd = q0.copy(), np.zeros(n), np.zeros(n)
+        posture = np.concatenate([q0, np.zeros(2 * n)])
+        spatial_clik_step(
+            c.K, c.tool, np.zeros(n), q, qd, qdd, xd, 100.0, 20.0, 1e-3, 1e-3, posture, 1.0,
+            2.0, np.full(n, 2.0), lo, hi, c.P, c.gravity, tau_max,
+        )  # fmt: skip
+        return qdd
+
+    assert np.abs(step(np.full(n, 1e3))).max() < 1e-12
+    tau_max = np.full(n, 1e3)
+    tau_max[1] = abs(sd.gravity(q0)[1]) / 0.9
+
+    def load(q: np.ndarray) -> float:
+        return 0.5 * max(abs(sd.gravity(q)[1]) / tau_max[1] - 0.8, 0.0) ** 2
+
+    h = 1e-6
+    grad = np.array([(load(q0 + h * e) - load(q0 - h * e)) / (2 * h) for e in np.eye(n)])
+    qdd = step(tau_max)
+    Jp = J[:3]
+    null = np.eye(n) - np.linalg.pinv(Jp) @ Jp
+    want = -SPATIAL_TORQUE_GAIN * null @ grad
+    assert np.linalg.norm(want) > 1.0  # the push is not negligible: the check can fail
+    assert np.abs(Jp @ qdd).max() < 1e-3 * np.abs(qdd).max()
+    np.testing.assert_allclose(qdd, want, rtol=0, atol=0.02 * np.abs(want).max())
+    assert grad @ qdd < 0.0
 
 
 def test_the_masses_move_toward_the_truth(panda_nominal) -> None:

@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ftcontrol.dynamics.serial import tool_pose
+from ftcontrol.dynamics.serial import gravity, tool_pose
 from ftcontrol.kinematics import forward_kinematics, jacobian, jacobian_dot_qd
 from ftcontrol.locked_ik import locked_joint2_ik, virtual_link
 
@@ -195,12 +195,56 @@ SPATIAL_W0 = 5e-3
 SPATIAL_VMAX_FRACTION = 0.8
 SPATIAL_LIMIT_ZONE = 0.1
 SPATIAL_LIMIT_GAIN = 400.0
+#: Beyond SPATIAL_TORQUE_ZONE of a drive's torque limit by the nominal gravity alone, a joint's
+#: load is relieved in the task's null space: q̈ gets −SPATIAL_TORQUE_GAIN [rad²/s²] × ∇H,
+#: H = ½ Σ_j (|G_j(q)|/τ_max,j − SPATIAL_TORQUE_ZONE)² over the joints beyond it (∇H by central
+#: differences of G, step SPATIAL_TORQUE_STEP [rad], computed only then).
+SPATIAL_TORQUE_ZONE = 0.8
+SPATIAL_TORQUE_GAIN = 400.0
+SPATIAL_TORQUE_STEP = 1e-6
+
+
+@njit(cache=True)
+def torque_load(K, P, g, tau_max, q, over):
+    """H(q) = ½ Σ_j (|G_j(q)|/τ_max,j − SPATIAL_TORQUE_ZONE)² over the joints beyond the
+    zone (dimensionless), the load :func:`spatial_clik_step` relieves; ``over`` (n,) gets each
+    joint's excess (0 within the zone), G the nominal gravity torque."""
+    n = q.shape[0]
+    G = np.empty(n)
+    gravity(K, P, g, q, G)
+    h = 0.0
+    for j in range(n):
+        u = abs(G[j]) / tau_max[j] - SPATIAL_TORQUE_ZONE
+        over[j] = u if u > 0.0 else 0.0
+        h += 0.5 * over[j] * over[j]
+    return h
+
+
+@njit(cache=True)
+def _unload(K, P, g, tau_max, locked, q, p):
+    """p −= SPATIAL_TORQUE_GAIN ∇H (:func:`torque_load`) for the free joints, when a joint is
+    beyond the zone (∇H by central differences; nothing computed otherwise)."""
+    n = q.shape[0]
+    over = np.empty(n)
+    if torque_load(K, P, g, tau_max, q, over) <= 0.0:
+        return
+    h = SPATIAL_TORQUE_STEP
+    for k in range(n):
+        if locked[k] > 0.5:
+            continue
+        qk = q[k]
+        q[k] = qk + h
+        hp = torque_load(K, P, g, tau_max, q, over)
+        q[k] = qk - h
+        hm = torque_load(K, P, g, tau_max, q, over)
+        q[k] = qk
+        p[k] -= SPATIAL_TORQUE_GAIN * (hp - hm) / (2.0 * h)
 
 
 @njit(cache=True)
 def spatial_clik_step(
     K, tool, locked, q, qd, qdd, xd, kp, kd, damping, tc, posture, pkp, pkd, vmax, lo, hi,
-    pose=False, errs=None,
+    P, g, tau_max, pose=False, errs=None,
 ):  # fmt: skip
     """:func:`clik_step` for any serial chain: a 3D position task, or with ``pose`` the 6D
     task of the tool point and the last link's orientation.
@@ -209,9 +253,10 @@ def spatial_clik_step(
     rows: ω̇_d − J̇_ω q̇ + K_d (ω_d − J_ω q̇) + K_p e_o, e_o = ½ Σ_k R_k × R_d,k, the rotation
     error of the columns): J^# the damped pseudo-inverse of the Jacobian without the locked
     columns, its damping raised near a singularity (:data:`SPATIAL_DAMP_MAX`); p the
-    null-space motion: the posture (q_t, q̇_t, q̈_t) with gains pkp, pkd, and a push away from
-    a joint limit within :data:`SPATIAL_LIMIT_ZONE`. The state is first advanced to this tick
-    with the last tick's q̈ (its speeds scaled down together so that none exceeds
+    null-space motion: the posture (q_t, q̇_t, q̈_t) with gains pkp, pkd, a push away from
+    a joint limit within :data:`SPATIAL_LIMIT_ZONE`, and one that unloads a drive whose
+    gravity load passes :data:`SPATIAL_TORQUE_ZONE` of its limit. The state is first advanced
+    to this tick with the last tick's q̈ (its speeds scaled down together so that none exceeds
     :data:`SPATIAL_VMAX_FRACTION` of ``vmax``: the task then lags, unreachable at this speed),
     then this tick's q̈ is computed: the reference given out is this tick's, not one tick
     ahead of the target.
@@ -223,6 +268,8 @@ def spatial_clik_step(
             [rad/s, rad/s²], in the world frame (24,).
         posture: The joint trajectory (q_t, q̇_t, q̈_t) (3n,); pkp [1/s²], pkd [1/s] its gains.
         vmax: The joints' speed caps [rad/s] (n,); lo, hi: the joint ranges [rad] (n,).
+        P, g, tau_max: The nominal chain's standard parameters (n, 10), gravity [m/s²] (3,)
+            and the drives' torque limits [N·m] (n,) (inf: none, no unloading).
         pose: The 6D task (else the 3D position).
         errs: If given, (2,): the position error [m] and the orientation error [rad] written.
 
@@ -280,10 +327,11 @@ def spatial_clik_step(
         errs[0] = err
         errs[1] = err_o
     p = np.zeros(n)
+    _unload(K, P, g, tau_max, locked, q, p)
     for j in range(n):
         if locked[j] > 0.5:
             continue
-        p[j] = posture[2 * n + j] + pkd * (posture[n + j] - qd[j]) + pkp * (posture[j] - q[j])
+        p[j] += posture[2 * n + j] + pkd * (posture[n + j] - qd[j]) + pkp * (posture[j] - q[j])
         zone = SPATIAL_LIMIT_ZONE * (hi[j] - lo[j])
         if q[j] < lo[j] + zone:
             p[j] += SPATIAL_LIMIT_GAIN * (lo[j] + zone - q[j])

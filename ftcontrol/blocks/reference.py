@@ -69,7 +69,10 @@ from ftcontrol.trajectory import QuinticSpline, Sinusoids, Trajectory, minimum_j
     RF_TOOL,  # RF_TOOL … RF_TOOL + 2, column 0: the tool point in the last link's frame [m]
 ) = range(27)
 RF_K = RF_TOOL + 3  # RF_K … RF_K + 16: the chain's kinematics K transposed (17 rows)
-RF_ROWS = RF_K + 17
+RF_P = RF_K + 17  # RF_P … RF_P + 9: the nominal chain's parameters P transposed (10 rows)
+RF_G = RF_P + 10  # RF_G … RF_G + 2, column 0: the gravity [m/s²]
+RF_TAUMAX = RF_G + 3  # the drives' torque limits [N·m] (inf: none)
+RF_ROWS = RF_TAUMAX + 1
 (
     RI_MODE,  # MODE_*: what the reference follows
     RI_TICK,  # tick of the last switch
@@ -168,6 +171,7 @@ def reference_state(
     ranges: np.ndarray | None = None,
     task: str = "position",
     orientation_margin: float = 0.005,
+    torque_limit: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(ref_f, ref_i)`` of a reference that follows its table.
 
@@ -178,6 +182,8 @@ def reference_state(
         ranges: The joint ranges [rad] (n, 2) (a spatial arm; default: none).
         task: A spatial arm's task, ``position`` or ``pose`` (the table then carries the
             orientation columns); orientation_margin: the pose's reachability margin [rad].
+        torque_limit: The drives' joint torque limits [N·m] (n,) (a spatial arm: the CLIK
+            unloads a joint near its limit; default: none).
     """
     n = len(length)
     ref_f = np.zeros((RF_ROWS, n))
@@ -185,6 +191,9 @@ def reference_state(
         ref_f[RF_SPATIAL] = 1.0
         ref_f[RF_TOOL : RF_TOOL + 3, 0] = chain.tool
         ref_f[RF_K : RF_K + 17] = chain.K.T
+        ref_f[RF_P : RF_P + 10] = chain.P.T
+        ref_f[RF_G : RF_G + 3, 0] = chain.gravity
+        ref_f[RF_TAUMAX] = np.inf if torque_limit is None else torque_limit
         ref_f[RF_VMAX] = np.inf if vmax is None else vmax
         ref_f[RF_LO] = -np.inf if ranges is None else ranges[:, 0]
         ref_f[RF_HI] = np.inf if ranges is None else ranges[:, 1]
@@ -315,6 +324,9 @@ def reference_step(tick, row, ref_f, ref_i):
             ref_f[RF_VMAX],
             ref_f[RF_LO],
             ref_f[RF_HI],
+            np.ascontiguousarray(ref_f[RF_P : RF_P + 10].T),
+            np.ascontiguousarray(ref_f[RF_G : RF_G + 3, 0]),
+            ref_f[RF_TAUMAX],
             ref_f[RF_POSE, 0] > 0.5,
             errs,
         )
