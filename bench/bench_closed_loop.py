@@ -8,7 +8,9 @@ What is timed, per physics step (median of the repeats):
   commands with ``mujoco.rollout`` (native loop, no Python per step): the cost of the physics
   alone along the same motion (friction and limits active the same way).
 * ``bare mj_step(nstep)`` — the same model stepped natively with its commands held at zero.
-* ``closed loop`` — :func:`ftcontrol.sim.run`: the diagram of blocks (encoders, speed
+* ``closed loop`` — :func:`ftcontrol.sim.run` (each repeat right after a bare rollout, the
+  ratio also given as the median of the paired repeats' ratios, robust to a drift of the
+  machine's speed; and with the detector switched off): the diagram of blocks (encoders, speed
   estimate, reference, controller, detector, supervisor, drive command, logging) installed as
   MuJoCo's control callback: native (a compiled ``cfunc``) when every block is Numba-compiled.
 * ``blocks alone`` — the same compiled diagram step called from a compiled loop, without
@@ -56,13 +58,15 @@ def main() -> None:
     sim.simulate(sc)
     results = []
 
-    def closed() -> float:
+    def closed(fdi: bool = True) -> float:
         loop = sim.prepare(sc)
+        if not fdi:  # the detector's own cost in the real loop
+            loop.arrays["L"][dg.LP_FDI] = 0
         r = sim.run(loop)
         results.append((loop, r))
         return r.wall_time / loop.steps
 
-    t_closed = _median(closed, args.repeats)
+    closed()
     loop, r = results[-1]
     m = loop.model
     steps = loop.steps
@@ -85,7 +89,13 @@ def main() -> None:
         bare_rollout.final = states[0, -1]
         return wall / steps
 
-    t_rollout = _median(bare_rollout, args.repeats)
+    # the closed loop and its bare replay alternate, so that a drift of the machine's speed
+    # (a shared host) falls on both: the ratio is the median of the paired repeats' ratios
+    runs = [(closed(), bare_rollout(), closed(fdi=False)) for _ in range(args.repeats)]
+    t_closed = statistics.median(c for c, _, _ in runs)
+    t_rollout = statistics.median(b for _, b, _ in runs)
+    t_closed_nofdi = statistics.median(c for _, _, c in runs)
+    paired_ratio = statistics.median(c / b for c, b, _ in runs)
     q_end = bare_rollout.final[1 : 1 + m.nq]  # FULLPHYSICS: time, qpos, ...
 
     def bare_nstep() -> float:
@@ -149,12 +159,18 @@ def main() -> None:
         ("bare rollout (same motion)", t_rollout),
         ("bare mj_step(nstep), at rest", t_nstep),
         ("closed loop", t_closed),
+        ("closed loop, detector off", t_closed_nofdi),
         ("blocks alone (no MuJoCo)", t_blocks),
         ("blocks alone, detector off", t_blocks_nofdi),
     ]
     for name, t in rows:
         ratio = f"ratio to bare rollout {t / t_rollout:5.2f}" if comparable else ""
         print(f"  {name:30s} {t * us:7.2f} µs/step   {ratio}")
+    if comparable:
+        print(
+            f"  closed loop / bare rollout, median of {args.repeats} paired repeats: "
+            f"{paired_ratio:.2f}"
+        )
     print(f"  real-time factor of the closed loop: {sc.simulation.timestep / t_closed:.0f}")
 
 

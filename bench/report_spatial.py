@@ -48,16 +48,22 @@ def main() -> None:
         print(f"| {name} | " + " | ".join(cells) + " |")
     print()
     print("| scenario | RMS before the lock [mm] | RMS from 0.5 s after it [mm] | orientation "
-          "RMS after it [mrad] | diagnosis (delay) | safe stop | false alarms |")  # fmt: skip
-    print("|---|---:|---:|---:|---|---|---:|")
+          "RMS after it [mrad] | diagnosis (delay) | safe stop | false alarms | saturated "
+          "[ms] |")  # fmt: skip
+    print("|---|---:|---:|---:|---|---|---:|---|")
     sds = {a: SerialDynamics(load_arm(a).chain) for a in ARMS}
     for path in sorted([*ROOT.glob("scenarios/panda_*.toml"), *ROOT.glob("scenarios/ur5e_*.toml")]):
         r = simulate(load_scenario(path))
         e = 1e3 * np.linalg.norm(r.x - r.x_des, axis=1)
         alarms = sum(1 for ev in r.events if ev.kind == "detection" and "FALSE" in ev.message)
         stop = "yes" if any(ev.kind == "safe_stop" for ev in r.events) else "no"
+        sat_ms = r.saturated.sum(axis=0) * r.dt * 1e3
+        sat = ", ".join(f"j{j + 1} {ms:.0f}" for j, ms in enumerate(sat_ms) if ms > 0) or "–"
         if not r.faults:
-            print(f"| `{path.stem}` | {_rms(e):.3f} (whole run) | – | – | – | {stop} | {alarms} |")
+            print(
+                f"| `{path.stem}` | {_rms(e):.3f} (whole run) | – | – | – | {stop} | {alarms} "
+                f"| {sat} |"
+            )
             continue
         tf = r.faults[0]["time"]
         diag = ", ".join(
@@ -67,7 +73,7 @@ def main() -> None:
         eo = _rms(np.array([_orientation_error(sds[r.arm_name], r, k) for k in rows]))
         print(
             f"| `{path.stem}` | {_rms(e[r.t < tf]):.3f} | {_rms(e[r.t > tf + 0.5]):.3f} | "
-            f"{1e3 * eo:.2f} | {diag} | {stop} | {alarms} |"
+            f"{1e3 * eo:.2f} | {diag} | {stop} | {alarms} | {sat} |"
         )
 
 

@@ -553,7 +553,7 @@ _SERIAL_CHECKS = (
     "C: serial vs Pinocchio (from MuJoCo's fields)",
     "Y (one mass per link): serial vs Pinocchio",
     "Y π (10 per link): serial vs Pinocchio",
-    "p, Cᵀq̇ (observer): serial vs Pinocchio",
+    "p, Cᵀq̇, G (observer): serial vs Pinocchio",
     "tool x, J: serial vs MuJoCo",
 )
 

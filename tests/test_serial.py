@@ -298,6 +298,10 @@ def test_verify_runs_without_a_tool_site(tmp_path) -> None:
     results = ftcontrol.verify([str(path)], n_states=5).checks
     ran = {r.name: r for r in results if r.skipped is None}
     assert "M: serial vs MuJoCo" in ran and all(r.passed for r in ran.values())
+    # the names a skip reports are the names the checks run under
+    from ftcontrol.verify import _SERIAL_CHECKS
+
+    assert set(_SERIAL_CHECKS) <= {r.name for r in results}
     assert [r.skipped for r in results if r.name == "tool x, J: serial vs MuJoCo"] == [
         "no end_effector site"
     ]
