@@ -48,7 +48,12 @@ from ftcontrol.errors import (
 from ftcontrol.params import PlanarChainParams, planar_chain_params
 from ftcontrol.verify import CheckResult, VerifyReport, verify, verify_arm
 
-__version__ = "0.1.0"
+try:  # one source of truth: pyproject.toml's version, as installed
+    from importlib.metadata import version as _dist_version
+
+    __version__ = _dist_version("ftcontrol")
+except Exception:  # a source tree that is not installed
+    __version__ = "0+unknown"
 
 __all__ = [
     "AnalyticDynamics",

@@ -32,6 +32,7 @@ RUN_FILES = (
     "scenario.toml",
     "result.npz",
     "metrics.json",
+    "timeseries.parquet",
     "timeseries.csv",
     "recording.rrd",
 )
@@ -104,13 +105,15 @@ def write_run(
     rerun: bool = True,
     spawn: bool = False,
     connect: str | None = None,
+    csv: bool = False,
 ) -> list[Path]:
     """Every output of a run: the resolved scenario (``extends`` merged, so that the folder
-    can be run again on its own), result, metrics, time series, figures, rerun recording."""
+    can be run again on its own), result, metrics, time series (Parquet with units; also CSV
+    with ``csv``), figures, rerun recording."""
     from ftcontrol.metrics import write_metrics
     from ftcontrol.scenario import dump_toml
     from ftcontrol.writers.plots import write_figures
-    from ftcontrol.writers.timeseries import write_timeseries_csv
+    from ftcontrol.writers.timeseries import write_timeseries_csv, write_timeseries_parquet
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -120,7 +123,9 @@ def write_run(
     result.save(out / "result.npz")
     written.append(out / "result.npz")
     written.append(write_metrics(result, out / "metrics.json"))
-    written.append(write_timeseries_csv(result, out / "timeseries.csv"))
+    written.append(write_timeseries_parquet(result, out / "timeseries.parquet"))
+    if csv:
+        written.append(write_timeseries_csv(result, out / "timeseries.csv"))
     written.extend(write_figures(result, out / "figures"))
     if rerun or spawn or connect:
         from ftcontrol.writers.rerun_writer import write_recording
@@ -220,10 +225,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         rerun=not args.no_rerun,
         spawn=args.spawn,
         connect=args.connect,
+        csv=args.csv,
     )
     print(_summary(result, compute_metrics(result)))
     print(
-        f"  outputs: {out}/ (metrics.json, timeseries.csv, figures/, "
+        f"  outputs: {out}/ (metrics.json, timeseries.parquet, "
+        f"{'timeseries.csv, ' if args.csv else ''}figures/, "
         f"{'recording.rrd, ' if not args.no_rerun else ''}result.npz)"
     )
     return status
@@ -406,11 +413,29 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def _version() -> str:
+    """ftcontrol's version and those of the libraries whose numbers it prints."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    import ftcontrol
+
+    libs = []
+    for dist in ("mujoco", "pin", "numba", "rerun-sdk"):
+        try:
+            libs.append(f"{dist} {version(dist)}")
+        except PackageNotFoundError:
+            libs.append(f"{dist} (not installed)")
+    return f"ftcontrol {ftcontrol.__version__} ({', '.join(libs)})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(
         prog="ftcontrol",
         description="MuJoCo testbed for fault-tolerant adaptive control of redundant arms.",
+    )
+    parser.add_argument(
+        "--version", action="version", version=_version(), help="print the versions and exit"
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -437,7 +462,8 @@ def build_parser() -> argparse.ArgumentParser:
         "run",
         help="simulate a scenario and write metrics, figures, time series and a rerun recording",
         description="Simulate a scenario file in closed loop and write into --out: "
-        "metrics.json, timeseries.csv, figures/*.png, recording.rrd (rerun), result.npz and a "
+        "metrics.json, timeseries.parquet (units in its field metadata; --csv: also "
+        "timeseries.csv), figures/*.png, recording.rrd (rerun), result.npz and a "
         "copy of the scenario. Exit status 1 if the simulation diverged (what it computed is "
         "written, marked incomplete).",
     )
@@ -446,6 +472,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace a previous run's outputs")
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.add_argument("--no-rerun", action="store_true", help="do not write recording.rrd")
+    p.add_argument(
+        "--csv", action="store_true", help="also write timeseries.csv (10 significant digits)"
+    )
     p.add_argument("--spawn", action="store_true", help="also stream to a spawned rerun viewer")
     p.add_argument("--connect", metavar="ADDR", help="also stream to a running rerun viewer")
     p.set_defaults(func=_cmd_run)

@@ -27,7 +27,7 @@ def test_run_writes_every_output(tmp_path: Path) -> None:
     assert "Cartesian error: RMS" in res.stdout and "saturated:" in res.stdout
     for name in (
         "metrics.json",
-        "timeseries.csv",
+        "timeseries.parquet",
         "recording.rrd",
         "result.npz",
         "scenario.toml",
@@ -37,6 +37,7 @@ def test_run_writes_every_output(tmp_path: Path) -> None:
         "figures/parameters.png",
     ):
         assert (out / name).is_file(), name
+    assert not (out / "timeseries.csv").exists()  # on request only (--csv)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["run"]["complete"] is True and metrics["run"]["steps"] == 3000
     assert metrics["tracking"]["cartesian_rms_error_mm"] < 1.5  # measured 0.75 mm
@@ -127,10 +128,26 @@ def test_a_spatial_arm_runs_from_the_cli(tmp_path: Path) -> None:
         "--out",
         str(tmp_path / "run"),
         "--no-rerun",
+        "--csv",
     )
     assert res.returncode == 0, res.stderr
     assert "fault on joint6 at 1.500 s: detected after 2 ms, diagnosed lock (right)" in res.stdout
     header = (tmp_path / "run" / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert {"x [m]", "y [m]", "z [m]", "z_des [m]"} <= set(header)
+    from ftcontrol.writers.timeseries import read_timeseries_parquet
+
+    cols, units = read_timeseries_parquet(tmp_path / "run" / "timeseries.parquet")
+    assert units["z"] == "m" and units["tau_cmd_joint6"] == "N·m" and len(cols["z"]) == 4000
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert [d["type"] for d in metrics["faults"]["diagnoses"]] == ["lock"]
+
+
+def test_version_names_ftcontrol_and_the_libraries() -> None:
+    import tomllib
+    from importlib.metadata import version
+
+    res = cli("--version")
+    assert res.returncode == 0
+    want = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
+    assert res.stdout.startswith(f"ftcontrol {want['project']['version']} (")
+    assert f"mujoco {version('mujoco')}" in res.stdout and f"pin {version('pin')}" in res.stdout

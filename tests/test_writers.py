@@ -14,8 +14,10 @@ from ftcontrol.result import TIME_SERIES_FIELDS, Event, SimResult, synthetic_res
 from ftcontrol.writers.plots import _detector_off, _where_changed, plot_residuals, write_figures
 from ftcontrol.writers.timeseries import (
     read_timeseries_csv,
+    read_timeseries_parquet,
     timeseries_columns,
     write_timeseries_csv,
+    write_timeseries_parquet,
 )
 from tests.conftest import PNG_SIGNATURE, with_lock
 
@@ -136,7 +138,7 @@ def test_plotting_does_not_touch_pyplot_or_the_backend(tmp_path: Path) -> None:
 @pytest.mark.parametrize("n", [3, 2])
 def test_csv_round_trip_is_exact(tmp_path: Path, n: int) -> None:
     r = _faulty(synthetic_result(n=n))
-    path = write_timeseries_csv(r, tmp_path / "out" / "run.csv")
+    path = write_timeseries_csv(r, tmp_path / "out" / "run.csv", digits=17)
     assert path == tmp_path / "out" / "run.csv"
     back = read_timeseries_csv(path)
     expected = timeseries_columns(r)
@@ -154,6 +156,53 @@ def test_csv_round_trip_is_exact(tmp_path: Path, n: int) -> None:
     assert np.array_equal(back[f"tau_applied_{j[0]} [N m]"], r.tau_applied[:, 0])
     assert np.array_equal(back[f"saturated_{j[0]}"], r.saturated[:, 0])
     assert np.array_equal(back[f"phi_hat_{r.param_names[-1]} [kg]"], r.phi_hat[:, -1])
+
+
+def test_csv_by_default_keeps_ten_significant_digits(tmp_path: Path) -> None:
+    r = _faulty(synthetic_result(n=3))
+    back = read_timeseries_csv(write_timeseries_csv(r, tmp_path / "run.csv"))
+    for name, col in timeseries_columns(r).items():
+        np.testing.assert_allclose(back[name], col, rtol=6e-10, atol=1e-300, err_msg=name)
+    exact = read_timeseries_csv(write_timeseries_csv(r, tmp_path / "x.csv", digits=17))
+    assert any(not np.array_equal(back[k], exact[k]) for k in back)  # 10 digits do round
+    with pytest.raises(ValueError, match="digits = 0"):
+        write_timeseries_csv(r, tmp_path / "bad.csv", digits=0)
+
+
+@pytest.mark.parametrize("n", [3, 2])
+def test_parquet_time_series_reads_back_exact_with_units(tmp_path: Path, n: int) -> None:
+    """The Parquet table holds the CSV's columns, float64 exact, under plain names; each
+    field's unit and description are in its own metadata, read here with pyarrow directly."""
+    import pyarrow.parquet as pq
+
+    r = _faulty(synthetic_result(n=n))
+    path = write_timeseries_parquet(r, tmp_path / "ts.parquet")
+    cols, units = read_timeseries_parquet(path)
+    expected = timeseries_columns(r)
+    assert list(cols) == [k.split(" [")[0] for k in expected]
+    for header, col in expected.items():
+        name = header.split(" [")[0]
+        assert cols[name].dtype == col.dtype and np.array_equal(cols[name], col), name
+    schema = pq.read_schema(path)
+    meta = {f.name: {k.decode(): v.decode() for k, v in f.metadata.items()} for f in schema}
+    j = r.joint_names[0]
+    assert meta["t"]["unit"] == "s" and meta[f"q_{j}"]["unit"] == "rad"
+    assert meta[f"qd_est_{j}"]["unit"] == "rad/s" and meta[f"qdd_des_{j}"]["unit"] == "rad/s²"
+    assert meta[f"tau_applied_{j}"]["unit"] == "N·m" and meta["x"]["unit"] == "m"
+    assert meta[f"phi_hat_{r.param_names[0]}"]["unit"] == "kg"
+    assert meta[f"saturated_{j}"]["unit"] == "" and cols[f"saturated_{j}"].dtype == bool
+    assert all(m["description"] for m in meta.values())
+    assert j in meta[f"q_meas_{j}"]["description"]
+    assert "encoder" in meta[f"q_meas_{j}"]["description"]
+    assert units == {name: m["unit"] for name, m in meta.items()}
+    assert schema.metadata[b"timestep_s"] == repr(float(r.dt)).encode()
+
+
+def test_a_corrupt_parquet_file_is_named(tmp_path: Path) -> None:
+    bad = tmp_path / "ts.parquet"
+    bad.write_bytes(b"not parquet")
+    with pytest.raises(ValueError, match=r"ts\.parquet"):
+        read_timeseries_parquet(bad)
 
 
 def test_csv_header_has_units_and_one_row_per_step(tmp_path: Path) -> None:
