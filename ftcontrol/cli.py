@@ -90,10 +90,16 @@ def _check_out_dir(out: Path, overwrite: bool) -> None:
                 "directory or pass --overwrite"
             )
         from ftcontrol.writers.compare import COMPARE_FILES
-        from ftcontrol.writers.plots import FIGURE_FILES
+        from ftcontrol.writers.plots import FIGURE_FILES, FORMATS, with_format
 
-        # only what ftcontrol writes: a file of the user's stays, in figures/ too
-        for name in (*RUN_FILES, *COMPARE_FILES, *(f"figures/{f}" for f in FIGURE_FILES)):
+        # only what ftcontrol writes (its figures in any format): a file of the user's stays,
+        # in figures/ too
+        ours = {
+            *RUN_FILES,
+            *(n for fmt in FORMATS for n in with_format(COMPARE_FILES, fmt)),
+            *(f"figures/{n}" for fmt in FORMATS for n in with_format(FIGURE_FILES, fmt)),
+        }
+        for name in sorted(ours):
             (out / name).unlink(missing_ok=True)
 
 
@@ -106,13 +112,15 @@ def write_run(
     spawn: bool = False,
     connect: str | None = None,
     csv: bool = False,
+    fig_format: str = "png",
+    dpi: float | None = None,
 ) -> list[Path]:
     """Every output of a run: the resolved scenario (``extends`` merged, so that the folder
     can be run again on its own), result, metrics, time series (Parquet with units; also CSV
     with ``csv``), figures, rerun recording."""
     from ftcontrol.metrics import write_metrics
     from ftcontrol.scenario import dump_toml
-    from ftcontrol.writers.plots import write_figures
+    from ftcontrol.writers.plots import DPI, write_figures
     from ftcontrol.writers.timeseries import write_timeseries_csv, write_timeseries_parquet
 
     out.mkdir(parents=True, exist_ok=True)
@@ -126,7 +134,7 @@ def write_run(
     written.append(write_timeseries_parquet(result, out / "timeseries.parquet"))
     if csv:
         written.append(write_timeseries_csv(result, out / "timeseries.csv"))
-    written.extend(write_figures(result, out / "figures"))
+    written.extend(write_figures(result, out / "figures", fig_format, dpi or DPI))
     if rerun or spawn or connect:
         from ftcontrol.writers.rerun_writer import write_recording
 
@@ -204,6 +212,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.seed is not None:
         scenario = dataclasses.replace(scenario, seed=args.seed)
     out = Path(args.out)
+    _check_figure_options(args)
     _check_out_dir(out, args.overwrite)  # before anything runs or is written
     progress = _Progress(scenario.duration)
     status = 0
@@ -226,6 +235,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         spawn=args.spawn,
         connect=args.connect,
         csv=args.csv,
+        fig_format=args.fig_format,
+        dpi=args.dpi,
     )
     print(_summary(result, compute_metrics(result)))
     print(
@@ -299,8 +310,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         check_comparable(results, labels)  # e.g. one directory given twice: labels repeat
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
+    _check_figure_options(args)
     _check_out_dir(out, args.overwrite)  # before anything is written
-    written = write_comparison(results, labels, out, error_scale=args.error_scale)
+    written = write_comparison(
+        results, labels, out, error_scale=args.error_scale, fmt=args.fig_format, dpi=args.dpi
+    )
     print(comparison_table(results, labels), end="")
     print("  outputs:")
     for path in written:
@@ -403,14 +417,42 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     from ftcontrol.writers.analysis import load_results, summary_table, write_analysis
 
     directory = Path(args.dir)
+    _check_figure_options(args)
     cr = load_results(directory)  # ConfigError (exit 2) naming the directory
-    written = write_analysis(directory, Path(args.out) if args.out else None)
+    written = write_analysis(
+        directory, Path(args.out) if args.out else None, args.fig_format, args.dpi
+    )
     print(f"{cr.name}: {len(cr.rows)} runs, signature {cr.meta.get('signature', '?')}")
     print(summary_table(cr), end="")
     print("  outputs:")
     for path in written:
         print(f"    {path}")
     return 0
+
+
+def _figure_options(p: argparse.ArgumentParser) -> None:
+    """--format and --dpi of the figures a command writes."""
+    from ftcontrol.writers.plots import DPI, FORMATS
+
+    p.add_argument(
+        "--format",
+        choices=FORMATS,
+        default="png",
+        dest="fig_format",
+        help="figure format: raster png, or vector pdf or svg (png)",
+    )
+    p.add_argument(
+        "--dpi", type=float, default=DPI, help=f"resolution of png figures [dots/inch] ({DPI})"
+    )
+
+
+def _check_figure_options(args: argparse.Namespace) -> None:
+    from ftcontrol.writers.plots import check_format
+
+    try:
+        check_format(args.fig_format, args.dpi)
+    except ValueError as exc:
+        raise ConfigError(f"--dpi: {exc}") from exc
 
 
 def _version() -> str:
@@ -475,6 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--csv", action="store_true", help="also write timeseries.csv (10 significant digits)"
     )
+    _figure_options(p)
     p.add_argument("--spawn", action="store_true", help="also stream to a spawned rerun viewer")
     p.add_argument("--connect", metavar="ADDR", help="also stream to a running rerun viewer")
     p.set_defaults(func=_cmd_run)
@@ -544,6 +587,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="auto",
         help="y axis of compare_error.png (auto: log when the errors differ by more than 20x)",
     )
+    _figure_options(p)
     p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser(
@@ -558,6 +602,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("dir", metavar="DIR", help="output directory of `ftcontrol campaign`")
     p.add_argument("--out", help="where to write (default: DIR/analysis)")
+    _figure_options(p)
     p.set_defaults(func=_cmd_analyze)
 
     p = sub.add_parser(

@@ -265,3 +265,17 @@ def _points_raw(ax: Any) -> list[tuple[float, float]]:
         if isinstance(c, PathCollection)
         for x, y in np.asarray(c.get_offsets())
     ]
+
+
+def test_cli_analyze_writes_vector_figures_on_request(locks: Path, tmp_path: Path) -> None:
+    """--format svg: the same files as SVG documents (the summary still Markdown)."""
+    import xml.etree.ElementTree as ET
+
+    res = _analyze(str(locks), "--out", str(tmp_path / "a"), "--format", "svg")
+    assert res.returncode == 0, res.stderr
+    for name in ANALYSIS_FILES:
+        path = tmp_path / "a" / (name.replace(".png", ".svg"))
+        assert path.is_file(), path
+        if path.suffix == ".svg":
+            assert ET.parse(path).getroot().tag.endswith("svg")
+    assert not list((tmp_path / "a").glob("*.png"))

@@ -368,3 +368,17 @@ def test_the_run_summary_names_detection_and_diagnosis_times() -> None:
         in text
     )
     assert "FALSE ALARM on joint1: detected at 0.700 s, diagnosed unknown at 0.710 s" in text
+
+
+def test_write_comparison_in_pdf(tmp_path: Path) -> None:
+    paths = write_comparison(
+        [synthetic_result(), faulty_result()], ["plain", "faulty"], tmp_path, fmt="pdf", dpi=80
+    )
+    figures = [p for p in paths if p.suffix != ".md"]
+    assert [p.name for p in figures] == [
+        "compare_cartesian.pdf", "compare_error.pdf", "compare_joints.pdf", "compare_torques.pdf"
+    ]  # fmt: skip
+    for p in figures:
+        assert p.read_bytes().startswith(b"%PDF-")
+    with pytest.raises(ValueError, match="'eps' is not one of png, pdf, svg"):
+        write_comparison([synthetic_result()], ["a"], tmp_path / "x", fmt="eps")

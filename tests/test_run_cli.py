@@ -151,3 +151,37 @@ def test_version_names_ftcontrol_and_the_libraries() -> None:
     want = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
     assert res.stdout.startswith(f"ftcontrol {want['project']['version']} (")
     assert f"mujoco {version('mujoco')}" in res.stdout and f"pin {version('pin')}" in res.stdout
+
+
+def test_figures_in_each_format_and_a_bad_resolution_refused(tmp_path: Path) -> None:
+    """--format svg / pdf write vector files of the same figures (read back: an SVG document
+    with the joints' names drawn as text, a PDF with a page), png the raster default; --dpi
+    outside 10-1200 is refused before anything runs."""
+    import xml.etree.ElementTree as ET
+
+    short = tmp_path / "short.toml"
+    short.write_text(f'extends = "{SCENARIO.as_posix()}"\nduration = 0.2\n')
+    for fmt in ("svg", "pdf", "png"):
+        out = tmp_path / fmt
+        res = _run(str(short), "--out", str(out), "--no-rerun", "--format", fmt, "--dpi", "60")
+        assert res.returncode == 0, res.stderr
+        names = sorted(p.name for p in (out / "figures").iterdir())
+        stems = ("joints", "cartesian", "torques", "parameters", "residuals")
+        assert names == sorted(f"{f}.{fmt}" for f in stems)
+        joints = out / "figures" / f"joints.{fmt}"
+        if fmt == "svg":
+            root = ET.parse(joints).getroot()
+            assert root.tag.endswith("svg")
+            assert "joint1" in ET.tostring(root, encoding="unicode")  # text kept as text
+        elif fmt == "pdf":
+            data = joints.read_bytes()
+            assert data.startswith(b"%PDF-") and b"/Type /Page" in data
+            assert b"/CIDFontType2" in data and b"/Type3" not in data  # TrueType text, editable
+        else:
+            from PIL import Image
+
+            with Image.open(joints) as im:  # 60 dpi: half the default's pixels across
+                assert im.format == "PNG" and abs(im.info["dpi"][0] - 60) < 1
+    bad = _run(str(short), "--out", str(tmp_path / "bad"), "--dpi", "5")
+    assert bad.returncode == 2 and "--dpi" in bad.stderr and "10 to 1200" in bad.stderr
+    assert not (tmp_path / "bad").exists()

@@ -45,7 +45,8 @@ from matplotlib.transforms import blended_transform_factory
 from ftcontrol.blocks.reference import build_trajectory
 from ftcontrol.errors import ConfigError, FtcontrolError
 from ftcontrol.reach import REACHABLE_MARGIN, reach_margins
-from ftcontrol.writers.plots import DPI
+from ftcontrol.writers.plots import DPI, check_format, with_format
+from ftcontrol.writers.plots import _save as plots_save
 
 __all__ = [
     "ANALYSIS_FILES",
@@ -468,12 +469,8 @@ def _figure(width: float, height: float) -> Figure:
     return fig
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    fig.clear()
-    return path
+def _save(fig: Figure, path: Path, dpi: float = DPI) -> Path:
+    return plots_save(fig, path, dpi, tight=False)  # the figures lay out themselves
 
 
 #: :func:`_geometry`'s answer for a spatial arm: no workspace geometry, the lock-time map.
@@ -538,9 +535,10 @@ def figure_lock_time_map(cr: CampaignResults, n: int) -> Figure:
     return fig
 
 
-def plot_lock_time_map(cr: CampaignResults, n: int, path: Path) -> Path:
-    """Save :func:`figure_lock_time_map` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_lock_time_map(cr, n), path)
+def plot_lock_time_map(cr: CampaignResults, n: int, path: Path, dpi: float = DPI) -> Path:
+    """Save :func:`figure_lock_time_map` to ``path``
+    (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_lock_time_map(cr, n), path, dpi)
 
 
 def _lock_rows(cr: CampaignResults, joint: int) -> list[dict[str, Any]]:
@@ -754,9 +752,12 @@ def figure_fault_tolerance_map(cr: CampaignResults, geo: _Geometry) -> Figure:
     return fig
 
 
-def plot_fault_tolerance_map(cr: CampaignResults, geo: _Geometry, path: Path) -> Path:
-    """Save :func:`figure_fault_tolerance_map` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_fault_tolerance_map(cr, geo), path)
+def plot_fault_tolerance_map(
+    cr: CampaignResults, geo: _Geometry, path: Path, dpi: float = DPI
+) -> Path:
+    """Save :func:`figure_fault_tolerance_map` to ``path``
+    (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_fault_tolerance_map(cr, geo), path, dpi)
 
 
 def figure_lock_angle_map(cr: CampaignResults, geo: _Geometry) -> Figure:
@@ -844,9 +845,10 @@ def figure_lock_angle_map(cr: CampaignResults, geo: _Geometry) -> Figure:
     return fig
 
 
-def plot_lock_angle_map(cr: CampaignResults, geo: _Geometry, path: Path) -> Path:
-    """Save :func:`figure_lock_angle_map` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_lock_angle_map(cr, geo), path)
+def plot_lock_angle_map(cr: CampaignResults, geo: _Geometry, path: Path, dpi: float = DPI) -> Path:
+    """Save :func:`figure_lock_angle_map` to ``path``
+    (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_lock_angle_map(cr, geo), path, dpi)
 
 
 @dataclass
@@ -1040,20 +1042,24 @@ def figure_distributions(cr: CampaignResults) -> Figure:
     return fig
 
 
-def plot_distributions(cr: CampaignResults, path: Path) -> Path:
-    """Save :func:`figure_distributions` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_distributions(cr), path)
+def plot_distributions(cr: CampaignResults, path: Path, dpi: float = DPI) -> Path:
+    """Save :func:`figure_distributions` to ``path``
+    (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_distributions(cr), path, dpi)
 
 
 # --- everything -------------------------------------------------------------------------------
 
 
-def write_analysis(campaign_dir: Path, out: Path | None = None) -> list[Path]:
+def write_analysis(
+    campaign_dir: Path, out: Path | None = None, fmt: str = "png", dpi: float = DPI
+) -> list[Path]:
     """Write the figures and the summary of a campaign's results (module docstring).
 
     Args:
         campaign_dir: The ``--out`` directory of ``ftcontrol campaign``.
         out: Where to write (default ``campaign_dir / "analysis"``), created if missing.
+        fmt, dpi: The figures' format (``png``, ``pdf``, ``svg``) and PNG resolution.
 
     Returns:
         The paths written, in the order of :data:`ANALYSIS_FILES` (without the maps when the
@@ -1062,8 +1068,10 @@ def write_analysis(campaign_dir: Path, out: Path | None = None) -> list[Path]:
     Raises:
         ConfigError: ``campaign_dir`` has no ``results.parquet`` or ``campaign.json``.
     """
+    check_format(fmt, dpi)
     cr = load_results(Path(campaign_dir))
     out = Path(campaign_dir) / "analysis" if out is None else Path(out)
+    files = with_format(ANALYSIS_FILES, fmt)
     out.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     written: list[Path] = []
@@ -1078,7 +1086,7 @@ def write_analysis(campaign_dir: Path, out: Path | None = None) -> list[Path]:
         geo = _geometry(cr)
         if geo == SPATIAL:
             n = max(int(cr.fault_joint(r) or 0) for r in cr.rows)
-            written.append(plot_lock_time_map(cr, n, out / ANALYSIS_FILES[0]))
+            written.append(plot_lock_time_map(cr, n, out / files[0], dpi))
             notes.append(
                 "A spatial arm: fault_tolerance_map.png shows the lock runs by joint and lock "
                 "time (no planar reach geometry: lock_angle_map.png skipped)."
@@ -1086,9 +1094,9 @@ def write_analysis(campaign_dir: Path, out: Path | None = None) -> list[Path]:
         elif isinstance(geo, str):
             notes.append(f"Maps skipped: {geo}.")
         else:
-            written.append(plot_fault_tolerance_map(cr, geo, out / ANALYSIS_FILES[0]))
-            written.append(plot_lock_angle_map(cr, geo, out / ANALYSIS_FILES[1]))
-    written.append(plot_distributions(cr, out / ANALYSIS_FILES[2]))
+            written.append(plot_fault_tolerance_map(cr, geo, out / files[0], dpi))
+            written.append(plot_lock_angle_map(cr, geo, out / files[1], dpi))
+    written.append(plot_distributions(cr, out / files[2], dpi))
     failed = [r for r in cr.rows if r.get("status") == "failed"]
     if failed:
         first = str(failed[0].get("error") or "").strip().splitlines()

@@ -42,6 +42,7 @@ from ftcontrol.result import Event, SimResult
 from ftcontrol.writers.plots import (
     _DES_STYLE,
     _LEGEND_OUTSIDE,
+    DPI,
     ROW_HEIGHT,
     WIDTH,
     _diagnosis_text,
@@ -50,7 +51,9 @@ from ftcontrol.writers.plots import (
     _time_axes,
     _true_intervals,
     _where_changed,
+    check_format,
     symmetric_limits,
+    with_format,
 )
 
 __all__ = [
@@ -440,9 +443,12 @@ def figure_compare_cartesian(results: Sequence[SimResult], labels: Sequence[str]
     return fig
 
 
-def plot_compare_cartesian(results: Sequence[SimResult], labels: Sequence[str], path: Path) -> Path:
-    """Save :func:`figure_compare_cartesian` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_compare_cartesian(results, labels), path)
+def plot_compare_cartesian(
+    results: Sequence[SimResult], labels: Sequence[str], path: Path, dpi: float = DPI
+) -> Path:
+    """Save :func:`figure_compare_cartesian` to ``path``
+    (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_compare_cartesian(results, labels), path, dpi)
 
 
 def _use_log(errors: Sequence[np.ndarray], scale: str) -> bool:
@@ -546,11 +552,13 @@ def plot_compare_error(
     results: Sequence[SimResult],
     labels: Sequence[str],
     path: Path,
+    dpi: float = DPI,
     *,
     error_scale: str = "auto",
 ) -> Path:
-    """Save :func:`figure_compare_error` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_compare_error(results, labels, error_scale=error_scale), path)
+    """Save :func:`figure_compare_error` to ``path``
+    (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_compare_error(results, labels, error_scale=error_scale), path, dpi)
 
 
 def figure_compare_joints(results: Sequence[SimResult], labels: Sequence[str]) -> Figure:
@@ -607,9 +615,12 @@ def figure_compare_joints(results: Sequence[SimResult], labels: Sequence[str]) -
     return fig
 
 
-def plot_compare_joints(results: Sequence[SimResult], labels: Sequence[str], path: Path) -> Path:
-    """Save :func:`figure_compare_joints` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_compare_joints(results, labels), path)
+def plot_compare_joints(
+    results: Sequence[SimResult], labels: Sequence[str], path: Path, dpi: float = DPI
+) -> Path:
+    """Save :func:`figure_compare_joints` to ``path``
+    (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_compare_joints(results, labels), path, dpi)
 
 
 def figure_compare_torques(results: Sequence[SimResult], labels: Sequence[str]) -> Figure:
@@ -650,9 +661,12 @@ def figure_compare_torques(results: Sequence[SimResult], labels: Sequence[str]) 
     return fig
 
 
-def plot_compare_torques(results: Sequence[SimResult], labels: Sequence[str], path: Path) -> Path:
-    """Save :func:`figure_compare_torques` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_compare_torques(results, labels), path)
+def plot_compare_torques(
+    results: Sequence[SimResult], labels: Sequence[str], path: Path, dpi: float = DPI
+) -> Path:
+    """Save :func:`figure_compare_torques` to ``path``
+    (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_compare_torques(results, labels), path, dpi)
 
 
 # --- table -------------------------------------------------------------------------------------
@@ -949,6 +963,8 @@ def write_comparison(
     out: Path,
     *,
     error_scale: str = "auto",
+    fmt: str = "png",
+    dpi: float = DPI,
 ) -> list[Path]:
     """Write the comparison figures and table of ``results`` into ``out`` (created if missing).
 
@@ -957,9 +973,10 @@ def write_comparison(
         labels: One distinct name per run (the CLI uses the run directories' names).
         out: Output directory.
         error_scale: Y axis of ``compare_error.png``: ``linear``, ``log`` or ``auto``.
+        fmt, dpi: The figures' format (``png``, ``pdf``, ``svg``) and PNG resolution.
 
     Returns:
-        The paths of :data:`COMPARE_FILES`, in that order.
+        The paths of :data:`COMPARE_FILES` (the figures with the format's suffix), in order.
 
     Raises:
         ValueError: No result, a label count that differs from the result count, empty or
@@ -968,16 +985,21 @@ def write_comparison(
     check_comparable(results, labels)
     if error_scale not in ("linear", "log", "auto"):
         raise ValueError(f"error_scale must be 'linear', 'log' or 'auto', got {error_scale!r}")
+    check_format(fmt, dpi)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     names = dict(
-        zip(("cartesian", "error", "joints", "torques", "table"), COMPARE_FILES, strict=True)
+        zip(
+            ("cartesian", "error", "joints", "torques", "table"),
+            with_format(COMPARE_FILES, fmt),
+            strict=True,
+        )
     )
     written = [
-        plot_compare_cartesian(results, labels, out / names["cartesian"]),
-        plot_compare_error(results, labels, out / names["error"], error_scale=error_scale),
-        plot_compare_joints(results, labels, out / names["joints"]),
-        plot_compare_torques(results, labels, out / names["torques"]),
+        plot_compare_cartesian(results, labels, out / names["cartesian"], dpi),
+        plot_compare_error(results, labels, out / names["error"], dpi, error_scale=error_scale),
+        plot_compare_joints(results, labels, out / names["joints"], dpi),
+        plot_compare_torques(results, labels, out / names["torques"], dpi),
     ]
     table = out / names["table"]
     table.write_text(

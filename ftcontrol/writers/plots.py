@@ -12,11 +12,13 @@ says "INCOMPLETE: ..." in its title when the run stopped early.
 
 from __future__ import annotations
 
+import math
 import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib import rc_context
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PolyCollection
@@ -224,11 +226,36 @@ def _diagnosis_text(d: dict) -> str:
     return str(d.get("type", "?"))
 
 
-def _save(fig: Figure, path: Path) -> Path:
+#: The figure formats every writer takes (the file's suffix names it): raster PNG, vector PDF
+#: and SVG.
+FORMATS = ("png", "pdf", "svg")
+
+
+def check_format(fmt: str, dpi: float) -> None:
+    """ValueError naming the format or resolution and what is allowed."""
+    if fmt not in FORMATS:
+        raise ValueError(f"figure format {fmt!r} is not one of {', '.join(FORMATS)}")
+    if not (isinstance(dpi, int | float) and math.isfinite(dpi) and 10 <= dpi <= 1200):
+        raise ValueError(f"figure resolution {dpi!r} dpi: give 10 to 1200")
+
+
+def with_format(names: Sequence[str], fmt: str) -> list[str]:
+    """File names with a figure's ``.png`` replaced by ``.fmt`` (other files unchanged)."""
+    return [n[: -len(".png")] + f".{fmt}" if n.endswith(".png") else n for n in names]
+
+
+def _save(fig: Figure, path: Path, dpi: float = DPI, tight: bool = True) -> Path:
+    """Write ``fig`` to ``path`` in the format its suffix names (:data:`FORMATS`; ``dpi`` for
+    PNG and the raster parts of the vector formats)."""
     path = Path(path)
+    check_format(path.suffix.lstrip(".").lower(), dpi)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
+    if tight:
+        fig.tight_layout()
+    # vector text stays text (editable, searchable): SVG text elements, PDF TrueType fonts
+    # (what journals ask for, not Type 3)
+    with rc_context({"svg.fonttype": "none", "pdf.fonttype": 42}):
+        fig.savefig(path, dpi=dpi)
     fig.clear()
     return path
 
@@ -277,9 +304,9 @@ def figure_joints(result: SimResult) -> Figure:
     return fig
 
 
-def plot_joints(result: SimResult, path: Path) -> Path:
-    """Write :func:`figure_joints` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_joints(result), path)
+def plot_joints(result: SimResult, path: Path, dpi: float = DPI) -> Path:
+    """Save :func:`figure_joints` to ``path`` (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_joints(result), path, dpi)
 
 
 def figure_cartesian(result: SimResult) -> Figure:
@@ -337,9 +364,9 @@ def figure_cartesian(result: SimResult) -> Figure:
     return fig
 
 
-def plot_cartesian(result: SimResult, path: Path) -> Path:
-    """Write :func:`figure_cartesian` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_cartesian(result), path)
+def plot_cartesian(result: SimResult, path: Path, dpi: float = DPI) -> Path:
+    """Save :func:`figure_cartesian` to ``path`` (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_cartesian(result), path, dpi)
 
 
 def figure_torques(result: SimResult) -> Figure:
@@ -373,9 +400,9 @@ def figure_torques(result: SimResult) -> Figure:
     return fig
 
 
-def plot_torques(result: SimResult, path: Path) -> Path:
-    """Write :func:`figure_torques` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_torques(result), path)
+def plot_torques(result: SimResult, path: Path, dpi: float = DPI) -> Path:
+    """Save :func:`figure_torques` to ``path`` (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_torques(result), path, dpi)
 
 
 def figure_parameters(result: SimResult) -> Figure:
@@ -410,9 +437,9 @@ def figure_parameters(result: SimResult) -> Figure:
     return fig
 
 
-def plot_parameters(result: SimResult, path: Path) -> Path:
-    """Write :func:`figure_parameters` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_parameters(result), path)
+def plot_parameters(result: SimResult, path: Path, dpi: float = DPI) -> Path:
+    """Save :func:`figure_parameters` to ``path`` (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_parameters(result), path, dpi)
 
 
 def figure_residuals(result: SimResult) -> Figure:
@@ -471,23 +498,33 @@ def figure_residuals(result: SimResult) -> Figure:
     return fig
 
 
-def plot_residuals(result: SimResult, path: Path) -> Path:
-    """Write :func:`figure_residuals` to ``path`` (PNG; parent directories created)."""
-    return _save(figure_residuals(result), path)
+def plot_residuals(result: SimResult, path: Path, dpi: float = DPI) -> Path:
+    """Save :func:`figure_residuals` to ``path`` (its suffix names the format: png, pdf, svg)."""
+    return _save(figure_residuals(result), path, dpi)
 
 
 #: The files :func:`write_figures` writes.
 FIGURE_FILES = ("joints.png", "cartesian.png", "torques.png", "parameters.png", "residuals.png")
 
 
-def write_figures(result: SimResult, out_dir: Path) -> list[Path]:
+def write_figures(
+    result: SimResult, out_dir: Path, fmt: str = "png", dpi: float = DPI
+) -> list[Path]:
     """Write all five figures into ``out_dir`` (created if missing).
 
+    Args:
+        fmt: ``png``, ``pdf`` or ``svg`` (:data:`FORMATS`); dpi: PNG resolution [dots/inch].
+
     Returns:
-        The paths of ``joints.png``, ``cartesian.png``, ``torques.png``, ``parameters.png``,
-        ``residuals.png``.
+        The paths of ``joints``, ``cartesian``, ``torques``, ``parameters``, ``residuals``,
+        each with the format's suffix.
+
+    Raises:
+        ValueError: An unknown format or a resolution outside 10–1200 dpi.
     """
+    check_format(fmt, dpi)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     plots = (plot_joints, plot_cartesian, plot_torques, plot_parameters, plot_residuals)
-    return [plot(result, out_dir / name) for plot, name in zip(plots, FIGURE_FILES, strict=True)]
+    names = with_format(FIGURE_FILES, fmt)
+    return [plot(result, out_dir / name, dpi) for plot, name in zip(plots, names, strict=True)]
