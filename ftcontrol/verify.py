@@ -107,12 +107,26 @@ class VerifyReport:
                         "pass" if c.passed else "FAIL",
                     )
                 )
-        widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
-        lines = ["  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)) for r in rows]
+        widths = [max(display_width(r[i]) for r in rows) for i in range(len(head))]
+        lines = [
+            "  ".join(v + " " * (w - display_width(v)) for v, w in zip(r, widths, strict=True))
+            for r in rows
+        ]
         lines.insert(1, "  ".join("-" * w for w in widths))
         verdict = "all checks pass" if self.passed else "SOME CHECKS FAIL"
         lines.append(f"\n{verdict} ({self.n_states} random states per check, seed {self.seed})")
         return "\n".join(lines)
+
+
+def display_width(text: str) -> int:
+    """Columns ``text`` takes on a terminal: a combining mark (the dot of q̇) takes none, a
+    wide character two."""
+    import unicodedata
+
+    return sum(
+        0 if unicodedata.combining(c) else 2 if unicodedata.east_asian_width(c) in "WF" else 1
+        for c in text
+    )
 
 
 @dataclass

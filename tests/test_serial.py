@@ -390,3 +390,16 @@ def test_the_tool_pose_its_jacobian_and_rates(chain) -> None:
         np.testing.assert_allclose(J[:3], sd.tool(q)[1], atol=1e-15)
         rate = _fd(lambda h, q=q, v=v: sd.pose(q + h * v, v)[2] @ v)
         np.testing.assert_allclose(a, rate, rtol=0, atol=1e-9 * max(1.0, np.abs(rate).max()))
+
+
+def test_the_verify_table_stays_aligned_with_combining_marks() -> None:
+    """Names like "C q̇ + G" carry a combining dot: padded by len() the columns shifted."""
+    from ftcontrol.verify import display_width
+
+    report = ftcontrol.verify(["panda_7dof"], n_states=3)
+    lines = report.to_table().splitlines()
+    table = lines[: lines.index("")]
+    assert any("q̇" in line for line in table)
+    assert len({display_width(line) for line in table}) == 1
+    assert len({len(line) for line in table}) > 1  # the marks are there: len() differs
+    assert display_width("q̇") == 1 and display_width("M") == 1
