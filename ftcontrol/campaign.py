@@ -411,6 +411,60 @@ def _flatten(prefix: str, value: Any, out: dict[str, Any], names: tuple[str, ...
         out[prefix] = value
 
 
+#: Every column of ``results.parquet``: its unit (empty: none, a count or a flag) and what it
+#: holds. A column ``<prefix>.<name>`` (a joint's, a mass's, a campaign axis') takes its
+#: prefix's entry.
+RESULT_COLUMNS: dict[str, tuple[str, str]] = {
+    "run_id": ("", "the run's id: a hash of its resolved scenario"),
+    "index": ("", "the run's place in the campaign, from 0"),
+    "in": ("", "the campaign axis' value this run took (the scenario key it sets)"),
+    "status": ("", "ok, diverged or failed"),
+    "error": ("", "why the run diverged or failed (empty: it did not)"),
+    "wall_time_s": ("s", "wall time of the run, metrics included"),
+    "cartesian_rms_error_mm": ("mm", "RMS tool-path error, whole run"),
+    "cartesian_max_error_mm": ("mm", "largest tool-path error, whole run"),
+    "final_cartesian_rms_error_mm": ("mm", "RMS tool-path error over the last 20 % of the run"),
+    "saturated_fraction": ("", "fraction of the steps the joint's drive was saturated"),
+    "mass_relative_error": ("", "final (estimate − true) / true of the link mass"),
+    "false_alarms": ("", "detections on a joint with no fault"),
+    "n_faults": ("", "faults injected"),
+    "faults_json": ("", "the faults injected, as JSON (joints from 0)"),
+    "diagnoses_withdrawn": ("", "diagnoses the detector withdrew"),
+    "safe_stop_s": ("s", "when the supervisor's safe stop began (empty: none)"),
+    "steady_reachable_fraction": ("", "part of the steady window the target was reachable"),
+    "detected": ("", "the first fault was detected"),
+    "detection_delay_s": ("s", "from the first fault to its detection"),
+    "diagnosis_delay_s": ("s", "from the first fault to its diagnosis"),
+    "diagnosed_type": ("", "the first fault's diagnosis (a fault type)"),
+    "diagnosis_correct": ("", "that diagnosis names the fault injected"),
+    "after_rms_error_mm": ("mm", "RMS tool-path error from the first fault on"),
+    "after_max_error_mm": ("mm", "largest tool-path error from the first fault on"),
+    "steady_rms_error_mm": ("mm", "RMS tool-path error of the steady window after the fault"),
+    "recovery_time_s": ("s", "from the fault to the last entry into the recovery band"),
+    "unreachable_fraction": ("", "part of the time after the fault the target was unreachable"),
+    "torque_peak_after_nm": ("N·m", "largest |applied torque| of the joint after the fault"),
+    "path_reachable_fraction": (
+        "",
+        "part of the rest of the path the arm with the locked joint can reach (geometry)",
+    ),
+    "fault_joint_angle_rad": ("rad", "the faulty joint's angle at the fault"),
+    "fault_x_m": ("m", "tool position at the fault, x"),
+    "fault_y_m": ("m", "tool position at the fault, y"),
+    "fault_z_m": ("m", "tool position at the fault, z (empty: a planar arm)"),
+}
+
+
+def column_doc(name: str) -> tuple[str, str]:
+    """(unit, description) of a ``results.parquet`` column (:data:`RESULT_COLUMNS`)."""
+    if name in RESULT_COLUMNS:
+        return RESULT_COLUMNS[name]
+    prefix, _, which = name.partition(".")
+    if prefix in RESULT_COLUMNS and which:
+        unit, doc = RESULT_COLUMNS[prefix]
+        return unit, f"{doc}: {which}"
+    return "", ""
+
+
 def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
     """The metrics of one run as flat columns (units in the names)."""
     joints = tuple(result.joint_names)
@@ -559,6 +613,11 @@ class ResultTable:
             for r in rows:
                 names += [k for k in r if k not in names]
             table = pa.Table.from_pylist([{k: r.get(k) for k in names} for r in rows])
+            fields = []
+            for f in table.schema:
+                unit, doc = column_doc(f.name)
+                fields.append(f.with_metadata({"unit": unit, "description": doc}))
+            table = table.cast(pa.schema(fields, metadata=table.schema.metadata))
             tmp = self.out / ".results.parquet.tmp"
             pq.write_table(table, tmp)
             tmp.rename(self.final)

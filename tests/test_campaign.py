@@ -103,6 +103,25 @@ def pool_rows(tiny_locks: Path) -> tuple[Path, list[dict]]:
     return tiny_locks, pq.read_table(tiny_locks / "out" / "results.parquet").to_pylist()
 
 
+def test_every_results_column_carries_its_unit_and_description(pool_rows) -> None:
+    """results.parquet's fields, read with pyarrow: each has a description (a column added
+    without one fails here), and the units are the ones its name states."""
+    tmp, rows = pool_rows
+    schema = pq.read_schema(tmp / "out" / "results.parquet")
+    meta = {f.name: {k.decode(): v.decode() for k, v in (f.metadata or {}).items()} for f in schema}
+    assert set(meta) == set(rows[0])
+    assert all(m.get("description") for m in meta.values()), [
+        n for n, m in meta.items() if not m.get("description")
+    ]
+    assert meta["cartesian_rms_error_mm"]["unit"] == "mm"
+    assert meta["detection_delay_s"]["unit"] == "s"
+    assert meta["fault_joint_angle_rad"]["unit"] == "rad"
+    torque = [n for n in meta if n.startswith("torque_peak_after_nm.")]
+    assert torque and all(meta[n]["unit"] == "N·m" for n in torque)
+    assert all(meta[n]["description"].endswith(n.split(".", 1)[1]) for n in torque)
+    assert meta["status"]["unit"] == ""
+
+
 def test_a_tiny_campaign_on_the_local_pool(pool_rows) -> None:
     tmp, rows = pool_rows
     assert [r["index"] for r in rows] == list(range(6))
