@@ -48,15 +48,27 @@ def old_result() -> SimResult:
 
 
 def scalar_entities(r: SimResult) -> list[str]:
-    """Every scalar time-series entity the writer must produce, with a leading ``/``."""
+    """Every scalar time-series entity the writer must produce, with a leading ``/``: one
+    row per step."""
     out = []
     for j in r.joint_names:
-        out += [f"/joints/{j}/q", f"/joints/{j}/q_des", f"/joints/{j}/q_ref"]
-        out += [f"/fdi/{j}/{s}" for s in ("residual", "threshold_upper", "threshold_lower")]
-        out += [f"/torques/{j}/{s}" for s in ("commanded", "applied", "limit_upper", "limit_lower")]
+        out += [f"/joints/{j}/q", f"/joints/{j}/q_des", f"/joints/{j}/q_ref", f"/joints/{j}/qd"]
+        out += [f"/fdi/{j}/residual"]
+        out += [f"/torques/{j}/{s}" for s in ("commanded", "applied", "saturated")]
     out.append("/cartesian/error")
+    out += [f"/cartesian/{a}{d}" for a in "xyz"[: np.shape(r.x)[1]] for d in ("", "_des")]
     for p in r.param_names:
-        out += [f"/parameters/{p}/estimate", f"/parameters/{p}/true"]
+        out += [f"/parameters/{p}/estimate"]
+    return out
+
+
+def constant_entities(r: SimResult) -> list[str]:
+    """The constants: two rows each, at the first and the last time."""
+    out = []
+    for j in r.joint_names:
+        out += [f"/fdi/{j}/{s}" for s in ("threshold_upper", "threshold_lower")]
+        out += [f"/torques/{j}/{s}" for s in ("limit_upper", "limit_lower")]
+    out += [f"/parameters/{p}/true" for p in r.param_names]
     return out
 
 
@@ -145,13 +157,17 @@ def test_recording_id_is_deterministic() -> None:
 
 def test_every_entity_present(case) -> None:
     r, _, rec = case
-    expected = set(scalar_entities(r)) | {
-        "/arm/links",
-        "/arm/joints",
-        "/arm/path_desired",
-        "/arm/path_real",
-        "/events",
-    }
+    expected = (
+        set(scalar_entities(r))
+        | set(constant_entities(r))
+        | {
+            "/arm/links",
+            "/arm/joints",
+            "/arm/path_desired",
+            "/arm/path_real",
+            "/events",
+        }
+    )
     assert expected <= rec.entities, sorted(expected - rec.entities)
 
 
@@ -165,6 +181,8 @@ def test_scalars_have_every_row_on_sim_time(case) -> None:
         assert t[0] == pytest.approx(r.t[0], abs=1e-9)
         assert t[-1] == pytest.approx(r.t[-1], abs=1e-9)
         np.testing.assert_allclose(t, r.t, atol=1e-9)
+    for entity in constant_entities(r):  # logged once: the first and the last time
+        np.testing.assert_allclose(rec.times(entity), r.t[[0, -1]], atol=1e-9)
 
 
 def test_scalar_values(case) -> None:
@@ -179,7 +197,11 @@ def test_scalar_values(case) -> None:
     np.testing.assert_allclose(values(f"/torques/{joint}/limit_upper"), r.tau_limit[j])
     np.testing.assert_allclose(values(f"/torques/{joint}/limit_lower"), -r.tau_limit[j])
     err = np.linalg.norm(r.x - r.x_des, axis=1)
-    np.testing.assert_allclose(values("/cartesian/error"), err)
+    np.testing.assert_allclose(values("/cartesian/error"), 1e3 * err)  # mm, as every figure
+    np.testing.assert_allclose(values("/cartesian/x"), 1e3 * r.x[:, 0])
+    np.testing.assert_allclose(values("/cartesian/y_des"), 1e3 * r.x_des[:, 1])
+    np.testing.assert_allclose(values(f"/joints/{joint}/qd"), r.qd[:, j])
+    np.testing.assert_array_equal(values(f"/torques/{joint}/saturated"), r.saturated[:, j])
     p = r.param_names[0]
     np.testing.assert_allclose(values(f"/parameters/{p}/true"), r.phi_true[0])
     for i, name in enumerate(r.joint_names):
@@ -216,6 +238,15 @@ def test_blueprint_has_a_time_series_view_of_fdi(case) -> None:
             views[origin] = batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
     assert views.get("fdi") == "TimeSeries", views
     assert views.get("joints") == "TimeSeries"
+    names = set()
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:display_name" in batch.schema.names:
+            names.add(batch.column("ViewBlueprint:display_name").to_pylist()[0][0])
+    # one unit a view: angles apart from speeds, the path error in mm like every figure
+    want = {"Joint angles [rad]", "Joint speeds [rad/s]", "Path error [mm]",
+            "Tool position [mm]", "Drive saturated (1)"}  # fmt: skip
+    assert want <= names, names
 
 
 def test_a_result_without_the_detector_fields(tmp_path: Path) -> None:
@@ -239,8 +270,8 @@ def test_arm_is_decimated(case) -> None:
     for entity in ("/arm/links", "/arm/joints"):
         assert rec.rows(entity) == len(rows), entity
         np.testing.assert_allclose(rec.times(entity), r.t[rows], atol=1e-9)
-    assert not rec.temporal["/arm/path_desired"] and rec.static["/arm/path_desired"]
-    assert not rec.temporal["/arm/path_real"] and rec.static["/arm/path_real"]
+    for entity in ("/arm/path_desired", "/arm/path_real"):  # the paths grow at those rows
+        np.testing.assert_allclose(rec.times(entity), r.t[rows], atol=1e-9)
 
 
 def test_arm_geometry_ends_at_x(case) -> None:
@@ -331,11 +362,15 @@ def test_the_paths_are_the_real_and_the_desired_one(case) -> None:
     same, a tracking loss would not be seen."""
     r, _, rec = case
     assert np.max(np.abs(r.x - r.x_des)) > 1e-3  # the two differ in this result
+    rows = decimated_rows(len(r.t), 10)  # write_recording's default decimation
     for entity, xy in (("/arm/path_real", r.x), ("/arm/path_desired", r.x_des)):
-        (chunk,) = rec.static[entity]
-        strips = chunk.to_record_batch().column("LineStrips3D:strips").to_pylist()
-        pts = np.array(strips[0][0])
-        np.testing.assert_allclose(pts[:, :2], xy, atol=1e-6)
+        strips = rec.column(entity, "LineStrips3D:strips")
+        assert len(strips) == len(rows)
+        np.testing.assert_allclose(rec.times(entity), r.t[rows], atol=1e-9)
+        for k, strip in zip(rows, strips, strict=True):  # the path up to its time: growing
+            pts = np.array(strip[0])
+            assert len(pts) == k + 1
+            np.testing.assert_allclose(pts[:, :2], xy[: k + 1], atol=1e-6)
 
 
 def test_a_spatial_arm_is_drawn_in_3d(tmp_path: Path) -> None:
@@ -363,6 +398,5 @@ def test_a_spatial_arm_is_drawn_in_3d(tmp_path: Path) -> None:
     d.qpos[:] = r.q[rows[-1]]
     mujoco.mj_kinematics(arm.model, d)
     np.testing.assert_allclose(pts[-1, :-1], d.xanchor[: r.n], atol=1e-5)
-    (chunk,) = rec.static["/arm/path_real"]
-    path = np.array(chunk.to_record_batch().column("LineStrips3D:strips").to_pylist()[0][0])
-    np.testing.assert_allclose(path, r.x, atol=1e-6)
+    path = np.array(rec.column("/arm/path_real", "LineStrips3D:strips")[-1][0])
+    np.testing.assert_allclose(path, r.x, atol=1e-6)  # the whole path at the last row

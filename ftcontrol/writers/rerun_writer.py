@@ -7,11 +7,15 @@ the cost does not grow with per-row Python calls (a few ms for a few thousand ro
 Entities (``<joint>`` runs over ``result.joint_names``, ``<param>`` over ``result.param_names``):
 
 - ``joints/<joint>/q``, ``joints/<joint>/q_des``: joint angle and its reference [rad];
+- ``joints/<joint>/qd``: joint speed [rad/s];
 - ``joints/<joint>/q_ref``: the reference the controller tracked [rad] (q_des until a
   reconfiguration, then recomputed around the locked joint);
 - ``torques/<joint>/commanded``, ``torques/<joint>/applied``, ``torques/<joint>/limit_upper``,
   ``torques/<joint>/limit_lower``: torques and the constant ±limit of the drive [N·m];
-- ``cartesian/error``: ‖x − x_des‖ [m];
+- ``torques/<joint>/saturated``: 1 while the drive is saturated (torque or voltage), else 0;
+- ``cartesian/error``: ‖x − x_des‖ [mm];
+- ``cartesian/x``, ``cartesian/x_des``, likewise ``y`` (and ``z`` for a spatial arm): the
+  tool's position and its path [mm];
 - ``fdi/<joint>/residual``, ``fdi/<joint>/threshold_upper``, ``fdi/<joint>/threshold_lower``:
   the fault detector's residual and its constant ±threshold [N·m] (the thresholds only when
   finite: a run without detector has none);
@@ -20,13 +24,16 @@ Entities (``<joint>`` runs over ``result.joint_names``, ``<param>`` over ``resul
 - ``arm/links`` (line strip base → joints → end-effector) and ``arm/joints`` (points at the
   joints and the end-effector), every ``decimate_3d``-th row plus the last, in the plane z = 0
   [m]; a joint with a ``fault`` event is drawn red from the fault time on;
-- ``arm/path_desired``, ``arm/path_real``: static line strips of x_des and x [m];
+- ``arm/path_desired``, ``arm/path_real``: line strips of x_des and x [m] up to the time of
+  each drawn row (the paths grow with time), the whole path at the last;
 - ``events``: one text-log row per :class:`~ftcontrol.result.Event`, at its time (no entity
   when there are no events).
 
 Every scalar entity has one row per row of ``result.t`` (q_ref and the residual are left out
-for a result that lacks them, e.g. one saved before they existed); the series styles (legend
-name, colour, width) and the 3D colours and radii are static rows of the same entities.
+for a result that lacks them, e.g. one saved before they existed), except the constants (the
+±limits and ±thresholds, a parameter's true value): two rows, at the first and the last time,
+the same line in the viewer; the series styles (legend name, colour, width) and the 3D colours
+and radii are static rows of the same entities.
 """
 
 from __future__ import annotations
@@ -189,7 +196,8 @@ def _send_band(
     name: str,
     color: _RGBA,
 ) -> None:
-    """A constant ±``bound`` pair as ``{entity}_upper`` and ``{entity}_lower``, thin lines."""
+    """A constant ±``bound`` pair as ``{entity}_upper`` and ``{entity}_lower``, thin lines, at
+    the first and the last time only (``time``: those two)."""
     for side, sign in (("upper", 1.0), ("lower", -1.0)):
         _send_scalar(
             rec,
@@ -207,6 +215,9 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
     fault detector's residuals and thresholds, every row."""
     num_rows = len(result.t)
     shape = (num_rows, result.n)
+    # a constant needs two rows, the first and the last time, not one per step
+    ends = _time_column(result.t[[0, -1]]) if num_rows > 1 else time
+    n_ends = min(num_rows, 2)
     has_q_ref = np.shape(result.q_ref) == shape
     has_residual = np.shape(result.residual) == shape
     thresholds = np.asarray(result.thresholds, dtype=float)
@@ -224,6 +235,7 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
             color=(*hue[:3], 140),
             width=1.0,
         )
+        _send_scalar(rec, f"joints/{joint}/qd", time, result.qd[:, i], name=f"{joint} q̇", color=hue)
         if has_q_ref:
             # Lighter than q: q_ref equals q_des until a reconfiguration, then q follows it.
             light = tuple(int(c + 0.5 * (255 - c)) for c in hue[:3])
@@ -249,8 +261,8 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
             _send_band(
                 rec,
                 f"fdi/{joint}/threshold",
-                time,
-                num_rows,
+                ends,
+                n_ends,
                 float(thresholds[i]),
                 name=f"{joint} threshold",
                 color=_THRESHOLD_COLOR,
@@ -275,14 +287,37 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
         _send_band(
             rec,
             f"{base}/limit",
-            time,
-            num_rows,
+            ends,
+            n_ends,
             float(result.tau_limit[i]),
             name=f"{joint} limit",
             color=_LIMIT_COLOR,
         )
-    error = np.linalg.norm(result.x - result.x_des, axis=1)
-    _send_scalar(rec, "cartesian/error", time, error, name="‖x − x_des‖", color=_ERROR_COLOR)
+        _send_scalar(
+            rec,
+            f"{base}/saturated",
+            time,
+            np.asarray(result.saturated[:, i], dtype=float),
+            name=f"{joint} saturated",
+            color=_LIMIT_COLOR,
+            width=1.0,
+        )
+    x, x_des = 1e3 * np.asarray(result.x), 1e3 * np.asarray(result.x_des)  # [mm]
+    error = np.linalg.norm(x - x_des, axis=1)
+    _send_scalar(rec, "cartesian/error", time, error, name="‖x − x_des‖ [mm]", color=_ERROR_COLOR)
+    for a, axis in enumerate("xyz"[: x.shape[1]]):
+        _send_scalar(
+            rec, f"cartesian/{axis}", time, x[:, a], name=f"{axis} [mm]", color=_REAL_COLOR
+        )
+        _send_scalar(
+            rec,
+            f"cartesian/{axis}_des",
+            time,
+            x_des[:, a],
+            name=f"{axis}_des [mm]",
+            color=_DESIRED_COLOR,
+            width=1.0,
+        )
     for j, param in enumerate(result.param_names):
         hue = _PALETTE[j % len(_PALETTE)]
         _send_scalar(
@@ -296,8 +331,8 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
         _send_scalar(
             rec,
             f"parameters/{param}/true",
-            time,
-            np.full(num_rows, float(result.phi_true[j])),
+            ends,
+            np.full(n_ends, float(result.phi_true[j])),
             name=f"{param} true",
             color=_TRUE_COLOR,
             width=1.0,
@@ -323,7 +358,7 @@ def arm_points(result: SimResult, rows: np.ndarray) -> np.ndarray:
 
 
 def _send_scene(rec: rr.RecordingStream, result: SimResult, decimate_3d: int) -> None:
-    """The arm (links and joints) at the decimated rows, and the static Cartesian paths."""
+    """The arm (links and joints) and the Cartesian paths so far, at the decimated rows."""
     rows = decimated_rows(len(result.t), decimate_3d)
     n = result.n
     reach = float(np.sum(result.link_lengths))
@@ -341,6 +376,9 @@ def _send_scene(rec: rr.RecordingStream, result: SimResult, decimate_3d: int) ->
         ),
         static=True,
     )
+    if len(rows) == 0:
+        return
+    time = _time_column(result.t[rows])
     for entity, xy, color in (
         ("arm/path_desired", result.x_des, _DESIRED_COLOR),
         ("arm/path_real", result.x, _REAL_COLOR),
@@ -348,14 +386,17 @@ def _send_scene(rec: rr.RecordingStream, result: SimResult, decimate_3d: int) ->
         strip = np.zeros((len(xy), 3), dtype=np.float32)
         strip[:, : xy.shape[1]] = xy  # a planar arm's path lies in z = 0
         rec.log(
-            entity,
-            rr.LineStrips3D([strip], colors=[color], radii=[0.15 * joint_radius]),
+            entity, rr.LineStrips3D.from_fields(colors=[color], radii=[0.15 * joint_radius]),
             static=True,
+        )  # fmt: skip
+        # at each drawn row, the path so far (the viewer shows it growing)
+        parts = [strip[: k + 1] for k in rows]
+        rec.send_columns(
+            entity,
+            indexes=[time],
+            columns=rr.LineStrips3D.columns(strips=parts),
         )
-    if len(rows) == 0:
-        return
     pts = arm_points(result, rows).astype(np.float32)  # (R, n+1, 3)
-    time = _time_column(result.t[rows])
     rec.send_columns("arm/links", indexes=[time], columns=rr.LineStrips3D.columns(strips=pts))
     colors = _joint_colors(result, result.t[rows])
     rec.send_columns(
@@ -384,9 +425,10 @@ def _send_events(rec: rr.RecordingStream, events: list[Event]) -> None:
 def make_blueprint(result: SimResult) -> rrb.Blueprint:
     """Viewer layout: the arm in 3D and the event log on the left, the time series on the right.
 
-    Time-series views: joint angles, one torque view per joint (commanded, applied, limits),
-    Cartesian error, the fault detector (``fdi/**``: residuals and thresholds), parameters. The
-    time panel shows ``sim_time``.
+    Time-series views, one unit each: joint angles and speeds, one torque view per joint
+    (commanded, applied, limits), the path error and the tool's position [mm], the drives'
+    saturation flags, the fault detector (``fdi/**``: residuals and thresholds), parameters.
+    The time panel shows ``sim_time``.
     """
     reach = float(np.sum(result.link_lengths)) or 1.0
     scene = rrb.Spatial3DView(
@@ -398,16 +440,48 @@ def make_blueprint(result: SimResult) -> rrb.Blueprint:
             eye_up=(0.0, 0.0, 1.0),
         ),
     )
+    joints = result.joint_names
+    drawn = ("commanded", "applied", "limit_upper", "limit_lower")  # not the 0/1 flag
     torques = [
-        rrb.TimeSeriesView(origin=f"torques/{joint}", name=f"Torque {joint} [N·m]")
-        for joint in result.joint_names
+        rrb.TimeSeriesView(
+            origin=f"torques/{joint}",
+            name=f"Torque {joint} [N·m]",
+            contents=[f"/torques/{joint}/{s}" for s in drawn],
+        )
+        for joint in joints
     ]
+    axes = "xyz"[: np.shape(result.x)[1]]
     series = rrb.Vertical(
-        rrb.TimeSeriesView(origin="joints", name="Joint angles [rad]"),
+        rrb.Horizontal(
+            rrb.TimeSeriesView(
+                origin="joints",
+                name="Joint angles [rad]",
+                contents=[f"/joints/{j}/{s}" for j in joints for s in ("q", "q_des", "q_ref")],
+            ),
+            rrb.TimeSeriesView(
+                origin="joints",
+                name="Joint speeds [rad/s]",
+                contents=[f"/joints/{j}/qd" for j in joints],
+            ),
+        ),
         rrb.Horizontal(*torques, name="Torques"),
-        rrb.TimeSeriesView(origin="cartesian", name="Cartesian error [m]"),
+        rrb.Horizontal(
+            rrb.TimeSeriesView(
+                origin="cartesian", name="Path error [mm]", contents=["/cartesian/error"]
+            ),
+            rrb.TimeSeriesView(
+                origin="cartesian",
+                name="Tool position [mm]",
+                contents=[f"/cartesian/{a}{d}" for a in axes for d in ("", "_des")],
+            ),
+            rrb.TimeSeriesView(
+                origin="torques",
+                name="Drive saturated (1)",
+                contents=[f"/torques/{j}/saturated" for j in joints],
+            ),
+        ),
         rrb.TimeSeriesView(origin="fdi", name="Fault detector residuals [N·m]"),
-        rrb.TimeSeriesView(origin="parameters", name="Parameters"),
+        rrb.TimeSeriesView(origin="parameters", name="Parameters [kg]"),
     )
     left = rrb.Vertical(
         scene, rrb.TextLogView(origin="events", name="Events"), row_shares=[3.0, 1.0]
