@@ -115,9 +115,9 @@ def write_run(
     fig_format: str = "png",
     dpi: float | None = None,
 ) -> list[Path]:
-    """Every output of a run: the resolved scenario (``extends`` merged, so that the folder
-    can be run again on its own), result, metrics, time series (Parquet with units; also CSV
-    with ``csv``), figures, rerun recording."""
+    """Every output of a run: the resolved scenario (every key with its value, defaults
+    included: :meth:`Scenario.to_data`; the folder runs again on its own), result, metrics,
+    time series (Parquet with units; also CSV with ``csv``), figures, rerun recording."""
     from ftcontrol.metrics import write_metrics
     from ftcontrol.scenario import dump_toml
     from ftcontrol.writers.plots import DPI, write_figures
@@ -205,7 +205,7 @@ def _summary(result: SimResult, metrics: dict) -> str:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from ftcontrol.metrics import compute_metrics
-    from ftcontrol.scenario import load_scenario, read_scenario_data
+    from ftcontrol.scenario import load_scenario
     from ftcontrol.sim import simulate
 
     scenario = load_scenario(args.scenario)
@@ -226,7 +226,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         progress.close()
     assert isinstance(result, SimResult)
-    data = read_scenario_data(args.scenario) | {"name": scenario.name, "seed": scenario.seed}
+    data = scenario.to_data()  # every key, defaults included: the folder runs again alone
     write_run(
         result,
         out,

@@ -396,6 +396,47 @@ class Scenario:
 
         return plain(asdict(self))
 
+    def to_data(self) -> dict[str, Any]:
+        """The scenario as the data of a scenario file, every key with its value, the
+        defaults included (what :func:`dump_toml` writes as a run's ``scenario.toml``):
+        :func:`parse_scenario` of it gives this scenario again. Keys left at None (a default
+        computed from the model, e.g. the detector's thresholds) are left out, so computed
+        again the same way; joints count from 1 and a fault's value takes its key's name, as
+        in a file."""
+
+        def given(table: dict[str, Any]) -> dict[str, Any]:
+            return {k: v for k, v in table.items() if v is not None}
+
+        d = self.to_dict()
+        out: dict[str, Any] = {
+            k: d[k] for k in ("name", "description", "model", "duration", "seed")
+        }
+        out["initial_offset"] = d["initial_offset"]
+        out["simulation"] = given(d["simulation"])
+        out["trajectory"] = {"kind": d["trajectory"]["kind"], **given(d["trajectory"]["spec"])}
+        out["controller"] = {"kind": d["controller"]["kind"], **given(d["controller"]["params"])}
+        out["drives"] = given(d["drives"])
+        out["sensors"] = given(d["sensors"])
+        if given(d["plant"]):
+            out["plant"] = given(d["plant"])
+        fdi = d["fdi"]
+        out["fdi"] = {"enabled": fdi["enabled"], "kind": fdi["kind"], **given(fdi["params"])}
+        out["reconfiguration"] = given(d["reconfiguration"])
+        faults = []
+        for f in self.faults:
+            row: dict[str, Any] = {"joint": f.joint + 1, "type": f.type, "time": f.time}
+            key = FAULT_PARAMETER[f.type]
+            if key is not None:
+                row[key] = f.value
+            if f.duration is not None:
+                row["duration"] = f.duration
+            faults.append(row)
+        if faults:
+            out["faults"] = faults
+        if self.equip is not None:
+            out["equip"] = d["equip"]
+        return out
+
 
 def _trajectory(t: _Table, n: int) -> TrajectoryConfig:
     kind = t.string("kind", required=True, choices=TRAJECTORY_KINDS)

@@ -38,6 +38,16 @@ def test_run_writes_every_output(tmp_path: Path) -> None:
     ):
         assert (out / name).is_file(), name
     assert not (out / "timeseries.csv").exists()  # on request only (--csv)
+    # the folder's scenario is the run's, complete: it parses to the same scenario
+    import tomllib
+
+    from ftcontrol.scenario import load_scenario, parse_scenario
+
+    written = tomllib.loads((out / "scenario.toml").read_text())
+    assert written["fdi"]["observer_gain"] == 50.0  # a default, written out
+    a = parse_scenario(written, str(out / "scenario.toml")).to_dict()
+    b = load_scenario(SCENARIO).to_dict()
+    assert a | {"source": ""} == b | {"source": ""}
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["run"]["complete"] is True and metrics["run"]["steps"] == 3000
     assert metrics["tracking"]["cartesian_rms_error_mm"] < 1.5  # measured 0.75 mm

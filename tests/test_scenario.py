@@ -181,3 +181,33 @@ def test_extends_loop_is_refused(tmp_path: Path) -> None:
     loop = r"extend each other in a loop: a\.toml → b\.toml"
     with pytest.raises(ftcontrol.ConfigError, match=loop):
         load_scenario(tmp_path / "a.toml")
+
+
+def test_every_bundled_scenario_round_trips_through_its_resolved_data() -> None:
+    """Scenario.to_data (a run's scenario.toml): every key with its value, defaults included,
+    written as TOML and parsed again, gives the same scenario, for every bundled scenario and
+    example (plug-ins, faults with parameters, intermittent faults, spatial arms)."""
+    import tomllib
+
+    from ftcontrol.scenario import dump_toml
+
+    root = Path(__file__).parents[1]
+    paths = sorted([*root.glob("scenarios/*.toml"), *root.glob("examples/*.toml")])
+    checked = 0
+    for path in paths:
+        raw = tomllib.loads(path.read_text())
+        if "model" not in raw and "extends" not in raw:
+            continue  # a campaign file
+        sc = load_scenario(path)
+        data = sc.to_data()
+        again = parse_scenario(tomllib.loads(dump_toml(data)), str(path))
+        a, b = sc.to_dict(), again.to_dict()
+        assert a | {"source": ""} == b | {"source": ""}, path.name
+        checked += 1
+    assert checked >= 30
+    # the defaults are written out, not only what the file said
+    data = load_scenario(root / "scenarios" / "scara_nominal.toml").to_data()
+    assert data["fdi"]["observer_gain"] == 50.0 and data["reconfiguration"]["blend_time"] == 0.1
+    assert data["controller"]["min_mass"] == 0.01 and data["simulation"]["max_speed"] == 50.0
+    lock = load_scenario(root / "scenarios" / "scara_lock2_ft.toml").to_data()
+    assert lock["faults"] == [{"joint": 2, "type": "lock", "time": 0.5}]  # counted from 1
