@@ -46,6 +46,7 @@ import numpy as np
 
 from ftcontrol._cache import code_fingerprint
 from ftcontrol.errors import ConfigError, FtcontrolError
+from ftcontrol.metrics import joints_from_one
 from ftcontrol.scenario import FAULT_PARAMETER, FAULT_TYPES, read_scenario_data
 
 #: Most runs one task carries (fewer tasks: less scheduling per run).
@@ -428,7 +429,7 @@ RESULT_COLUMNS: dict[str, tuple[str, str]] = {
     "mass_relative_error": ("", "final (estimate − true) / true of the link mass"),
     "false_alarms": ("", "detections on a joint with no fault"),
     "n_faults": ("", "faults injected"),
-    "faults_json": ("", "the faults injected, as JSON (joints from 0)"),
+    "faults_json": ("", "the faults injected and what became of them, as JSON (joints from 1)"),
     "diagnoses_withdrawn": ("", "diagnoses the detector withdrew"),
     "safe_stop_s": ("s", "when the supervisor's safe stop began (empty: none)"),
     "steady_reachable_fraction": ("", "part of the steady window the target was reachable"),
@@ -478,7 +479,7 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
     first = next((d for d in f.get("diagnoses", []) if not d["false_alarm"]), None)
     row["false_alarms"] = f.get("false_alarms", 0)
     row["n_faults"] = len(f.get("faults", []))
-    row["faults_json"] = json.dumps(f.get("faults", []))
+    row["faults_json"] = json.dumps(joints_from_one(f.get("faults", [])))
     row["diagnoses_withdrawn"] = sum(
         1 for d in f.get("diagnoses", []) if d.get("ended") == "withdrawn"
     )

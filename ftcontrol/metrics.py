@@ -264,8 +264,23 @@ def compute_metrics(r: SimResult) -> dict[str, Any]:
     }
 
 
+def joints_from_one(value: Any) -> Any:
+    """``value`` with every ``joint`` entry (an index, from 0, as in :class:`SimResult`)
+    counted from 1, as scenario files and every file written for users count joints."""
+    if isinstance(value, dict):
+        return {
+            k: (v + 1 if k == "joint" and isinstance(v, int) else joints_from_one(v))
+            for k, v in value.items()
+        }
+    if isinstance(value, list):
+        return [joints_from_one(v) for v in value]
+    return value
+
+
 def write_metrics(r: SimResult, path: str | Path) -> Path:
-    """Write :func:`compute_metrics` as JSON; returns the path."""
+    """Write :func:`compute_metrics` as JSON, joints counted from 1 (:func:`joints_from_one`);
+    returns the path."""
     path = Path(path)
-    path.write_text(json.dumps(compute_metrics(r), indent=2, allow_nan=True) + "\n")
+    data = joints_from_one(compute_metrics(r))
+    path.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")
     return path

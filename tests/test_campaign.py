@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -120,6 +121,10 @@ def test_every_results_column_carries_its_unit_and_description(pool_rows) -> Non
     assert torque and all(meta[n]["unit"] == "N·m" for n in torque)
     assert all(meta[n]["description"].endswith(n.split(".", 1)[1]) for n in torque)
     assert meta["status"]["unit"] == ""
+    # faults_json counts joints from 1, as the campaign's fault_joint axis does
+    for r in rows:
+        (fault,) = json.loads(r["faults_json"])
+        assert fault["joint"] == r["in.fault_joint"]
 
 
 def test_a_tiny_campaign_on_the_local_pool(pool_rows) -> None:

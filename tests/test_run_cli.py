@@ -150,6 +150,10 @@ def test_a_spatial_arm_runs_from_the_cli(tmp_path: Path) -> None:
     assert units["z"] == "m" and units["tau_cmd_joint6"] == "N·m" and len(cols["z"]) == 4000
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert [d["type"] for d in metrics["faults"]["diagnoses"]] == ["lock"]
+    # joints counted from 1, as the scenario's [[faults]] joint = 6 does
+    assert [d["joint"] for d in metrics["faults"]["diagnoses"]] == [6]
+    assert [f["joint"] for f in metrics["faults"]["faults"]] == [6]
+    assert {e["joint"] for e in metrics["events"] if e["joint"] is not None} == {6}
 
 
 def test_version_names_ftcontrol_and_the_libraries() -> None:
