@@ -264,12 +264,16 @@ def compute_metrics(r: SimResult) -> dict[str, Any]:
     }
 
 
+def _is_index(v: Any) -> bool:
+    return isinstance(v, int | np.integer) and not isinstance(v, bool)
+
+
 def joints_from_one(value: Any) -> Any:
     """``value`` with every ``joint`` entry (an index, from 0, as in :class:`SimResult`)
     counted from 1, as scenario files and every file written for users count joints."""
     if isinstance(value, dict):
         return {
-            k: (v + 1 if k == "joint" and isinstance(v, int) else joints_from_one(v))
+            k: (v + 1 if k == "joint" and _is_index(v) else joints_from_one(v))
             for k, v in value.items()
         }
     if isinstance(value, list):

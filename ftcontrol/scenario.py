@@ -402,15 +402,19 @@ class Scenario:
         :func:`parse_scenario` of it gives this scenario again. Keys left at None (a default
         computed from the model, e.g. the detector's thresholds) are left out, so computed
         again the same way; joints count from 1 and a fault's value takes its key's name, as
-        in a file."""
+        in a file; a model file's path is absolute."""
 
         def given(table: dict[str, Any]) -> dict[str, Any]:
             return {k: v for k, v in table.items() if v is not None}
+
+        from ftcontrol.arm import available_models, resolve_model_path
 
         d = self.to_dict()
         out: dict[str, Any] = {
             k: d[k] for k in ("name", "description", "model", "duration", "seed")
         }
+        if self.model not in available_models():  # a file: absolute, so the data runs anywhere
+            out["model"] = str(resolve_model_path(self.model))
         out["initial_offset"] = d["initial_offset"]
         out["simulation"] = given(d["simulation"])
         out["trajectory"] = {"kind": d["trajectory"]["kind"], **given(d["trajectory"]["spec"])}

@@ -211,3 +211,32 @@ def test_every_bundled_scenario_round_trips_through_its_resolved_data() -> None:
     assert data["controller"]["min_mass"] == 0.01 and data["simulation"]["max_speed"] == 50.0
     lock = load_scenario(root / "scenarios" / "scara_lock2_ft.toml").to_data()
     assert lock["faults"] == [{"joint": 2, "type": "lock", "time": 0.5}]  # counted from 1
+
+
+def test_the_resolved_data_of_a_model_file_runs_from_anywhere(tmp_path: Path) -> None:
+    """A model given as a relative file path is written absolute (the folder runs again from
+    another directory); a bundled model stays a name."""
+    import os
+
+    models = Path(__file__).parents[1] / "models"
+    here = os.getcwd()
+    try:
+        os.chdir(models)
+        data = tomllib.loads((Path(__file__).parents[1] / "scenarios" / "scara_nominal.toml")
+                           .read_text())  # fmt: skip
+        data["model"] = "scara_3dof/scara_3dof.xml"  # relative to the working directory
+        out = parse_scenario(data).to_data()
+    finally:
+        os.chdir(here)
+    assert Path(out["model"]).is_absolute() and Path(out["model"]).is_file()
+    os.chdir(tmp_path)
+    try:
+        assert parse_scenario(out).model == out["model"]
+    finally:
+        os.chdir(here)
+    assert (
+        load_scenario(Path(__file__).parents[1] / "scenarios" / "scara_nominal.toml").to_data()[
+            "model"
+        ]
+        == "scara_3dof"
+    )
