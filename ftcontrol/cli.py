@@ -10,7 +10,7 @@ import argparse
 import dataclasses
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ftcontrol.errors import ConfigError, FtcontrolError, SimulationDiverged
@@ -114,30 +114,44 @@ def write_run(
     csv: bool = False,
     fig_format: str = "png",
     dpi: float | None = None,
+    figures: bool = True,
+    report: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Every output of a run: the resolved scenario (every key with its value, defaults
     included: :meth:`Scenario.to_data`; the folder runs again on its own), result, metrics,
-    time series (Parquet with units; also CSV with ``csv``), figures, rerun recording."""
+    time series (Parquet with units; also CSV with ``csv``), figures (unless ``figures`` is
+    false), rerun recording. ``report`` gets a line as each output starts (progress)."""
     from ftcontrol.metrics import write_metrics
     from ftcontrol.scenario import dump_toml
     from ftcontrol.writers.plots import DPI, write_figures
     from ftcontrol.writers.timeseries import write_timeseries_csv, write_timeseries_parquet
+
+    def step(what: str) -> None:
+        if report is not None:
+            report(f"writing {what}")
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
     if scenario_data is not None:
         (out / "scenario.toml").write_text(dump_toml(scenario_data))
         written.append(out / "scenario.toml")
+    step("result.npz")  # the whole result first: what was computed is kept
     result.save(out / "result.npz")
     written.append(out / "result.npz")
+    step("metrics.json")
     written.append(write_metrics(result, out / "metrics.json"))
+    step("timeseries.parquet")
     written.append(write_timeseries_parquet(result, out / "timeseries.parquet"))
     if csv:
+        step("timeseries.csv")
         written.append(write_timeseries_csv(result, out / "timeseries.csv"))
-    written.extend(write_figures(result, out / "figures", fig_format, dpi or DPI))
+    if figures:
+        step(f"figures/*.{fig_format}")
+        written.extend(write_figures(result, out / "figures", fig_format, dpi or DPI))
     if rerun or spawn or connect:
         from ftcontrol.writers.rerun_writer import write_recording
 
+        step("recording.rrd" if rerun else "to the rerun viewer")
         rec = write_recording(
             result, out / "recording.rrd" if rerun else None, spawn=spawn, connect=connect
         )
@@ -237,11 +251,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         csv=args.csv,
         fig_format=args.fig_format,
         dpi=args.dpi,
+        figures=not args.no_figures,
+        report=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
     )
     print(_summary(result, compute_metrics(result)))
     print(
         f"  outputs: {out}/ (metrics.json, timeseries.parquet, "
-        f"{'timeseries.csv, ' if args.csv else ''}figures/, "
+        f"{'timeseries.csv, ' if args.csv else ''}"
+        f"{'figures/, ' if not args.no_figures else ''}"
         f"{'recording.rrd, ' if not args.no_rerun else ''}result.npz)"
     )
     return status
@@ -517,6 +534,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--csv", action="store_true", help="also write timeseries.csv (10 significant digits)"
     )
+    p.add_argument("--no-figures", action="store_true", help="do not draw figures/ (faster)")
     _figure_options(p)
     p.add_argument("--spawn", action="store_true", help="also stream to a spawned rerun viewer")
     p.add_argument("--connect", metavar="ADDR", help="also stream to a running rerun viewer")

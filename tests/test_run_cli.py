@@ -199,3 +199,20 @@ def test_figures_in_each_format_and_a_bad_resolution_refused(tmp_path: Path) -> 
     bad = _run(str(short), "--out", str(tmp_path / "bad"), "--dpi", "5")
     assert bad.returncode == 2 and "--dpi" in bad.stderr and "10 to 1200" in bad.stderr
     assert not (tmp_path / "bad").exists()
+
+
+def test_no_figures_and_progress_while_writing(tmp_path: Path) -> None:
+    """--no-figures leaves figures/ out; every output is announced on stderr as it starts,
+    the result first (what was computed is on disk before anything that may fail)."""
+    short = tmp_path / "short.toml"
+    short.write_text(f'extends = "{SCENARIO.as_posix()}"\nduration = 0.2\n')
+    out = tmp_path / "run"
+    res = _run(str(short), "--out", str(out), "--no-figures")
+    assert res.returncode == 0, res.stderr
+    assert not (out / "figures").exists() and (out / "recording.rrd").is_file()
+    lines = [ln.strip() for ln in res.stderr.splitlines() if ln.strip().startswith("writing")]
+    assert lines == [
+        "writing result.npz", "writing metrics.json", "writing timeseries.parquet",
+        "writing recording.rrd",
+    ]  # fmt: skip
+    assert "figures/" not in res.stdout
