@@ -125,6 +125,8 @@ def test_the_null_space_unloads_a_drive_near_its_torque_limit() -> None:
     null = np.eye(n) - np.linalg.pinv(Jp) @ Jp
     want = -SPATIAL_TORQUE_GAIN * null @ grad
     assert np.linalg.norm(want) > 1.0  # the push is not negligible: the check can fail
+    # the step projects with the damped pseudo-inverse (λ = 1 mm), the check with the exact
+    # one: they differ by O(λ²/σ²), well under the 0.1 % and 2 % allowed here
     assert np.abs(Jp @ qdd).max() < 1e-3 * np.abs(qdd).max()
     np.testing.assert_allclose(qdd, want, rtol=0, atol=0.02 * np.abs(want).max())
     assert grad @ qdd < 0.0

@@ -276,9 +276,7 @@ def _models(W, S, q, v, masses, dphi, added, links, tool):
             uizz[i] = 0.0 if at_tool else W[P_IPM, i] * unit[i]
         lc = W[P_LCT] if at_tool else W[P_LC]
         model_momentum(W, unit, uizz, W[X_ZERO], q, v, Mk, Vk, Tp[s], Tc[s], lc)
-    for s in range(n + 3):
-        for j in range(n):
-            Tg[s, j] = 0.0
+    # T_g stays as built, zeros: a planar arm's vertical axes feel no gravity
 
 
 # -- the bundled detector's state -------------------------------------------------------------

@@ -28,18 +28,12 @@ __all__ = [
     "write_timeseries_parquet",
 ]
 
-#: Per-joint series: (field of SimResult, column prefix, unit).
-_JOINT_SERIES = (
-    ("q", "q", "rad"),
-    ("qd", "qd", "rad/s"),
-    ("q_meas", "q_meas", "rad"),
-    ("qd_est", "qd_est", "rad/s"),
-    ("q_des", "q_des", "rad"),
-    ("qd_des", "qd_des", "rad/s"),
-    ("qdd_des", "qdd_des", "rad/s2"),
-)
+#: The per-joint series after t, in column order (each a field of SimResult and a
+#: :data:`FIELD_DOCS` key).
+_JOINT_SERIES = ("q", "qd", "q_meas", "qd_est", "q_des", "qd_des", "qdd_des")
 
-#: Each column prefix's unit as the Parquet metadata states it, and its description.
+#: Each column prefix's unit and description: the one source of both tables' units (the CSV
+#: header writes them in ASCII, :func:`_ascii`).
 FIELD_DOCS: dict[str, tuple[str, str]] = {
     "t": ("s", "time at the start of the physics step"),
     "q": ("rad", "joint angle: the plant's truth (MuJoCo's qpos)"),
@@ -60,14 +54,13 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
     "reachable": ("", "the path's target is reachable with the locked joints"),
 }
 
-_SATURATED_PREFIX = "saturated_"
 _REACHABLE = "reachable"
 _INT_FMT = "%d"
 
 
 def _is_flag(name: str) -> bool:
     """Columns written as 0/1 and read back as bool."""
-    return name.startswith(_SATURATED_PREFIX) or name == _REACHABLE
+    return name.startswith("saturated_") or name == _REACHABLE
 
 
 def _check_name(name: str) -> str:
@@ -75,6 +68,63 @@ def _check_name(name: str) -> str:
     if any(c in name for c in ',"\n\r'):
         raise ValueError(f"name {name!r} contains a character that breaks the CSV header")
     return name
+
+
+def _ascii(unit: str) -> str:
+    """A unit as the CSV header writes it: ``rad/s2``, ``N m``."""
+    return unit.replace("²", "2").replace("·", " ")
+
+
+def _series(result: SimResult) -> list[tuple[str, str, str, np.ndarray]]:
+    """Every column in order, as (name, :data:`FIELD_DOCS` key, the joint's, axis' or
+    parameter's name or "", (T,) values), shapes and names checked."""
+    n_rows = len(result.t)
+    joints = [_check_name(j) for j in result.joint_names]
+    params = [_check_name(p) for p in result.param_names]
+    out: list[tuple[str, str, str, np.ndarray]] = []
+    seen: set[str] = set()
+
+    def add(name: str, key: str, which: str, values: np.ndarray) -> None:
+        if name in seen:
+            raise ValueError(f"duplicate CSV column {name!r}")
+        seen.add(name)
+        out.append((name, key, which, values))
+
+    def block(field: str, width: int) -> np.ndarray:
+        arr = np.asarray(getattr(result, field))
+        if arr.shape != (n_rows, width):
+            raise ValueError(f"{field} has shape {arr.shape}, expected {(n_rows, width)}")
+        return arr
+
+    def per_joint(field: str, dtype: type = float) -> None:
+        arr = block(field, len(joints)).astype(dtype)
+        for i, j in enumerate(joints):
+            add(f"{field}_{j}", field, j, arr[:, i])
+
+    add("t", "t", "", np.asarray(result.t, dtype=float))
+    for field in _JOINT_SERIES:
+        per_joint(field)
+    dims = np.asarray(result.x).shape[1] if np.ndim(result.x) == 2 else 2
+    if dims not in (2, 3):
+        raise ValueError(f"x has {dims} coordinates, expected 2 (planar) or 3 (spatial)")
+    x, x_des = block("x", dims), block("x_des", dims)
+    for i, a in enumerate("xyz"[:dims]):
+        add(a, "x", a, x[:, i])
+    for i, a in enumerate("xyz"[:dims]):
+        add(f"{a}_des", "x_des", a, x_des[:, i])
+    per_joint("tau_cmd")
+    per_joint("tau_applied")
+    per_joint("saturated", bool)
+    phi_hat = block("phi_hat", len(params))
+    for i, p in enumerate(params):
+        add(f"phi_hat_{p}", "phi_hat", p, phi_hat[:, i])
+    per_joint("q_ref")
+    per_joint("residual")
+    reachable = np.asarray(result.reachable)
+    if reachable.shape != (n_rows,):
+        raise ValueError(f"reachable has shape {reachable.shape}, expected {(n_rows,)}")
+    add(_REACHABLE, "reachable", "", reachable.astype(bool))
+    return out
 
 
 def timeseries_columns(result: SimResult) -> dict[str, np.ndarray]:
@@ -91,56 +141,11 @@ def timeseries_columns(result: SimResult) -> dict[str, np.ndarray]:
         ValueError: A series does not have len(t) rows or the expected width, a name contains
             a comma, quote or newline, or two columns would get the same name.
     """
-    n_rows = len(result.t)
-    joints = [_check_name(j) for j in result.joint_names]
-    params = [_check_name(p) for p in result.param_names]
-    cols: dict[str, np.ndarray] = {}
-
-    def add(name: str, values: np.ndarray) -> None:
-        if name in cols:
-            raise ValueError(f"duplicate CSV column {name!r}")
-        cols[name] = values
-
-    def block(field: str, width: int) -> np.ndarray:
-        arr = np.asarray(getattr(result, field))
-        if arr.shape != (n_rows, width):
-            raise ValueError(f"{field} has shape {arr.shape}, expected {(n_rows, width)}")
-        return arr
-
-    add("t [s]", np.asarray(result.t, dtype=float))
-    for field, prefix, unit in _JOINT_SERIES:
-        arr = block(field, len(joints))
-        for i, j in enumerate(joints):
-            add(f"{prefix}_{j} [{unit}]", arr[:, i])
-    dims = np.asarray(result.x).shape[1] if np.ndim(result.x) == 2 else 2
-    if dims not in (2, 3):
-        raise ValueError(f"x has {dims} coordinates, expected 2 (planar) or 3 (spatial)")
-    x, x_des = block("x", dims), block("x_des", dims)
-    axes = "xyz"[:dims]
-    for i, a in enumerate(axes):
-        add(f"{a} [m]", x[:, i])
-    for i, a in enumerate(axes):
-        add(f"{a}_des [m]", x_des[:, i])
-    tau_cmd, tau_applied = block("tau_cmd", len(joints)), block("tau_applied", len(joints))
-    saturated = block("saturated", len(joints)).astype(bool)
-    for i, j in enumerate(joints):
-        add(f"tau_cmd_{j} [N m]", tau_cmd[:, i])
-    for i, j in enumerate(joints):
-        add(f"tau_applied_{j} [N m]", tau_applied[:, i])
-    for i, j in enumerate(joints):
-        add(f"{_SATURATED_PREFIX}{j}", saturated[:, i])
-    phi_hat = block("phi_hat", len(params))
-    for i, p in enumerate(params):
-        add(f"phi_hat_{p} [kg]", phi_hat[:, i])
-    for field, prefix, unit in (("q_ref", "q_ref", "rad"), ("residual", "residual", "N m")):
-        arr = block(field, len(joints))
-        for i, j in enumerate(joints):
-            add(f"{prefix}_{j} [{unit}]", arr[:, i])
-    reachable = np.asarray(result.reachable)
-    if reachable.shape != (n_rows,):
-        raise ValueError(f"reachable has shape {reachable.shape}, expected {(n_rows,)}")
-    add(_REACHABLE, reachable.astype(bool))
-    return cols
+    out = {}
+    for name, key, _, values in _series(result):
+        unit = FIELD_DOCS[key][0]
+        out[f"{name} [{_ascii(unit)}]" if unit else name] = values
+    return out
 
 
 def timeseries_fields(result: SimResult) -> list[tuple[str, str, str, np.ndarray]]:
@@ -148,33 +153,14 @@ def timeseries_fields(result: SimResult) -> list[tuple[str, str, str, np.ndarray
     :func:`timeseries_columns` without their bracketed units; the unit and description from
     :data:`FIELD_DOCS` (a joint's, an axis' or a parameter's name added to it)."""
     out = []
-    for header, values in timeseries_columns(result).items():
-        name = header.split(" [")[0]
-        prefix = _prefix(name, result)
-        unit, doc = FIELD_DOCS[prefix]
-        which = name[len(prefix) + 1 :] if name != prefix else ""
-        if prefix in ("x", "x_des"):
-            which = name.split("_")[0]
+    for name, key, which, values in _series(result):
+        unit, doc = FIELD_DOCS[key]
+        if key in ("x", "x_des"):
             doc = f"{doc}, {which}"
         elif which:
             doc = f"{doc}: {which}"
         out.append((name, unit, doc, values))
     return out
-
-
-def _prefix(name: str, result: SimResult) -> str:
-    """The :data:`FIELD_DOCS` key of a column name."""
-    if name in ("t", "reachable"):
-        return name
-    if name in ("x", "y", "z"):
-        return "x"
-    if name in ("x_des", "y_des", "z_des"):
-        return "x_des"
-    for key in sorted(FIELD_DOCS, key=len, reverse=True):  # q_meas before q
-        for what in (*result.joint_names, *result.param_names):
-            if name == f"{key}_{what}":
-                return key
-    raise ValueError(f"column {name!r} has no documented prefix")
 
 
 def write_timeseries_parquet(result: SimResult, path: Path) -> Path:
