@@ -400,3 +400,185 @@ def test_a_spatial_arm_is_drawn_in_3d(tmp_path: Path) -> None:
     np.testing.assert_allclose(pts[-1, :-1], d.xanchor[: r.n], atol=1e-5)
     path = np.array(rec.column("/arm/path_real", "LineStrips3D:strips")[-1][0])
     np.testing.assert_allclose(path, r.x, atol=1e-6)  # the whole path at the last row
+
+
+# --- the model's own geometry -------------------------------------------------------------------
+
+
+def _rotate(quat_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """v rotated by unit quaternions (x, y, z, w), both (..., 4) and (..., 3): independent of
+    MuJoCo's convention, so a (w, x, y, z) written as (x, y, z, w) fails."""
+    xyz, w = quat_xyzw[..., :3], quat_xyzw[..., 3:]
+    t = 2.0 * np.cross(xyz, v)
+    return v + w * t + np.cross(xyz, t)
+
+
+def _body_poses(rec: Recording, body: str) -> tuple[np.ndarray, np.ndarray]:
+    """A body's recorded world translation (R, 3) and quaternion (R, 4), in time order."""
+    trans = np.array([v[0] for v in rec.column(f"/arm/geometry/{body}", "Transform3D:translation")])
+    quat = np.array([v[0] for v in rec.column(f"/arm/geometry/{body}", "Transform3D:quaternion")])
+    return trans, quat
+
+
+def _static(rec: Recording, entity: str) -> dict[str, list]:
+    """The one static row of an entity: component name → its list of instances."""
+    (chunk,) = rec.static[entity]
+    batch = chunk.to_record_batch()
+    return {f.name: batch.column(f.name)[0].as_py() for f in batch.schema if ":" in f.name}
+
+
+@pytest.fixture(scope="module")
+def panda(tmp_path_factory: pytest.TempPathFactory) -> tuple[SimResult, Recording]:
+    import tomllib
+
+    from ftcontrol.scenario import merge, parse_scenario
+    from ftcontrol.sim import simulate
+
+    root = Path(__file__).parents[1] / "scenarios"
+    data = merge(tomllib.loads((root / "panda_nominal.toml").read_text()), {"duration": 0.5})
+    r = simulate(parse_scenario(data, str(root / "panda_nominal.toml")))
+    path = write_recording(r, tmp_path_factory.mktemp("panda") / "panda.rrd")
+    return r, Recording(path)
+
+
+def test_every_geom_of_the_model_file_is_drawn(panda) -> None:
+    """One static shape per geom named in the arm's MJCF (read as XML, not compiled), in
+    its body's entity, with the shape's own archetype; the scene's floor plane is not."""
+    import xml.etree.ElementTree as ET
+
+    _, rec = panda
+    tree = ET.parse(Path(__file__).parents[1] / "models/panda_7dof/panda_7dof.xml")
+    expected = {}
+    for body in tree.iter("body"):
+        for geom in body.findall("geom"):
+            expected[f"/arm/geometry/{body.get('name')}/{geom.get('name')}"] = geom
+    drawn = {e for e in rec.static if e.startswith("/arm/geometry/")}
+    assert drawn == set(expected)
+    archetype = {"capsule": "Capsules3D", "cylinder": "Cylinders3D", "box": "Boxes3D"}
+    for entity, geom in expected.items():
+        kind = geom.get("type") or ("capsule" if geom.get("class") == "link" else "cylinder")
+        assert any(k.startswith(archetype[kind] + ":") for k in _static(rec, entity)), entity
+
+
+def test_the_bodies_move_as_the_run_did(panda) -> None:
+    """The tool site carried by its body's recorded pose lands on the run's own tool
+    position x at every drawn row."""
+    import ftcontrol
+
+    r, rec = panda
+    m = ftcontrol.load_arm("panda_7dof").model
+    site = m.site("end_effector")
+    body = m.body(int(site.bodyid[0])).name
+    trans, quat = _body_poses(rec, body)
+    rows = decimated_rows(len(r.t), 10)
+    assert len(trans) == len(rows)
+    np.testing.assert_allclose(rec.times(f"/arm/geometry/{body}"), r.t[rows], atol=1e-9)
+    local = np.array(site.pos)
+    np.testing.assert_allclose(trans + _rotate(quat, local), r.x[rows], atol=2e-6)
+    assert np.ptp(trans, axis=0).max() > 0.01  # it moves
+
+
+def test_each_shape_sits_where_mujoco_puts_its_geom(panda) -> None:
+    """Every drawn capsule, cylinder and box, posed by its body's recorded transform: its
+    centre is MuJoCo's geom_xpos and its axis MuJoCo's geom z axis, at the last drawn row
+    (rerun's capsule starts at its translation, MuJoCo's is centred: a missed offset fails)."""
+    import mujoco
+
+    import ftcontrol
+
+    r, rec = panda
+    m = ftcontrol.load_arm("panda_7dof").model
+    d = mujoco.MjData(m)
+    d.qpos[: r.n] = r.q[-1]
+    mujoco.mj_kinematics(m, d)
+    checked = 0
+    for entity in [e for e in rec.static if e.startswith("/arm/geometry/")]:
+        body, geom = entity.split("/")[3:]
+        g = m.geom(geom)
+        comp = _static(rec, entity)
+        trans, quat = (a[-1] for a in _body_poses(rec, body))
+        if "Capsules3D:translations" in comp:
+            (start,), (length,) = comp["Capsules3D:translations"], comp["Capsules3D:lengths"]
+            (q_local,) = comp["Capsules3D:quaternions"]
+            axis = _rotate(np.array(q_local), np.array([0.0, 0.0, 1.0]))
+            centre = np.array(start) + 0.5 * length * axis
+        else:
+            prefix = "Cylinders3D" if "Cylinders3D:centers" in comp else "Boxes3D"
+            (centre,), (q_local,) = comp[f"{prefix}:centers"], comp[f"{prefix}:quaternions"]
+            axis = _rotate(np.array(q_local), np.array([0.0, 0.0, 1.0]))
+        world = trans + _rotate(quat, np.array(centre))
+        np.testing.assert_allclose(world, d.geom_xpos[g.id], atol=1e-5, err_msg=entity)
+        np.testing.assert_allclose(
+            _rotate(quat, axis), d.geom_xmat[g.id].reshape(3, 3)[:, 2], atol=1e-5
+        )
+        checked += 1
+    assert checked >= 15
+
+
+def test_a_planar_arm_is_drawn_where_its_model_is(tmp_path: Path) -> None:
+    """The SCARA's skeleton is its joint anchors and tool site (at their heights, not in
+    z = 0) and its paths are drawn at the tool's height, ending under the drawn tool."""
+    import tomllib
+
+    from ftcontrol.scenario import merge, parse_scenario
+    from ftcontrol.sim import simulate
+
+    root = Path(__file__).parents[1] / "scenarios"
+    data = merge(tomllib.loads((root / "scara_nominal.toml").read_text()), {"duration": 0.3})
+    r = simulate(parse_scenario(data, str(root / "scara_nominal.toml")))
+    rec = Recording(write_recording(r, tmp_path / "scara.rrd"))
+    pts = np.array([s[0] for s in rec.column("/arm/links", "LineStrips3D:strips")])
+    z_tool = 0.45 - 3 * 0.06  # models/scara_3dof: link1 at 0.45, each next body 0.06 lower
+    np.testing.assert_allclose(pts[:, -1, 2], z_tool, atol=1e-6)
+    np.testing.assert_allclose(pts[:, -1, :2], r.x[decimated_rows(len(r.t), 10)], atol=1e-5)
+    np.testing.assert_allclose(pts[:, 0], [[0.0, 0.0, 0.45]] * len(pts), atol=1e-6)
+    path = np.array(rec.column("/arm/path_real", "LineStrips3D:strips")[-1][0])
+    np.testing.assert_allclose(path[:, :2], r.x, atol=1e-6)
+    np.testing.assert_allclose(path[:, 2], z_tool, atol=1e-6)
+    assert "/arm/geometry/link3/link3" in rec.static
+
+
+def test_a_mesh_geom_is_drawn_as_its_mesh(tmp_path: Path) -> None:
+    """A mesh geom (an asset of the arm's file, off-centre, at a rotated pose) is drawn as a
+    Mesh3D whose vertices, posed by the body's recorded transform, are the file's vertices
+    placed by the geom's pos and euler angles and the body's MuJoCo pose."""
+    import mujoco
+
+    from ftcontrol.scenario import load_scenario
+    from ftcontrol.sim import simulate
+
+    src = Path(__file__).parents[1] / "models/planar_2dof"
+    xml = (src / "planar_2dof.xml").read_text()
+    verts = np.array([[0.1, 0.0, 0.0], [0.3, 0.0, 0.0], [0.1, 0.2, 0.0], [0.1, 0.0, 0.4]])
+    xml = xml.replace(
+        "<default>",
+        '<asset><mesh name="tet" vertex="' + " ".join(map(str, verts.ravel())) + '"/></asset>'
+        "\n  <default>",
+        1,
+    ).replace(
+        '<geom class="link" name="link2"',
+        '<geom name="cover" type="mesh" mesh="tet" pos="0.05 0.02 0" euler="0 0 1.5707963267948966"'
+        ' rgba="0.9 0.1 0.1 1"/>\n          <geom class="link" name="link2"',
+    )
+    (tmp_path / "arm.xml").write_text(xml)
+    scenario = (Path(__file__).parents[1] / "scenarios/planar_2dof_nominal.toml").read_text()
+    scenario = scenario.replace('model = "planar_2dof"', f'model = "{tmp_path / "arm.xml"}"')
+    scenario = scenario.replace("duration = 3.0", "duration = 0.2")
+    (tmp_path / "s.toml").write_text(scenario)
+    r = simulate(load_scenario(tmp_path / "s.toml"))
+    rec = Recording(write_recording(r, tmp_path / "mesh.rrd"))
+    comp = _static(rec, "/arm/geometry/link2/cover")
+    local = np.array(comp["Mesh3D:vertex_positions"])
+    assert len(local) == 4 and len(comp["Mesh3D:triangle_indices"]) == 4
+    assert len(comp["Mesh3D:vertex_normals"]) == 4
+    trans, quat = (a[-1] for a in _body_poses(rec, "link2"))
+    world = trans + _rotate(np.broadcast_to(quat, (4, 4)), local)
+    m = mujoco.MjModel.from_xml_path(str(tmp_path / "arm.xml"))
+    d = mujoco.MjData(m)
+    d.qpos[:] = r.q[-1]
+    mujoco.mj_kinematics(m, d)
+    rz = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # euler z 90°
+    in_body = verts @ rz.T + [0.05, 0.02, 0.0]
+    expected = d.xpos[m.body("link2").id] + in_body @ d.xmat[m.body("link2").id].reshape(3, 3).T
+    # the same four points (MuJoCo may store them in another order)
+    np.testing.assert_allclose(np.sort(world, axis=0), np.sort(expected, axis=0), atol=1e-5)

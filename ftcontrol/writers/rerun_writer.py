@@ -21,11 +21,19 @@ Entities (``<joint>`` runs over ``result.joint_names``, ``<param>`` over ``resul
   finite: a run without detector has none);
 - ``parameters/<param>/estimate``, ``parameters/<param>/true``: adapted parameter and its true
   value (link masses [kg]);
-- ``arm/links`` (line strip base → joints → end-effector) and ``arm/joints`` (points at the
-  joints and the end-effector), every ``decimate_3d``-th row plus the last, in the plane z = 0
-  [m]; a joint with a ``fault`` event is drawn red from the fault time on;
+- ``arm/geometry/<body>/<geom>``: the model's visible geoms (groups 0–2: boxes, spheres,
+  ellipsoids, cylinders, capsules as rerun's primitives, meshes as ``Mesh3D``), static, in
+  their body's frame; ``arm/geometry/<body>``: the body's world pose (``Transform3D``, from
+  MuJoCo's forward kinematics at the run's joint angles) at the drawn rows — every
+  ``decimate_3d``-th row plus the last [m]. A result whose scenario names no model that loads
+  (a synthetic one) has no geometry;
+- ``arm/links`` (line strip base joint → joints → tool) and ``arm/joints`` (points at the
+  joints' anchors and the tool site, labelled), the skeleton, at the drawn rows [m]; a joint
+  with a ``fault`` event is drawn red from the fault time on. Without a model: the planar
+  chain from the link lengths, in z = 0;
 - ``arm/path_desired``, ``arm/path_real``: line strips of x_des and x [m] up to the time of
-  each drawn row (the paths grow with time), the whole path at the last;
+  each drawn row (the paths grow with time), the whole path at the last; a planar arm's at
+  the height of its tool site;
 - ``events``: one text-log row per :class:`~ftcontrol.result.Event`, at its time (no entity
   when there are no events).
 
@@ -41,14 +49,17 @@ from __future__ import annotations
 import shutil
 import sys
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 from rerun.error_utils import catch_and_log_exceptions
 
 from ftcontrol.result import Event, SimResult
+from ftcontrol.writers.geometry import Poses, pose_rows, quat_to_mat, visual_geoms
 
 #: Application id of every recording (the viewer groups recordings and blueprints by it).
 APPLICATION_ID = "ftcontrol"
@@ -339,27 +350,138 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
         )
 
 
-def arm_points(result: SimResult, rows: np.ndarray) -> np.ndarray:
-    """The joints and the tool [m] (len(rows), n + 1, 3) at the given rows: the planar chain
-    from the link lengths, or, for a spatial arm (3D tool positions), the joint anchors of the
-    scenario's model posed by its serial chain."""
-    if np.asarray(result.x).shape[1] == 2:
-        return chain_points(result.link_lengths, result.q[rows])
+@dataclass(frozen=True)
+class Scene:
+    """What the 3D view draws at the drawn rows R, in the world frame [m].
+
+    Attributes:
+        points: The joints and the tool, (R, n + 1, 3): the model's joint anchors and tool
+            site, or, without a model, the planar chain in z = 0 (:func:`chain_points`).
+        offset: Added to ``x`` and ``x_des`` to draw the paths where the tool is, (3,): a
+            planar arm's x is in its plane, whose height is the tool site's.
+        model: The compiled model whose geoms are drawn, or None (a result without one).
+        poses: The model's poses at the rows, or None.
+    """
+
+    points: np.ndarray
+    offset: np.ndarray
+    model: mujoco.MjModel | None = None
+    poses: Poses | None = None
+
+
+def result_model(result: SimResult) -> tuple[mujoco.MjModel, int] | None:
+    """The compiled model of the result's scenario (equipped as the scenario says) and its
+    tool site, or None when the scenario names no model that loads (e.g. a synthetic result,
+    or a file since moved): the arm is then drawn as a stick figure."""
     from ftcontrol.arm import load_arm
-    from ftcontrol.dynamics.serial import chain_positions
+    from ftcontrol.errors import FtcontrolError
 
-    chain = load_arm(
-        str(result.scenario.get("model") or result.arm_name), equip=result.scenario.get("equip")
-    ).chain
-    out = np.empty((len(rows), result.n + 1, 3))
-    for i, k in enumerate(rows):
-        chain_positions(chain.K, chain.tool, np.ascontiguousarray(result.q[k]), out[i])
-    return out
+    try:
+        arm = load_arm(
+            str(result.scenario.get("model") or result.arm_name),
+            equip=result.scenario.get("equip"),
+        )
+        site = arm.end_effector_site
+    except (FtcontrolError, OSError):
+        return None
+    if arm.model.njnt != result.n:
+        return None
+    return arm.model, site
 
 
-def _send_scene(rec: rr.RecordingStream, result: SimResult, decimate_3d: int) -> None:
-    """The arm (links and joints) and the Cartesian paths so far, at the decimated rows."""
-    rows = decimated_rows(len(result.t), decimate_3d)
+def scene_rows(result: SimResult, rows: np.ndarray) -> Scene:
+    """The arm at the given rows of ``result`` (see :class:`Scene`)."""
+    found = result_model(result) if len(rows) else None
+    if found is None:
+        return Scene(chain_points(result.link_lengths, result.q[rows]), np.zeros(3))
+    model, site = found
+    poses = pose_rows(model, result.q[rows], site)
+    points = np.concatenate([poses.anchors, poses.tool[:, None]], axis=1)
+    x0 = np.zeros(3)
+    x0[: np.shape(result.x)[1]] = result.x[rows[0]]
+    offset = poses.tool[0] - x0
+    if np.shape(result.x)[1] == 3:
+        offset[:] = 0.0  # a spatial arm's x is the tool site's world position already
+    else:
+        offset[:2] = 0.0  # the plane's origin is the base joint's axis; only its height
+    return Scene(points, offset, model, poses)
+
+
+def _send_geometry(rec: rr.RecordingStream, scene: Scene, time: rr.TimeColumn) -> None:
+    """The model's visible geoms: each static in its body's frame under
+    ``arm/geometry/<body>/<geom>``, each body's world pose a transform at the drawn rows."""
+    assert scene.model is not None and scene.poses is not None
+    model = scene.model
+    bodies = sorted({g.body for g in visual_geoms(model)})
+    names = {b: rr.escape_entity_path_part(model.body(b).name or f"body{b}") for b in bodies}
+    for g in visual_geoms(model):
+        entity = f"arm/geometry/{names[g.body]}/{rr.escape_entity_path_part(g.name)}"
+        color = [tuple(round(255 * float(c)) for c in g.rgba)]
+        xyzw = g.quat[[1, 2, 3, 0]]
+        rot = quat_to_mat(g.quat)
+        if g.kind in ("sphere", "ellipsoid"):
+            half = np.full(3, g.size[0]) if g.kind == "sphere" else g.size
+            arch = rr.Ellipsoids3D(
+                half_sizes=[half], centers=[g.pos], quaternions=[xyzw], colors=color,
+                fill_mode="solid",
+            )  # fmt: skip
+        elif g.kind == "box":
+            arch = rr.Boxes3D(
+                half_sizes=[g.size], centers=[g.pos], quaternions=[xyzw], colors=color,
+                fill_mode="solid",
+            )  # fmt: skip
+        elif g.kind == "cylinder":
+            arch = rr.Cylinders3D(
+                lengths=[2 * g.size[1]], radii=[g.size[0]], centers=[g.pos],
+                quaternions=[xyzw], colors=color, fill_mode="solid",
+            )  # fmt: skip
+        elif g.kind == "capsule":
+            # rerun's capsule runs from its origin along +z; MuJoCo's is centred on the geom
+            start = g.pos - rot[:, 2] * g.size[1]
+            arch = rr.Capsules3D(
+                lengths=[2 * g.size[1]], radii=[g.size[0]], translations=[start],
+                quaternions=[xyzw], colors=color, fill_mode="solid",
+            )  # fmt: skip
+        else:  # mesh, already in the body frame
+            assert g.vertices is not None and g.faces is not None
+            arch = rr.Mesh3D(
+                vertex_positions=g.vertices.astype(np.float32),
+                triangle_indices=g.faces,
+                vertex_normals=vertex_normals(g.vertices, g.faces).astype(np.float32),
+                albedo_factor=color[0],
+            )
+        rec.log(entity, arch, static=True)
+    for b in bodies:
+        if b == 0:
+            continue  # the world frame is the viewer's
+        rec.send_columns(
+            f"arm/geometry/{names[b]}",
+            indexes=[time],
+            columns=rr.Transform3D.columns(
+                translation=scene.poses.body_pos[:, b].astype(np.float32),
+                quaternion=scene.poses.body_quat[:, b][:, [1, 2, 3, 0]].astype(np.float32),
+            ),
+        )
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit vertex normals (V, 3): the area-weighted sum of the adjacent faces' normals
+    (rerun shades a mesh by them); a vertex in no face gets (0, 0, 1)."""
+    v = np.asarray(vertices, dtype=float)
+    f = np.asarray(faces, dtype=np.intp)
+    face_n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # |n| = 2 · area
+    out = np.zeros_like(v)
+    for c in range(3):
+        np.add.at(out, f[:, c], face_n)
+    norm = np.linalg.norm(out, axis=1)
+    out[norm == 0.0] = (0.0, 0.0, 1.0)
+    norm[norm == 0.0] = 1.0
+    return out / norm[:, None]
+
+
+def _send_scene(rec: rr.RecordingStream, result: SimResult, rows: np.ndarray, scene: Scene) -> None:
+    """The arm (its geoms, and a skeleton of links and joints) and the Cartesian paths so far,
+    at the drawn rows."""
     n = result.n
     reach = float(np.sum(result.link_lengths))
     joint_radius = max(0.02 * reach, 1e-3)
@@ -372,19 +494,22 @@ def _send_scene(rec: rr.RecordingStream, result: SimResult, decimate_3d: int) ->
         "arm/joints",
         rr.Points3D.from_fields(
             radii=np.full(n + 1, joint_radius, dtype=np.float32),
-            labels=[*result.joint_names, "end-effector"],
+            labels=[*result.joint_names, "tool"],
         ),
         static=True,
     )
     if len(rows) == 0:
         return
     time = _time_column(result.t[rows])
+    if scene.model is not None:
+        _send_geometry(rec, scene, time)
     for entity, xy, color in (
         ("arm/path_desired", result.x_des, _DESIRED_COLOR),
         ("arm/path_real", result.x, _REAL_COLOR),
     ):
-        strip = np.zeros((len(xy), 3), dtype=np.float32)
-        strip[:, : xy.shape[1]] = xy  # a planar arm's path lies in z = 0
+        strip = np.zeros((len(xy), 3))
+        strip[:, : xy.shape[1]] = xy  # a planar arm's path lies in its plane
+        strip = (strip + scene.offset).astype(np.float32)
         rec.log(
             entity, rr.LineStrips3D.from_fields(colors=[color], radii=[0.15 * joint_radius]),
             static=True,
@@ -396,7 +521,7 @@ def _send_scene(rec: rr.RecordingStream, result: SimResult, decimate_3d: int) ->
             indexes=[time],
             columns=rr.LineStrips3D.columns(strips=parts),
         )
-    pts = arm_points(result, rows).astype(np.float32)  # (R, n+1, 3)
+    pts = scene.points.astype(np.float32)  # (R, n+1, 3)
     rec.send_columns("arm/links", indexes=[time], columns=rr.LineStrips3D.columns(strips=pts))
     colors = _joint_colors(result, result.t[rows])
     rec.send_columns(
@@ -422,21 +547,27 @@ def _send_events(rec: rr.RecordingStream, events: list[Event]) -> None:
     )
 
 
-def make_blueprint(result: SimResult) -> rrb.Blueprint:
+def make_blueprint(result: SimResult, scene: Scene | None = None) -> rrb.Blueprint:
     """Viewer layout: the arm in 3D and the event log on the left, the time series on the right.
 
     Time-series views, one unit each: joint angles and speeds, one torque view per joint
     (commanded, applied, limits), the path error and the tool's position [mm], the drives'
     saturation flags, the fault detector (``fdi/**``: residuals and thresholds), parameters.
-    The time panel shows ``sim_time``.
+    The time panel shows ``sim_time``. The 3D view looks at the middle of the drawn arm
+    (``scene``; the origin without one) from the front and above.
     """
     reach = float(np.sum(result.link_lengths)) or 1.0
-    scene = rrb.Spatial3DView(
+    target = np.zeros(3)
+    if scene is not None and len(scene.points):
+        pts = scene.points.reshape(-1, 3)
+        target = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        reach = max(reach, float(np.max(np.ptp(pts, axis=0))))
+    view3d = rrb.Spatial3DView(
         origin="arm",
-        name="Arm (plane z = 0)",
+        name="Arm",
         eye_controls=rrb.EyeControls3D(
-            position=(0.0, -1.2 * reach, 2.2 * reach),
-            look_target=(0.0, 0.0, 0.0),
+            position=tuple(float(v) for v in target + np.array([0.0, -1.6 * reach, 1.4 * reach])),
+            look_target=tuple(float(v) for v in target),
             eye_up=(0.0, 0.0, 1.0),
         ),
     )
@@ -484,7 +615,7 @@ def make_blueprint(result: SimResult) -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="parameters", name="Parameters [kg]"),
     )
     left = rrb.Vertical(
-        scene, rrb.TextLogView(origin="events", name="Events"), row_shares=[3.0, 1.0]
+        view3d, rrb.TextLogView(origin="events", name="Events"), row_shares=[3.0, 1.0]
     )
     return rrb.Blueprint(
         rrb.Horizontal(left, series, column_shares=[2.0, 3.0]),
@@ -566,11 +697,13 @@ def write_recording(
             sinks.append(rr.FileSink(out))
         rec.set_sinks(*sinks)
         try:
-            rec.send_blueprint(make_blueprint(result))
+            rows = decimated_rows(len(result.t), decimate_3d)
+            scene = scene_rows(result, rows)
+            rec.send_blueprint(make_blueprint(result, scene))
             rec.send_recording_name(f"{name} (seed {result.seed})")
             time = _time_column(result.t)
             _send_series(rec, result, time)
-            _send_scene(rec, result, decimate_3d)
+            _send_scene(rec, result, rows, scene)
             _send_events(rec, result.events)
             rec.flush()
         finally:
