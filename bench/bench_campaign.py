@@ -25,6 +25,7 @@ import argparse
 import os
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from ftcontrol.campaign import load_campaign, run_campaign, run_one
@@ -42,12 +43,36 @@ def _campaign(tmp: Path, runs: int, offset: int) -> Path:
     return path
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--runs", type=int, default=40)
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    args = ap.parse_args()
-    n, w = args.runs, args.workers
+@dataclass(frozen=True)
+class PathTiming:
+    """One path's throughput (:func:`measure`).
+
+    Attributes:
+        name: The path (``in this process``, ``pool, 1 worker``, ``pool, W workers``,
+            ``Dask, profiler on|off``).
+        per_run: Time per run at steady state [s] (the slope between N and 2N runs; in this
+            process: the N runs' time over N).
+        small: Wall time of the N-run campaign [s] (nan in this process).
+        fixed: Fixed cost [s]: the N-run campaign less N runs at steady state (nan in this
+            process).
+        efficiency: Parallel efficiency [-] against the one-worker pool (None for one worker
+            and in this process).
+        overhead: Time per run beyond the pool's [s] (Dask only, else None).
+    """
+
+    name: str
+    per_run: float
+    small: float
+    fixed: float
+    efficiency: float | None = None
+    overhead: float | None = None
+
+
+def measure(runs: int = 40, workers: int | None = None) -> list[PathTiming]:
+    """Time ``runs`` and ``2 runs`` runs of ``scara_nominal`` on every path (see the module's
+    docstring): in this process, the local pool of 1 and of ``workers`` workers (default every
+    core), and a Dask ``LocalCluster`` with its profiler on and off."""
+    n, w = runs, workers or os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp_:
         tmp = Path(tmp_)
         small = load_campaign(_campaign(tmp, n, 1000))
@@ -94,30 +119,59 @@ def main() -> None:
 
     per_run = (one_big - one_small) / n  # the slope: start-up cancels
     pool_run = (pool_big - pool_small) / n
+    nan = float("nan")
+    out = [
+        PathTiming("in this process", seq / n, nan, nan),
+        PathTiming("pool, 1 worker", per_run, one_small, one_small - n * per_run),
+        PathTiming(
+            f"pool, {w} workers",
+            pool_run,
+            pool_small,
+            pool_small - n * pool_run,
+            efficiency=per_run / pool_run / w,
+        ),
+    ]
+    for profiler, (d_small, d_big) in dask_times.items():
+        run = (d_big - d_small) / n
+        out.append(
+            PathTiming(
+                f"Dask, profiler {'on' if profiler else 'off'}",
+                run,
+                d_small,
+                d_small - n * run,
+                efficiency=per_run / run / w,
+                overhead=run - pool_run,
+            )
+        )
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=40)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    args = ap.parse_args()
+    n, w = args.runs, args.workers
+    paths = measure(n, w)
+    seq = paths[0].per_run * n
     print(f"scara_nominal runs (3 s simulated each), {w} workers on {os.cpu_count()} cores")
     print(
         f"  in this process, {n} runs: {seq:.2f} s, {n / seq:.1f} runs/s, "
         f"{1e3 * seq / n:.1f} ms a run"
     )
-    rows = [("pool, 1 worker", one_small, per_run), (f"pool, {w} workers", pool_small, pool_run)]
-    for profiler, (d_small, d_big) in dask_times.items():
-        rows.append(
-            (f"Dask, profiler {'on' if profiler else 'off'}", d_small, (d_big - d_small) / n)
-        )
-    for name, small_t, run in rows:
-        fixed = small_t - n * run
+    for p in paths[1:]:
         efficiency = (
-            "" if run is per_run else f", parallel efficiency {100 * per_run / run / w:5.1f} %"
+            "" if p.efficiency is None else f", parallel efficiency {100 * p.efficiency:5.1f} %"
         )
         print(
-            f"  {name:18s} {n} runs {small_t:5.2f} s, {2 * n} runs {(small_t + n * run):5.2f} s:"
-            f" {1e3 * run:5.1f} ms a run ({1 / run:5.1f} runs/s){efficiency},"
-            f" fixed cost {fixed:4.2f} s"
+            f"  {p.name:18s} {n} runs {p.small:5.2f} s, {2 * n} runs "
+            f"{(p.small + n * p.per_run):5.2f} s: {1e3 * p.per_run:5.1f} ms a run "
+            f"({1 / p.per_run:5.1f} runs/s){efficiency}, fixed cost {p.fixed:4.2f} s"
         )
-        if name.startswith("Dask"):
+        if p.overhead is not None:
             print(
-                f"    overhead per run against the pool: {1e3 * (run - pool_run):+.1f} ms = "
-                f"{100 * (run - pool_run) / per_run:+.1f} % of a run"
+                f"    overhead per run against the pool: {1e3 * p.overhead:+.1f} ms = "
+                f"{100 * p.overhead / paths[1].per_run:+.1f} % of a run"
             )
 
 

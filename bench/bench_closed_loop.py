@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -47,12 +48,56 @@ def _median(fn, repeats: int) -> float:
     return statistics.median(fn() for _ in range(repeats))
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/scara_nominal.toml"))
-    ap.add_argument("--repeats", type=int, default=7)
-    args = ap.parse_args()
-    sc = load_scenario(args.scenario)
+@dataclass(frozen=True)
+class ClosedLoopTiming:
+    """What :func:`measure` timed on one scenario: costs per physics step [s], medians.
+
+    Attributes:
+        scenario: The scenario's name.
+        steps: Physics steps of one run.
+        timestep, control_period: The physics step and the control period [s].
+        repeats: Repeats of each measurement (the medians are over them).
+        native: Whether the callback is the compiled ``cfunc`` (else Python).
+        replay_gap: Largest |q| difference [rad] between the bare replay's end and the run's.
+        locked: The scenario locks a joint (its replay cannot reproduce the run).
+        comparable: The replay reproduces the run (no lock, gap < 1 mrad): ratios are valid.
+        bare_rollout, bare_nstep, closed, closed_nofdi, blocks, blocks_nofdi: Per-step
+            costs [s] (see the module's docstring); ``nan`` where not measured.
+        paired_ratio: Median of the paired repeats' closed / bare ratios [-].
+    """
+
+    scenario: str
+    steps: int
+    timestep: float
+    control_period: float
+    repeats: int
+    native: bool
+    replay_gap: float
+    locked: bool
+    comparable: bool
+    bare_rollout: float
+    bare_nstep: float
+    closed: float
+    closed_nofdi: float
+    blocks: float
+    blocks_nofdi: float
+    paired_ratio: float
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated time over wall time of the closed loop [-]."""
+        return self.timestep / self.closed
+
+
+def measure(scenario: str | Path, repeats: int = 7) -> ClosedLoopTiming:
+    """Time one closed-loop step of ``scenario`` (a scenario file) against the bare physics.
+
+    Args:
+        scenario: Path of the scenario file.
+        repeats: Repeats of each measurement (≥ 1); each closed-loop repeat follows a bare
+            rollout, so that a drift of the machine's speed falls on both.
+    """
+    sc = load_scenario(scenario)
 
     # closed loop (the first run also compiles or loads the kernel)
     sim.simulate(sc)
@@ -91,7 +136,7 @@ def main() -> None:
 
     # the closed loop and its bare replay alternate, so that a drift of the machine's speed
     # (a shared host) falls on both: the ratio is the median of the paired repeats' ratios
-    runs = [(closed(), bare_rollout(), closed(fdi=False)) for _ in range(args.repeats)]
+    runs = [(closed(), bare_rollout(), closed(fdi=False)) for _ in range(repeats)]
     t_closed = statistics.median(c for c, _, _ in runs)
     t_rollout = statistics.median(b for _, b, _ in runs)
     t_closed_nofdi = statistics.median(c for _, _, c in runs)
@@ -105,7 +150,7 @@ def main() -> None:
         mujoco.mj_step(m, d, steps)
         return (time.perf_counter() - start) / steps
 
-    t_nstep = _median(bare_nstep, args.repeats)
+    t_nstep = _median(bare_nstep, repeats)
 
     @njit
     def _repeat(step, reps, L, args):
@@ -139,39 +184,65 @@ def main() -> None:
         _repeat(step, steps, lp.arrays["L"], args_)
         return (time.perf_counter() - start) / steps
 
-    t_blocks = _median(lambda: blocks_alone(True), args.repeats)
-    t_blocks_nofdi = _median(lambda: blocks_alone(False), args.repeats)
-
-    us = 1e6
-    print(
-        f"scenario {sc.name}: {steps} steps of {m.opt.timestep * 1e3:g} ms, "
-        f"control every {sc.simulation.control_period * 1e3:g} ms, median of {args.repeats}"
-    )
+    t_blocks = _median(lambda: blocks_alone(True), repeats)
+    t_blocks_nofdi = _median(lambda: blocks_alone(False), repeats)
     gap = float(np.max(np.abs(q_end - r.q[-1])))
     locked = any(f.type == "lock" for f in sc.faults)
-    comparable = not locked and gap < 1e-3  # the same motion, to within a milliradian
-    print(f"  replay check: rollout ends {gap:.1e} rad from the run")
-    print(f"  callback: {'native (cfunc)' if native else 'Python (a block is not Numba-compiled)'}")
-    if not comparable:
-        why = "a lock's equality constraint" if locked else "the replay diverges from the run"
+    return ClosedLoopTiming(
+        scenario=sc.name,
+        steps=steps,
+        timestep=float(m.opt.timestep),
+        control_period=float(sc.simulation.control_period),
+        repeats=repeats,
+        native=native,
+        replay_gap=gap,
+        locked=locked,
+        comparable=not locked and gap < 1e-3,  # the same motion, to within a milliradian
+        bare_rollout=t_rollout,
+        bare_nstep=t_nstep,
+        closed=t_closed,
+        closed_nofdi=t_closed_nofdi,
+        blocks=t_blocks,
+        blocks_nofdi=t_blocks_nofdi,
+        paired_ratio=paired_ratio,
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/scara_nominal.toml"))
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args()
+    t = measure(args.scenario, args.repeats)
+    us = 1e6
+    print(
+        f"scenario {t.scenario}: {t.steps} steps of {t.timestep * 1e3:g} ms, "
+        f"control every {t.control_period * 1e3:g} ms, median of {t.repeats}"
+    )
+    print(f"  replay check: rollout ends {t.replay_gap:.1e} rad from the run")
+    print(
+        f"  callback: {'native (cfunc)' if t.native else 'Python (a block is not Numba-compiled)'}"
+    )
+    if not t.comparable:
+        why = "a lock's equality constraint" if t.locked else "the replay diverges from the run"
         print(f"  no ratio: the bare replay does not reproduce this run ({why})")
     rows = [
-        ("bare rollout (same motion)", t_rollout),
-        ("bare mj_step(nstep), at rest", t_nstep),
-        ("closed loop", t_closed),
-        ("closed loop, detector off", t_closed_nofdi),
-        ("blocks alone (no MuJoCo)", t_blocks),
-        ("blocks alone, detector off", t_blocks_nofdi),
+        ("bare rollout (same motion)", t.bare_rollout),
+        ("bare mj_step(nstep), at rest", t.bare_nstep),
+        ("closed loop", t.closed),
+        ("closed loop, detector off", t.closed_nofdi),
+        ("blocks alone (no MuJoCo)", t.blocks),
+        ("blocks alone, detector off", t.blocks_nofdi),
     ]
-    for name, t in rows:
-        ratio = f"ratio to bare rollout {t / t_rollout:5.2f}" if comparable else ""
-        print(f"  {name:30s} {t * us:7.2f} µs/step   {ratio}")
-    if comparable:
+    for name, x in rows:
+        ratio = f"ratio to bare rollout {x / t.bare_rollout:5.2f}" if t.comparable else ""
+        print(f"  {name:30s} {x * us:7.2f} µs/step   {ratio}")
+    if t.comparable:
         print(
-            f"  closed loop / bare rollout, median of {args.repeats} paired repeats: "
-            f"{paired_ratio:.2f}"
+            f"  closed loop / bare rollout, median of {t.repeats} paired repeats: "
+            f"{t.paired_ratio:.2f}"
         )
-    print(f"  real-time factor of the closed loop: {sc.simulation.timestep / t_closed:.0f}")
+    print(f"  real-time factor of the closed loop: {t.real_time_factor:.0f}")
 
 
 if __name__ == "__main__":

@@ -39,32 +39,32 @@ def _per_step(sc, make=None, repeats: int = 7) -> tuple[float, bool]:
     return statistics.median(times[1:]), loop.native
 
 
+#: The cases, in order: (name, scenario file under the repository, controller factory name).
+CASES = (
+    ("bundled adaptive", "scenarios/scara_nominal.toml", None),
+    ("sliding mode (Numba plug-in)", "examples/scara_sliding_mode.toml", None),
+    ("zero torque (Python plug-in)", "scenarios/scara_nominal.toml", "zero"),
+    ("PD + feed-forward (Python, numpy)", "examples/scara_python_pd.toml", None),
+)
+
+
+def measure(repeats: int = 7) -> list[tuple[str, float, bool]]:
+    """Each case of :data:`CASES`: (name, cost per physics step [s], native callback)."""
+    out = []
+    for name, path, make in CASES:
+        factory = (lambda nom: Zero(nom, {})) if make == "zero" else None
+        t, native = _per_step(load_scenario(ROOT / path), factory, repeats)
+        out.append((name, t, native))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=7)
     a = ap.parse_args()
-    from examples.controllers import PythonPD
-
-    base = load_scenario(ROOT / "scenarios/scara_nominal.toml")
-    cases = [
-        ("bundled adaptive", base, None),
-        (
-            "sliding mode (Numba plug-in)",
-            load_scenario(ROOT / "examples/scara_sliding_mode.toml"),
-            None,
-        ),
-        ("zero torque (Python plug-in)", base, lambda nom: Zero(nom, {})),
-        (
-            "PD + feed-forward (Python, numpy)",
-            load_scenario(ROOT / "examples/scara_python_pd.toml"),
-            None,
-        ),
-    ]
-    _ = PythonPD
-    ref = None
-    for name, sc, make in cases:
-        t, native = _per_step(sc, make, a.repeats)
-        ref = ref or t
+    cases = measure(a.repeats)
+    ref = cases[0][1]
+    for name, t, native in cases:
         path = "native" if native else "Python"
         print(
             f"  {name:36s} {t * 1e6:7.2f} µs/step  {t / ref:5.2f}× the bundled  ({path} callback)"

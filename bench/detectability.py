@@ -35,6 +35,7 @@ K_VALUES = (0.95, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
 DURATIONS_MS = (1, 2, 5, 10, 20, 50, 100, 200)
 #: A diagnosis later than this after the fault does not count as catching it [s].
 HORIZON = 0.3
+DEFAULT = ROOT / "scenarios" / "scara_nominal.toml"
 
 
 def _outcome(base: dict, fault: dict) -> tuple[bool, bool, object]:
@@ -64,7 +65,8 @@ def _weakest(results: list[tuple[object, bool]]) -> str:
     return str(results[first][0]) if first < len(results) else "none"
 
 
-def main(path: str = str(ROOT / "scenarios" / "scara_nominal.toml")) -> None:
+def table(path: str | Path = DEFAULT) -> str:
+    """The detectability table of ``path`` (a scenario file) as Markdown (see the module)."""
     base = read_scenario_data(Path(path))
     probe = simulate(parse_scenario(base, "probe"))
     from ftcontrol.arm import load_arm
@@ -75,13 +77,12 @@ def main(path: str = str(ROOT / "scenarios" / "scara_nominal.toml")) -> None:
     res = 2 * math.pi / (16384 * 80)  # the bundled encoders' count [rad] (scenario default)
     n = arm.n
     dt = float(probe.t[1] - probe.t[0])
-    print(f"## Detectability on `{Path(path).stem}` (fault-tolerant controller)\n")
-    print(
+    lines = [
         "| joint | θ_j [N·m] | loss of effectiveness at 0.5 s: weakest k detected / the k "
-        "isolated, |τ_j| [N·m] | at 1.5 s | encoder bias: weakest detected / isolated [rad] | "
-        "stuck at ±50 % of the limit: shortest detected [ms] |"
-    )
-    print("|---|---|---|---|---|---|")
+        "isolated, \\|τ_j\\| [N·m] | at 1.5 s | encoder bias: weakest detected / isolated [rad] "
+        "| stuck at ±50 % of the limit: shortest detected [ms] |",  # "\\|": a pipe inside a cell
+        "|---|---|---|---|---|---|",
+    ]
     theta = None
     for j in range(1, n + 1):
         cells = []
@@ -127,7 +128,13 @@ def main(path: str = str(ROOT / "scenarios" / "scara_nominal.toml")) -> None:
                 ok = ok and d
             stuck.append((ms, ok))
         cells.append(_weakest(stuck))
-        print(f"| {j} | {theta[j - 1]:.2f} | " + " | ".join(cells) + " |")
+        lines.append(f"| {j} | {theta[j - 1]:.2f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(path: str = str(DEFAULT)) -> None:
+    print(f"## Detectability on `{Path(path).stem}` (fault-tolerant controller)\n")
+    print(table(path))
     print(
         "\nA sweep's entry is the weakest fault from which on every stronger one of the sweep "
         "was caught (both signs, for a bias and a stuck torque); `none`: not even the strongest."

@@ -4,7 +4,10 @@ Numba's on-disk cache checks only the file of the function it caches: a cached f
 calls a function of another module keeps the old compiled call after that module changes
 (the supervisor, say, after a change to the reference). :func:`configure_numba_cache`
 therefore points Numba at a directory named by a hash of every ftcontrol source file, so a
-change anywhere compiles afresh; an ``NUMBA_CACHE_DIR`` set by the user is left alone.
+change anywhere compiles afresh; an ``NUMBA_CACHE_DIR`` set by the user is left alone. The
+writers and the command line (:data:`NOT_COMPILED`) are left out of the hash: they hold no
+compiled code and nothing compiled reads them, and a figure's edit should not recompile the
+closed loop.
 """
 
 from __future__ import annotations
@@ -19,17 +22,22 @@ from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
 _NAME = re.compile(r"^numba-[0-9a-f]{16}$")
+#: Sources (folders, files) that hold no compiled code and that no compiled code reads: the
+#: writers over a result and the command line. Left out of the fingerprint.
+NOT_COMPILED = ("writers", "cli.py")
 #: A cache of other code untouched this long is removed [s].
 STALE_AFTER_S = 7 * 24 * 3600.0
 
 
 @functools.cache
 def code_fingerprint() -> str:
-    """Hash of the ftcontrol sources and the bundled models (16 hex digits)."""
+    """Hash of the ftcontrol sources (but :data:`NOT_COMPILED`) and the bundled models
+    (16 hex digits)."""
     h = hashlib.sha1()
     files = sorted(_HERE.rglob("*.py")) + sorted((_HERE.parent / "models").rglob("*.xml"))
+    left_out = [_HERE / folder for folder in NOT_COMPILED]
     for f in files:
-        if "__pycache__" in f.parts:
+        if "__pycache__" in f.parts or any(f.is_relative_to(d) for d in left_out):
             continue
         h.update(f.relative_to(_HERE.parent).as_posix().encode())
         h.update(f.read_bytes())

@@ -279,7 +279,11 @@ def score(rows: list[dict[str, Any]]) -> dict[str, Any]:
         ]
         faulty = [r for r in rs if r.get("n_faults", 0) > 0]
         moving = [r for r in faulty if r.get("safe_stop_s") is None]
-        rms = [r["steady_rms_error_mm"] for r in moving if r.get("steady_rms_error_mm") is not None]
+        rms = [
+            r["steady_cartesian_rms_error_mm"]
+            for r in moving
+            if r.get("steady_cartesian_rms_error_mm") is not None
+        ]
         rec = [r["recovery_time_s"] for r in moving if r.get("recovery_time_s") is not None]
         free = [r for r in rs if r.get("n_faults", 0) == 0]
         return {

@@ -438,13 +438,20 @@ RESULT_COLUMNS: dict[str, tuple[str, str]] = {
     "diagnosis_delay_s": ("s", "from the first fault to its diagnosis"),
     "diagnosed_type": ("", "the first fault's diagnosis (a fault type)"),
     "diagnosis_correct": ("", "that diagnosis names the fault injected"),
-    "after_rms_error_mm": ("mm", "RMS tool-path error from the first fault on"),
-    "after_max_error_mm": ("mm", "largest tool-path error from the first fault on"),
-    "steady_rms_error_mm": ("mm", "RMS tool-path error of the steady window after the fault"),
+    "after_cartesian_rms_error_mm": ("mm", "RMS tool-path error from the first fault on"),
+    "after_cartesian_max_error_mm": ("mm", "largest tool-path error from the first fault on"),
+    "steady_cartesian_rms_error_mm": (
+        "mm",
+        "RMS tool-path error of the steady window after the fault",
+    ),
     "recovery_time_s": ("s", "from the fault to the last entry into the recovery band"),
-    "unreachable_fraction": ("", "part of the time after the fault the target was unreachable"),
-    "torque_peak_after_nm": ("N·m", "largest |applied torque| of the joint after the fault"),
-    "path_reachable_fraction": (
+    "after_unreachable_fraction": (
+        "",
+        "part of the time after the first fault the target was out of reach of the arm "
+        "with its held joints",
+    ),
+    "after_torque_peak_nm": ("N·m", "largest |applied torque| of the joint after the fault"),
+    "locked_arm_reach_fraction": (
         "",
         "part of the rest of the path the arm with the locked joint can reach (geometry)",
     ),
@@ -474,7 +481,12 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
         row[key] = metrics["tracking"].get(key)
     row["final_cartesian_rms_error_mm"] = metrics["final_window"].get("cartesian_rms_error_mm")
     _flatten("saturated_fraction", metrics["torques"]["saturated_fraction"], row, joints)
-    _flatten("mass_relative_error", metrics["parameters"]["final_relative_error"], row)
+    _flatten(
+        "mass_relative_error",
+        metrics["parameters"]["final_relative_error"],
+        row,
+        tuple(result.param_names),
+    )
     f = metrics.get("faults", {})
     first = next((d for d in f.get("diagnoses", []) if not d["false_alarm"]), None)
     row["false_alarms"] = f.get("false_alarms", 0)
@@ -492,19 +504,19 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
     row["diagnosed_type"] = first["type"] if first else None
     row["diagnosis_correct"] = bool(first["correct"]) if first else False
     for key, src in (
-        ("after_rms_error_mm", ("after", "cartesian_rms_error_mm")),
-        ("after_max_error_mm", ("after", "cartesian_max_error_mm")),
-        ("steady_rms_error_mm", ("steady", "cartesian_rms_error_mm")),
+        ("after_cartesian_rms_error_mm", ("after", "cartesian_rms_error_mm")),
+        ("after_cartesian_max_error_mm", ("after", "cartesian_max_error_mm")),
+        ("steady_cartesian_rms_error_mm", ("steady", "cartesian_rms_error_mm")),
     ):
         row[key] = f.get(src[0], {}).get(src[1]) if f else None
     row["recovery_time_s"] = f.get("recovery_time_s") if f else None
-    row["unreachable_fraction"] = f.get("unreachable_fraction") if f else None
+    row["after_unreachable_fraction"] = f.get("unreachable_fraction") if f else None
     peaks = f.get("after", {}).get("torque_peak_nm") if f else None
-    _flatten("torque_peak_after_nm", peaks if peaks else [None] * len(joints), row, joints)
+    _flatten("after_torque_peak_nm", peaks if peaks else [None] * len(joints), row, joints)
     # where the fault hit: the locked angle and the tool's position then (fault maps), and
     # for a lock the part of the rest of the path the reduced arm could reach, whatever the
     # controller did (geometry: ftcontrol.reach)
-    row["path_reachable_fraction"] = None
+    row["locked_arm_reach_fraction"] = None
     if result.faults:
         fault = result.faults[0]
         k = min(int(np.searchsorted(result.t, fault["time"] - 1e-12)), len(result.t) - 1)
@@ -514,7 +526,7 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
         planar = np.shape(result.x)[1] == 2
         row["fault_z_m"] = None if planar else float(result.x[k][2])
         # the reduced planar arm's geometry; a spatial arm has none (its reachability is the
-        # re-planned reference's: unreachable_fraction)
+        # re-planned reference's: after_unreachable_fraction)
         if fault["type"] == "lock" and planar and result.n in (2, 3):
             from ftcontrol.reach import REACHABLE_MARGIN, reach_margins
 
@@ -522,7 +534,7 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
             margins = reach_margins(
                 result.link_lengths, fault["joint"], angle, later[:, 0], later[:, 1]
             )[0]
-            row["path_reachable_fraction"] = float(np.mean(margins >= REACHABLE_MARGIN[result.n]))
+            row["locked_arm_reach_fraction"] = float(np.mean(margins >= REACHABLE_MARGIN[result.n]))
     else:
         row["fault_joint_angle_rad"] = row["fault_x_m"] = row["fault_y_m"] = None
         row["fault_z_m"] = None
@@ -694,11 +706,11 @@ def check_output(c: Campaign, out: Path, overwrite: bool) -> None:
             f"--out {str(out)!r} is not empty and holds no campaign; choose another directory "
             "or pass --overwrite"
         )
-    from ftcontrol.writers.analysis import ANALYSIS_FILES
+    from ftcontrol.writers.formats import ANALYSIS_FILES, FORMATS, with_format
 
     for name in CAMPAIGN_FILES:  # only what a campaign writes: anything else stays
         (out / name).unlink(missing_ok=True)
-    for name in ANALYSIS_FILES:
+    for name in {n for fmt in FORMATS for n in with_format(ANALYSIS_FILES, fmt)}:
         (out / "analysis" / name).unlink(missing_ok=True)
 
 

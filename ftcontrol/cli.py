@@ -10,11 +10,12 @@ import argparse
 import dataclasses
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from ftcontrol.errors import ConfigError, FtcontrolError, SimulationDiverged
 from ftcontrol.result import SimResult
+from ftcontrol.writers.run_folder import RUN_FILES, OutputWorkers, write_run
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
@@ -25,17 +26,6 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     report = verify(models, n_states=args.states, seed=args.seed)
     print(report.to_json() if args.json else report.to_table())
     return 0 if report.passed else 1
-
-
-#: Files ``ftcontrol run`` writes into ``--out`` (the figures go in ``figures/``).
-RUN_FILES = (
-    "scenario.toml",
-    "result.npz",
-    "metrics.json",
-    "timeseries.parquet",
-    "timeseries.csv",
-    "recording.rrd",
-)
 
 
 class _Progress:
@@ -89,75 +79,17 @@ def _check_out_dir(out: Path, overwrite: bool) -> None:
                 f"--out {str(out)!r} is not empty (another run's outputs?); choose an empty "
                 "directory or pass --overwrite"
             )
-        from ftcontrol.writers.compare import COMPARE_FILES
-        from ftcontrol.writers.plots import FIGURE_FILES, FORMATS, with_format
+        from ftcontrol.writers.formats import COMPARE_FILES, FORMATS, RUN_FIGURES, with_format
 
         # only what ftcontrol writes (its figures in any format): a file of the user's stays,
         # in figures/ too
         ours = {
             *RUN_FILES,
             *(n for fmt in FORMATS for n in with_format(COMPARE_FILES, fmt)),
-            *(f"figures/{n}" for fmt in FORMATS for n in with_format(FIGURE_FILES, fmt)),
+            *(f"figures/{n}.{fmt}" for fmt in FORMATS for n in RUN_FIGURES),
         }
         for name in sorted(ours):
             (out / name).unlink(missing_ok=True)
-
-
-def write_run(
-    result: SimResult,
-    out: Path,
-    scenario_data: dict | None,
-    *,
-    rerun: bool = True,
-    spawn: bool = False,
-    connect: str | None = None,
-    csv: bool = False,
-    fig_format: str = "png",
-    dpi: float | None = None,
-    figures: bool = True,
-    report: Callable[[str], None] | None = None,
-) -> list[Path]:
-    """Every output of a run: the resolved scenario (every key with its value, defaults
-    included: :meth:`Scenario.to_data`; the folder runs again on its own), result, metrics,
-    time series (Parquet with units; also CSV with ``csv``), figures (unless ``figures`` is
-    false), rerun recording. ``report`` gets a line as each output starts (progress)."""
-    from ftcontrol.metrics import write_metrics
-    from ftcontrol.scenario import dump_toml
-    from ftcontrol.writers.plots import DPI, write_figures
-    from ftcontrol.writers.timeseries import write_timeseries_csv, write_timeseries_parquet
-
-    def step(what: str) -> None:
-        if report is not None:
-            report(f"writing {what}")
-
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    if scenario_data is not None:
-        (out / "scenario.toml").write_text(dump_toml(scenario_data))
-        written.append(out / "scenario.toml")
-    step("result.npz")  # the whole result first: what was computed is kept
-    result.save(out / "result.npz")
-    written.append(out / "result.npz")
-    step("metrics.json")
-    written.append(write_metrics(result, out / "metrics.json"))
-    step("timeseries.parquet")
-    written.append(write_timeseries_parquet(result, out / "timeseries.parquet"))
-    if csv:
-        step("timeseries.csv")
-        written.append(write_timeseries_csv(result, out / "timeseries.csv"))
-    if figures:
-        step(f"figures/*.{fig_format}")
-        written.extend(write_figures(result, out / "figures", fig_format, dpi or DPI))
-    if rerun or spawn or connect:
-        from ftcontrol.writers.rerun_writer import write_recording
-
-        step("recording.rrd" if rerun else "to the rerun viewer")
-        rec = write_recording(
-            result, out / "recording.rrd" if rerun else None, spawn=spawn, connect=connect
-        )
-        if rec is not None:
-            written.append(rec)
-    return written
 
 
 def _summary(result: SimResult, metrics: dict) -> str:
@@ -227,33 +159,41 @@ def _cmd_run(args: argparse.Namespace) -> int:
         scenario = dataclasses.replace(scenario, seed=args.seed)
     out = Path(args.out)
     _check_figure_options(args)
+    if args.output_jobs not in (1, 2):
+        raise ConfigError(f"--output-jobs {args.output_jobs}: give 1 or 2")
     _check_out_dir(out, args.overwrite)  # before anything runs or is written
     progress = _Progress(scenario.duration)
     status = 0
-    try:
-        result = simulate(scenario, progress=progress)
-    except SimulationDiverged as exc:
-        progress.close()
-        print(f"ftcontrol run: {exc}; writing what was computed", file=sys.stderr)
-        result = exc.result
-        status = 1
-    else:
-        progress.close()
-    assert isinstance(result, SimResult)
-    data = scenario.to_data()  # every key, defaults included: the folder runs again alone
-    write_run(
-        result,
-        out,
-        data,
-        rerun=not args.no_rerun,
-        spawn=args.spawn,
-        connect=args.connect,
-        csv=args.csv,
-        fig_format=args.fig_format,
-        dpi=args.dpi,
-        figures=not args.no_figures,
-        report=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
+    # the figures' and the recording's workers import matplotlib and rerun meanwhile
+    workers = OutputWorkers(
+        figures=not args.no_figures, recording=not args.no_rerun, jobs=args.output_jobs
     )
+    with workers:
+        try:
+            result = simulate(scenario, progress=progress)
+        except SimulationDiverged as exc:
+            progress.close()
+            print(f"ftcontrol run: {exc}; writing what was computed", file=sys.stderr)
+            result = exc.result
+            status = 1
+        else:
+            progress.close()
+        assert isinstance(result, SimResult)
+        data = scenario.to_data()  # every key, defaults included: the folder runs again alone
+        write_run(
+            result,
+            out,
+            data,
+            rerun=not args.no_rerun,
+            spawn=args.spawn,
+            connect=args.connect,
+            csv=args.csv,
+            fig_format=args.fig_format,
+            dpi=args.dpi,
+            figures=not args.no_figures,
+            report=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
+            workers=workers,
+        )
     print(_summary(result, compute_metrics(result)))
     print(
         f"  outputs: {out}/ (metrics.json, timeseries.parquet, "
@@ -449,7 +389,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 def _figure_options(p: argparse.ArgumentParser) -> None:
     """--format and --dpi of the figures a command writes."""
-    from ftcontrol.writers.plots import DPI, FORMATS
+    from ftcontrol.writers.formats import DPI, FORMATS
 
     p.add_argument(
         "--format",
@@ -464,7 +404,7 @@ def _figure_options(p: argparse.ArgumentParser) -> None:
 
 
 def _check_figure_options(args: argparse.Namespace) -> None:
-    from ftcontrol.writers.plots import check_format
+    from ftcontrol.writers.formats import check_format
 
     try:
         check_format(args.fig_format, args.dpi)
@@ -487,15 +427,24 @@ def _version() -> str:
     return f"ftcontrol {ftcontrol.__version__} ({', '.join(libs)})"
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: the versions are looked up only when asked for."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: object) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        print(_version())  # on stdout, as argparse's own version action
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(
         prog="ftcontrol",
         description="MuJoCo testbed for fault-tolerant adaptive control of redundant arms.",
     )
-    parser.add_argument(
-        "--version", action="version", version=_version(), help="print the versions and exit"
-    )
+    parser.add_argument("--version", action=_VersionAction, help="print the versions and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser(
@@ -536,6 +485,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-figures", action="store_true", help="do not draw figures/ (faster)")
     _figure_options(p)
+    p.add_argument(
+        "--output-jobs",
+        type=int,
+        default=2,
+        metavar="N",
+        help="2: draw the figures and write the recording in two worker processes, started "
+        "before the simulation (where the platform can fork); 1: all in this process (2)",
+    )
     p.add_argument("--spawn", action="store_true", help="also stream to a spawned rerun viewer")
     p.add_argument("--connect", metavar="ADDR", help="also stream to a running rerun viewer")
     p.set_defaults(func=_cmd_run)

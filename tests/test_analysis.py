@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -11,19 +12,24 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from matplotlib.axes import Axes
 from matplotlib.collections import PathCollection
+from matplotlib.figure import Figure
+from matplotlib.text import Text
 
 import ftcontrol
 from ftcontrol.campaign import load_campaign, run_campaign
 from ftcontrol.reach import REACHABLE_MARGIN, reach_margin
 from ftcontrol.writers.analysis import (
     ANALYSIS_FILES,
+    CampaignResults,
     _geometry,
     figure_distributions,
     figure_fault_tolerance_map,
     figure_lock_angle_map,
     load_results,
     path_reach_fraction,
+    summary_table,
     workspace_reach_fraction,
     write_analysis,
 )
@@ -117,7 +123,7 @@ def test_the_figures_draw_the_rows_of_the_table(locks: Path) -> None:
     dist = figure_distributions(cr).axes
     delays_ms = sorted(round(1e3 * r["detection_delay_s"], 9) for r in rows)
     assert sorted(y for _, y in _points(dist[0])) == delays_ms
-    after = sorted(round(r["after_rms_error_mm"], 9) for r in rows)
+    after = sorted(round(r["after_cartesian_rms_error_mm"], 9) for r in rows)
     assert sorted(y for _, y in _points(dist[2])) == after
 
 
@@ -168,6 +174,13 @@ def test_a_campaign_without_faults_skips_the_maps(tmp_path: Path) -> None:
     ]
     assert all(r[5] == "—" for r in rows)  # no fault: nothing to detect
     assert all(float(r[-2]) > 0 for r in rows)  # the whole run's RMS is there
+    # the figure shows what fault-free runs have: their error and their drives' saturation
+    fig = figure_distributions(load_results(out))
+    assert _no_data_texts(fig) == []
+    assert [ax.get_title() for ax in _panels(fig)] == [
+        "Cartesian RMS error, whole run",
+        "drive saturation (joint1)",
+    ]
 
 
 def test_the_maps_are_the_reach_margins() -> None:
@@ -175,7 +188,7 @@ def test_the_maps_are_the_reach_margins() -> None:
     arm = ftcontrol.load_arm("scara_3dof")
     l = np.asarray(arm.params.length, dtype=float)
     rng = np.random.default_rng(0)
-    tol = REACHABLE_MARGIN[3]  # the same definition as the campaign's path_reachable_fraction
+    tol = REACHABLE_MARGIN[3]  # the same definition as the campaign's locked_arm_reach_fraction
     for joint in range(3):
         lo, hi = arm.model.jnt_range[joint]
         xs, ys, frac = workspace_reach_fraction(l, joint, (lo, hi), grid=21, angles=12)
@@ -279,3 +292,160 @@ def test_cli_analyze_writes_vector_figures_on_request(locks: Path, tmp_path: Pat
         if path.suffix == ".svg":
             assert ET.parse(path).getroot().tag.endswith("svg")
     assert not list((tmp_path / "a").glob("*.png"))
+
+
+# --- what the figures show, as a reader sees them ----------------------------------------------
+
+
+def _no_data_texts(fig: Figure) -> list[str]:
+    return [t.get_text() for t in fig.findobj(Text) if "no data" in t.get_text().lower()]
+
+
+def _panels(fig: Figure) -> list[Axes]:
+    """The panels of ``fig`` (not its colour bars), top to bottom, left to right."""
+    axes = [a for a in fig.axes if a.get_label() != "<colorbar>"]
+    return sorted(axes, key=lambda a: (-round(a.get_position().y1, 2), a.get_position().x0))
+
+
+def _letters(fig: Figure) -> list[str]:
+    return [a.get_title(loc="left") for a in _panels(fig)]
+
+
+def price_like() -> CampaignResults:
+    """The rows of ``campaigns/redundancy_price.toml`` (the nominal run on the paper's and on
+    the lock-tolerant trajectory; no fault, no controller axis), as results.parquet holds them."""
+    base = {"name": "scara_nominal", "controller": {"kind": "adaptive"}}
+    meta = {
+        "name": "redundancy_price",
+        "runs": 2,
+        "axes": {"grid": {"redundancy": ["paper", "fault_tolerant"]}},
+        "base_scenario": base,
+    }
+    rows = []
+    for k, (red, rms, sat) in enumerate((("paper", 4.0, 0.061), ("fault_tolerant", 5.64, 0.106))):
+        rows.append(
+            {
+                "index": k,
+                "in.redundancy": red,
+                "status": "ok",
+                "cartesian_rms_error_mm": rms,
+                "saturated_fraction.joint1": sat,
+                "saturated_fraction.joint2": 0.0,
+                "saturated_fraction.joint3": 0.0,
+                "false_alarms": 0,
+                "detected": False,
+                "detection_delay_s": None,
+                "recovery_time_s": None,
+                "after_cartesian_rms_error_mm": None,
+                "locked_arm_reach_fraction": None,
+                "fault_x_m": None,
+            }
+        )
+    return CampaignResults(Path("redundancy_price"), meta, rows)
+
+
+def test_a_fault_free_campaign_shows_its_measures_and_no_empty_panel() -> None:
+    """redundancy_price: no fault, so no detection, recovery or reach panel (each said "no
+    data" before: 3 of 4 panels), but the whole run's error and the drives' saturation; the
+    runs are labelled by their controller (adaptive), not by a reconfiguration mode they never
+    used."""
+    cr = price_like()
+    fig = figure_distributions(cr)
+    assert _no_data_texts(fig) == []
+    panels = _panels(fig)
+    assert [a.get_title() for a in panels] == [
+        "Cartesian RMS error, whole run",
+        "drive saturation (joint1)",
+    ]
+    assert _letters(fig) == ["(a)", "(b)"]
+    assert fig.get_suptitle().startswith("Outcome distributions — redundancy_price")
+    assert [a.get_ylabel() for a in panels] == [
+        "Cartesian RMS error, whole run [mm]",
+        "time saturated [%]",
+    ]
+    ys = [sorted(round(float(y), 9) for _, y in _points(a)) for a in panels]
+    assert ys == [[4.0, 5.64], [6.1, 10.6]]
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == ["adaptive controller"]
+    rows = _table_rows(summary_table(cr))
+    assert [r[:3] for r in rows] == [
+        ["none", "adaptive", "paper"],
+        ["none", "adaptive", "fault_tolerant"],
+    ]
+
+
+def test_the_controller_of_a_run_is_what_it_was_configured_to_do() -> None:
+    cr = price_like()
+    fault = {**cr.rows[0], "in.fault_type": "lock", "in.fault_joint": 2, "in.fault_time": 0.5}
+    assert cr.controller(cr.rows[0]) == "adaptive"  # no fault: nothing to reconfigure around
+    assert cr.controller(fault) == "fault_tolerant"  # reconfiguration on, the default
+    off = CampaignResults(
+        cr.directory,
+        {**cr.meta, "base_scenario": {**cr.base, "reconfiguration": {"enabled": False}}},
+        cr.rows,
+    )
+    assert off.controller(fault) == "classic"
+    assert cr.controller({**cr.rows[0], "in.controller": "classic"}) == "classic"  # the axis
+
+
+def test_a_campaign_whose_runs_all_failed_gets_no_distributions(tmp_path: Path) -> None:
+    import json
+
+    cr = price_like()
+    rows = [
+        {"index": r["index"], "in.redundancy": r["in.redundancy"], "status": "failed",
+         "error": "RuntimeError: boom", "cartesian_rms_error_mm": None}
+        for r in cr.rows
+    ]  # fmt: skip
+    pq.write_table(pa.Table.from_pylist(rows), tmp_path / "results.parquet")
+    (tmp_path / "campaign.json").write_text(json.dumps(cr.meta))
+    with pytest.raises(ValueError, match="no run of redundancy_price has metrics"):
+        figure_distributions(load_results(tmp_path))
+    written = write_analysis(tmp_path)
+    assert [p.name for p in written] == ["summary.md"]
+    assert "distributions.png skipped: no run has metrics" in written[0].read_text()
+
+
+def _tick_texts(fig: Figure) -> list[str]:
+    """Every tick label of every log axis of ``fig`` (colour bars included), drawn."""
+    fig.canvas.draw()
+    out = []
+    for ax in fig.axes:
+        for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+            if scale == "log":
+                out += [t.get_text() for t in axis.get_ticklabels(which="both") if t.get_text()]
+    return out
+
+
+def test_log_axes_label_ticks_as_plain_numbers(locks: Path) -> None:
+    """The post-fault RMS axis and the error colour bar of the map: 2, 3, 4, 10, 20, not
+    2×10⁰ (what matplotlib's log formatter writes on an axis of under two decades)."""
+    cr = load_results(locks)
+    geo = _geometry(cr)
+    assert not isinstance(geo, str), geo
+    texts = _tick_texts(figure_distributions(cr)) + _tick_texts(figure_fault_tolerance_map(cr, geo))
+    minor = [t for t in texts if t not in ("0.1", "1", "10", "100", "1000")]
+    assert minor, texts  # the colour bar spans under two decades: its minor ticks are labelled
+    for text in texts:
+        assert "10^" not in text and "times" not in text and "×" not in text, text
+        float(text)
+
+
+def test_the_analysis_figures_are_titled_and_lettered(locks: Path) -> None:
+    cr = load_results(locks)
+    geo = _geometry(cr)
+    assert not isinstance(geo, str), geo
+    fmap = figure_fault_tolerance_map(cr, geo)
+    assert fmap.get_suptitle().startswith("Fault-tolerance map — tiny")
+    assert _letters(fmap) == ["(a)", "(b)", "(c)"]
+    amap = figure_lock_angle_map(cr, geo)
+    assert amap.get_suptitle().startswith("Lock angles — tiny")
+    assert _letters(amap) == ["(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
+    dist = figure_distributions(cr)
+    assert dist.get_suptitle().startswith("Outcome distributions — tiny")
+    assert _letters(dist) == ["(a)", "(b)", "(c)", "(d)"]
+    for fig in (fmap, amap, dist):
+        assert _no_data_texts(fig) == []
+        for ax in fig.axes:
+            for label in (ax.get_xlabel(), ax.get_ylabel()):
+                assert not label or re.search(r"\[[^\]]+\]", label), label  # [unit]

@@ -69,4 +69,33 @@ def test_the_fingerprint_follows_every_source_file(tmp_path: Path) -> None:
     second = fingerprint()
     assert second != first
     (tmp_path / "models" / "scara_3dof" / "scara_3dof.xml").write_text("<mujoco/>")
-    assert fingerprint() not in (first, second)
+    third = fingerprint()
+    assert third not in (first, second)
+    # a writer holds no compiled code: editing a figure does not recompile the loop
+    with open(tmp_path / "ftcontrol" / "writers" / "plots.py", "a") as f:
+        f.write("# a figure's change\n")
+    assert fingerprint() == third
+
+
+def test_the_writers_hold_no_compiled_code() -> None:
+    """What the fingerprint leaves out must not define or feed compiled code: no Numba in
+    it, and no compiled module imports it."""
+    import re
+
+    from ftcontrol._cache import NOT_COMPILED
+
+    uses_numba = re.compile(r"^\s*(import numba|from numba)|@(numba\.)?(njit|cfunc|jit)\b", re.M)
+    src = Path(__file__).parents[1] / "ftcontrol"
+    left_out = [src / p for p in NOT_COMPILED]
+    assert all(p.exists() for p in left_out)
+    for p in left_out:
+        for f in [p] if p.is_file() else p.rglob("*.py"):
+            assert not uses_numba.search(f.read_text()), f
+    modules = [
+        p.relative_to(src.parent).with_suffix("").as_posix().replace("/", ".") for p in left_out
+    ]
+    for f in src.rglob("*.py"):
+        text = f.read_text()
+        if uses_numba.search(text):
+            for module in modules:
+                assert module not in text, f"{f} imports {module}"

@@ -117,7 +117,7 @@ def test_every_results_column_carries_its_unit_and_description(pool_rows) -> Non
     assert meta["cartesian_rms_error_mm"]["unit"] == "mm"
     assert meta["detection_delay_s"]["unit"] == "s"
     assert meta["fault_joint_angle_rad"]["unit"] == "rad"
-    torque = [n for n in meta if n.startswith("torque_peak_after_nm.")]
+    torque = [n for n in meta if n.startswith("after_torque_peak_nm.")]
     assert torque and all(meta[n]["unit"] == "N·m" for n in torque)
     assert all(meta[n]["description"].endswith(n.split(".", 1)[1]) for n in torque)
     assert meta["status"]["unit"] == ""
@@ -127,19 +127,65 @@ def test_every_results_column_carries_its_unit_and_description(pool_rows) -> Non
         assert fault["joint"] == r["in.fault_joint"]
 
 
+#: The unit a column name's last word states (README, "Outputs and their names").
+_UNIT_OF_SUFFIX = {"_s": "s", "_mm": "mm", "_m": "m", "_rad": "rad", "_nm": "N·m", "_kg": "kg"}
+
+
+def _naming_errors(names: list[str], units: dict[str, str], joints, params) -> list[str]:
+    """Names breaking the one scheme: ``[in.]<snake_case>[.<joint | parameter | axis>]``,
+    the unit in the last word of the base name (or none: a fraction, count or flag)."""
+    bad = []
+    for name in names:
+        base, _, which = name.removeprefix("in.").partition(".")
+        if not base.replace("_", "").isalnum() or base != base.lower():
+            bad.append(f"{name}: not snake_case")
+        if which and not name.startswith("in.") and which not in (*joints, *params, *"xyz"):
+            bad.append(f"{name}: {which!r} is no joint, parameter or axis")
+        stated = next((u for sfx, u in _UNIT_OF_SUFFIX.items() if base.endswith(sfx)), "")
+        if not name.startswith("in.") and stated != units[name]:
+            bad.append(f"{name}: the name says {stated!r}, the metadata {units[name]!r}")
+    return bad
+
+
+def test_one_naming_scheme_for_both_tables(pool_rows, tmp_path: Path) -> None:
+    """results.parquet and timeseries.parquet name their columns one way: snake_case, the
+    unit last, a joint's or a mass's column suffixed by its name after a dot (never its
+    index), a window as a prefix."""
+    from ftcontrol.result import synthetic_result
+    from ftcontrol.writers.timeseries import read_timeseries_parquet, write_timeseries_parquet
+
+    tmp, _ = pool_rows
+    schema = pq.read_schema(tmp / "out" / "results.parquet")
+    units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in schema}
+    joints = ("joint1", "joint2", "joint3")  # the tiny campaign's SCARA
+    params = ("m1", "m2", "m3")
+    assert _naming_errors(list(units), units, joints, params) == []
+    assert {"mass_relative_error.m1", "saturated_fraction.joint1"} <= set(units)
+    windows = [n for n in units if n.startswith(("after_", "steady_", "final_"))]
+    assert "after_cartesian_rms_error_mm" in windows and "after_unreachable_fraction" in windows
+    r = synthetic_result()
+    _, ts_units = read_timeseries_parquet(write_timeseries_parquet(r, tmp_path / "ts.parquet"))
+    # the time series' units are in metadata, not in names: only the shape of names is checked
+    ts_bad = _naming_errors(
+        list(ts_units), dict.fromkeys(ts_units, ""), r.joint_names, r.param_names
+    )
+    assert [b for b in ts_bad if "the name says" not in b] == []
+    assert {"q.joint1", "tau_cmd.joint3", "phi_hat.m2", "x.x", "x_des.y"} <= set(ts_units)
+
+
 def test_a_tiny_campaign_on_the_local_pool(pool_rows) -> None:
     tmp, rows = pool_rows
     assert [r["index"] for r in rows] == list(range(6))
     assert all(r["status"] == "ok" for r in rows)
     # a lock's row says how much of the rest of the path the reduced arm reaches
-    assert all(0.0 <= r["path_reachable_fraction"] <= 1.0 for r in rows)
+    assert all(0.0 <= r["locked_arm_reach_fraction"] <= 1.0 for r in rows)
     for r in rows:  # the detector isolated every lock, whichever controller
         assert r["detected"] and r["diagnosed_type"] == "lock" and r["diagnosis_correct"]
     ft = {r["in.fault_joint"]: r for r in rows if r["in.controller"] == "fault_tolerant"}
     classic = {r["in.fault_joint"]: r for r in rows if r["in.controller"] == "classic"}
     # 1 s runs: the 0.5 s after the fault are mostly the switch's transient (measured 4.7 mm
     # against 35 mm); the full 3 s scenario gives 87× (tests/test_faults.py)
-    assert ft[2]["after_rms_error_mm"] * 5 < classic[2]["after_rms_error_mm"]
+    assert ft[2]["after_cartesian_rms_error_mm"] * 5 < classic[2]["after_cartesian_rms_error_mm"]
     assert not (tmp / "out" / "parts").exists()  # gathered into one table
 
 
@@ -237,6 +283,9 @@ def test_rows_from_other_code_are_not_resumed_and_overwrite_removes_only_its_fil
     out = tmp_path / "out"
     run_campaign(c, out, jobs=2)
     (out / "notes.txt").write_text("mine")
+    (out / "analysis").mkdir()
+    (out / "analysis" / "distributions.pdf").write_text("an analysis in pdf")
+    (out / "analysis" / "mine.pdf").write_text("mine")
     meta = json.loads((out / "campaign.json").read_text())
     meta["code"] = "0123456789abcdef"  # as if an older ftcontrol had written the rows
     (out / "campaign.json").write_text(json.dumps(meta))
@@ -245,6 +294,8 @@ def test_rows_from_other_code_are_not_resumed_and_overwrite_removes_only_its_fil
     report = run_campaign(c, out, jobs=2, overwrite=True)
     assert report.skipped == 0 and report.done == 6  # run again, not resumed
     assert (out / "notes.txt").read_text() == "mine"  # not the campaign's: kept
+    assert (out / "analysis" / "mine.pdf").is_file()
+    assert not (out / "analysis" / "distributions.pdf").exists()  # its analysis, any format
     # the same code again: resumed (nothing to do), and --overwrite runs it afresh
     assert run_campaign(c, out, jobs=1).skipped == 6
     assert run_campaign(c, out, jobs=2, overwrite=True).skipped == 0
@@ -329,7 +380,7 @@ def test_a_row_counts_withdrawn_and_revised_diagnoses_apart() -> None:
     ended = [d["ended"] for d in r.diagnoses]
     assert "revised" in ended
     assert row["diagnoses_withdrawn"] == ended.count("withdrawn")
-    assert row["path_reachable_fraction"] is None  # a lock's geometry: not for a stuck drive
+    assert row["locked_arm_reach_fraction"] is None  # a lock's geometry: not for a stuck drive
     # where the fault hit: the joint's angle and the tool's position at the fault's instant
     k = int(np.flatnonzero(np.isclose(r.t, 0.983, atol=1e-9))[0])
     assert row["fault_joint_angle_rad"] == r.q[k, 0]

@@ -10,6 +10,9 @@ from typing import Any
 
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.text import Text
 
 from ftcontrol import cli as ftcli
 from ftcontrol.metrics import compute_metrics
@@ -27,6 +30,7 @@ from ftcontrol.writers.compare import (
     figure_compare_torques,
     write_comparison,
 )
+from ftcontrol.writers.plots import EVENT_STYLES
 from tests.conftest import PNG_SIGNATURE, cli, with_lock
 
 ROOT = Path(__file__).parents[1]
@@ -126,7 +130,8 @@ def test_the_figures_draw_every_runs_data() -> None:
         )
     assert _drawn(path_ax, ok.x_des[:, 0], ok.x_des[:, 1]) == 1  # the shared desired path, once
 
-    (err_ax,) = [a for a in figure_compare_error(runs, labels, error_scale="linear").axes]
+    err_fig = figure_compare_error(runs, labels, error_scale="linear")
+    (err_ax,) = [a for a in err_fig.axes if a.get_ylabel().startswith("Cartesian error")]
     for r in runs:
         e_mm = 1e3 * np.sqrt(((r.x - r.x_des) ** 2).sum(axis=1))
         assert _drawn(err_ax, r.t, e_mm) == 1
@@ -382,3 +387,215 @@ def test_write_comparison_in_pdf(tmp_path: Path) -> None:
         assert p.read_bytes().startswith(b"%PDF-")
     with pytest.raises(ValueError, match="'eps' is not one of png, pdf, svg"):
         write_comparison([synthetic_result()], ["a"], tmp_path / "x", fmt="eps")
+
+
+# --- four runs, as a reader sees them ----------------------------------------------------------
+
+COMPARE_FIGURES = {
+    "End-effector paths": figure_compare_cartesian,
+    "Cartesian error": figure_compare_error,
+    "Joint angles": figure_compare_joints,
+    "Applied joint torques": figure_compare_torques,
+}
+
+
+def four_runs() -> tuple[list[SimResult], list[str]]:
+    """A fault-free run; the fault-tolerant lock of joint 2 with a false alarm; the classic
+    one (no reconfiguration); joint 3 locking at 0.6 s, reconfigured, then a safe stop. Each
+    run's motion a little off the others', so that no two lines have the same data."""
+    nominal = synthetic_result()
+    nominal = dataclasses.replace(
+        nominal, scenario={**nominal.scenario, "reconfiguration": {"enabled": True}}
+    )
+    ft = faulty_result()
+    classic = with_lock(synthetic_result(), 1, FAULT_T)
+    classic = dataclasses.replace(
+        classic,
+        q_ref=classic.q_des,
+        events=[e for e in classic.events if e.kind != "reconfiguration"],
+        scenario={
+            **classic.scenario,
+            "name": "synthetic_classic",
+            "reconfiguration": {"enabled": False},
+        },
+    )
+    lock3 = with_lock(synthetic_result(), 2, 0.6)
+    lock3 = dataclasses.replace(
+        lock3,
+        events=sorted([*lock3.events, Event(0.8, "safe_stop", "safe stop")], key=lambda e: e.t),
+    )
+    runs = []
+    for k, r in enumerate([nominal, ft, classic, lock3]):
+        runs.append(
+            dataclasses.replace(
+                r, x=r.x + 0.002 * k, q=r.q + 0.01 * k, tau_applied=r.tau_applied + 0.1 * k
+            )
+        )
+    return runs, ["nominal", "ft", "classic", "lock3"]
+
+
+def _legends(fig: Figure) -> list[Any]:
+    return [ax.get_legend() for ax in fig.axes if ax.get_legend()] + list(fig.legends)
+
+
+def _entries(fig: Figure) -> list[tuple[str, Any]]:
+    return [
+        (t.get_text(), h)
+        for lg in _legends(fig)
+        for t, h in zip(lg.get_texts(), lg.legend_handles, strict=True)
+    ]
+
+
+def _dashes(line: Any) -> Any:
+    """A line's dash pattern (the public ``get_linestyle`` says "--" for every dashed one)."""
+    return getattr(line, "_unscaled_dash_pattern", line.get_linestyle())
+
+
+def _is_piece_of(xy: np.ndarray, want: np.ndarray) -> bool:
+    """``xy`` (N, 2) is a stretch of consecutive rows of ``want`` (T, 2)."""
+    if len(xy) < 10 or xy.shape[1:] != want.shape[1:]:
+        return False
+    for a in np.flatnonzero(np.all(np.isclose(want, xy[0], rtol=0, atol=1e-12), axis=1)):
+        if a + len(xy) <= len(want) and np.allclose(xy, want[a : a + len(xy)]):
+            return True
+    return False
+
+
+def _series(r: SimResult) -> list[np.ndarray]:
+    """What a comparison figure draws of run ``r``: its path, error, q and applied torque."""
+    err = 1e3 * np.linalg.norm(r.x - r.x_des, axis=1)
+    out = [r.x[:, :2], np.column_stack([r.t, err])]
+    out += [np.column_stack([r.t, r.q[:, i]]) for i in range(r.n)]
+    return out + [np.column_stack([r.t, r.tau_applied[:, i]]) for i in range(r.n)]
+
+
+def _run_lines(fig: Figure, runs: list[SimResult]) -> list[list[Line2D]]:
+    """Per run, every line of ``fig`` that draws that run's own data (whole, or the pieces
+    before and after its fault, or the zoom's window)."""
+    out: list[list[Line2D]] = [[] for _ in runs]
+    series = [_series(r) for r in runs]
+    for ax in fig.axes:
+        for ln in ax.get_lines():
+            xy = np.column_stack([ln.get_xdata(), ln.get_ydata()]).astype(float)
+            for k in range(len(runs)):
+                if any(_is_piece_of(xy, want) for want in series[k]):
+                    out[k].append(ln)
+    return out
+
+
+@pytest.mark.parametrize("what", list(COMPARE_FIGURES))
+def test_four_runs_one_legend_entry_each_in_a_style_of_its_own(what: str) -> None:
+    """Each run: one legend entry (saying what the run was), one (colour, line style) pair
+    that no other run has, the same in its legend entry; the first run widest and lowest, so
+    that a run on the same path as another stays visible."""
+    runs, labels = four_runs()
+    fig = COMPARE_FIGURES[what](runs, labels)
+    assert fig.get_suptitle().startswith(
+        f"{what} — synthetic, synthetic_fault, synthetic_classic"
+    ), fig.get_suptitle()
+    entries = _entries(fig)
+    mine = [(t, h) for t, h in entries if any(t.startswith(f"{lab} — ") for lab in labels)]
+    assert [t.split(" — ")[0] for t, _ in mine] == labels, [t for t, _ in entries]
+    assert [t.split(" — ", 1)[1] for t, _ in mine] == [
+        "no fault",
+        "joint2 lock @ 0.4 s, reconfigured, 1 false alarm",
+        "joint2 lock @ 0.4 s, not reconfigured",
+        "joint3 lock @ 0.6 s, reconfigured, then safe stop",
+    ]
+    kinds = [st["label"] for st in EVENT_STYLES.values()]
+    others = {  # every other entry: none per run
+        "End-effector paths": ["desired path", *kinds],
+        "Cartesian error": kinds,
+        "Joint angles": ["desired $q_d$", "desired after the fault (dotted, the run's colour)",
+                         "fault"],
+        "Applied joint torques": [r"$\pm\tau_{max}$", "fault"],
+    }[what]  # fmt: skip
+    assert sorted(t for t, _ in entries if (t, _) not in mine) == sorted(others)
+    if what == "End-effector paths":
+        (runs_legend,) = [lg for lg in _legends(fig) if lg.get_title().get_text() == "runs"]
+        texts = [t.get_text() for t in runs_legend.get_texts()]
+        assert texts == ["desired path", *(t for t, _ in mine)]  # 14 entries before: now 5
+    lines = _run_lines(fig, runs)
+    styles = []
+    for k, (ls, (_, handle)) in enumerate(zip(lines, mine, strict=True)):
+        assert ls, labels[k]
+        assert len({(ln.get_color(), _dashes(ln)) for ln in ls}) == 1, labels[k]
+        color, dashes = ls[0].get_color(), _dashes(ls[0])
+        assert (handle.get_color(), _dashes(handle)) == (color, dashes), labels[k]
+        styles.append((color, dashes, ls[0].get_linewidth(), ls[0].get_zorder()))
+    assert len({c for c, *_ in styles}) == len({d for _, d, *_ in styles}) == 4
+    widths, zorders = [w for *_, w, _ in styles], [z for *_, z in styles]
+    assert widths == sorted(widths, reverse=True) and len(set(widths)) == 4
+    assert zorders == sorted(zorders) and len(set(zorders)) == 4
+
+
+def test_events_of_four_runs_each_kind_its_own_marker() -> None:
+    """On the paths each run's events have their kind's marker, a false alarm hollow and not
+    a detection's; the error figure's strip has a row per run with events, each row's text
+    its delays; the legend lists the kinds there are."""
+    runs, labels = four_runs()
+    ft = runs[1]
+    fig = figure_compare_cartesian(runs, labels)
+    path_ax = fig.axes[0]
+    marks = {}
+    for ln in path_ax.get_lines():
+        if ln.get_linestyle() == "None" and len(np.atleast_1d(ln.get_xdata())):
+            for x, y in zip(
+                np.atleast_1d(ln.get_xdata()), np.atleast_1d(ln.get_ydata()), strict=True
+            ):
+                marks[(round(float(x), 9), round(float(y), 9))] = (
+                    ln.get_marker(),
+                    ln.get_markerfacecolor(),
+                )
+    at = {t: int(np.searchsorted(ft.t, t - 1e-12)) for t in (0.4, 0.405, 0.7)}
+    xy = {t: (round(float(ft.x[i, 0]), 9), round(float(ft.x[i, 1]), 9)) for t, i in at.items()}
+    assert marks[xy[0.4]][0] == EVENT_STYLES["fault"]["marker"]
+    assert marks[xy[0.405]][0] == EVENT_STYLES["detection"]["marker"]
+    assert marks[xy[0.7]] == (EVENT_STYLES["false_alarm"]["marker"], "white")
+    assert marks[xy[0.7]][0] != EVENT_STYLES["detection"]["marker"]
+    kinds = {t for t, _ in _entries(fig)} & {st["label"] for st in EVENT_STYLES.values()}
+    assert kinds == {st["label"] for st in EVENT_STYLES.values()}  # all six are there
+
+    err = figure_compare_error(runs, labels, error_scale="linear")
+    (strip,) = [a for a in err.axes if not a.get_ylabel()]
+    rows = [t.get_text() for t in strip.get_yticklabels()]
+    assert rows == ["lock3", "classic", "ft"]  # bottom to top: the nominal run has no events
+    texts = [t.get_text() for t in strip.texts]
+    assert texts == [
+        "joint2 lock @ 0.4 s: detected +5 ms, diagnosed +15 ms, reconfigured +15 ms; "
+        "false alarm: joint1 @ 0.7 s",
+        "joint2 lock @ 0.4 s: detected +5 ms, diagnosed +15 ms",
+        "joint3 lock @ 0.6 s: detected +5 ms, diagnosed +15 ms, reconfigured +15 ms, "
+        "safe stop +200 ms",
+    ]
+    legend = {t for t, _ in _entries(err)}
+    assert {st["label"] for st in EVENT_STYLES.values()} <= legend
+
+
+def test_a_fault_free_comparison_has_no_events_and_claims_no_mode() -> None:
+    runs, _ = four_runs()
+    nominal = runs[0]
+    for figure in COMPARE_FIGURES.values():
+        fig = figure([nominal, synthetic_result()], ["nominal", "again"])
+        assert not [t for t in fig.findobj(Text) if "no data" in t.get_text().lower()]
+        texts = [t for t, _ in _entries(fig)]
+        assert "nominal — no fault" in texts
+        assert not {st["label"] for st in EVENT_STYLES.values()} & set(texts)
+        assert not any("reconfigured" in t or "fault-tolerant" in t for t in texts)
+    assert len(figure_compare_error([nominal], ["nominal"]).axes) == 1  # no events: no strip
+    rows = comparison_rows(nominal)
+    assert rows["reconfiguration enabled"] == "yes (not used: no fault)"
+    assert comparison_rows(runs[1])["reconfiguration enabled"] == "yes"
+
+
+def test_log_error_axis_labels_ticks_as_plain_numbers() -> None:
+    runs, labels = four_runs()
+    fig = figure_compare_error(runs, labels, error_scale="log")
+    fig.canvas.draw()
+    (ax,) = [a for a in fig.axes if a.get_ylabel().startswith("Cartesian error")]
+    assert ax.get_yscale() == "log"
+    shown = [t.get_text() for t in ax.yaxis.get_ticklabels(which="both") if t.get_text()]
+    assert len(shown) >= 3
+    for text in shown:
+        assert "10^" not in text and "times" not in text and "×" not in text, text
+        float(text)  # a plain number: 0.1, 1, 10, 4

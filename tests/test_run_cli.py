@@ -143,11 +143,11 @@ def test_a_spatial_arm_runs_from_the_cli(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     assert "fault on joint6 at 1.500 s: detected after 2 ms, diagnosed lock (right)" in res.stdout
     header = (tmp_path / "run" / "timeseries.csv").read_text().splitlines()[0].split(",")
-    assert {"x [m]", "y [m]", "z [m]", "z_des [m]"} <= set(header)
+    assert {"x.x [m]", "x.y [m]", "x.z [m]", "x_des.z [m]"} <= set(header)
     from ftcontrol.writers.timeseries import read_timeseries_parquet
 
     cols, units = read_timeseries_parquet(tmp_path / "run" / "timeseries.parquet")
-    assert units["z"] == "m" and units["tau_cmd_joint6"] == "N·m" and len(cols["z"]) == 4000
+    assert units["x.z"] == "m" and units["tau_cmd.joint6"] == "N·m" and len(cols["x.z"]) == 4000
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert [d["type"] for d in metrics["faults"]["diagnoses"]] == ["lock"]
     # joints counted from 1, as the scenario's [[faults]] joint = 6 does
@@ -211,8 +211,18 @@ def test_no_figures_and_progress_while_writing(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     assert not (out / "figures").exists() and (out / "recording.rrd").is_file()
     lines = [ln.strip() for ln in res.stderr.splitlines() if ln.strip().startswith("writing")]
+    assert lines == [  # the worker starts on the recording as soon as the result is saved
+        "writing result.npz", "writing recording.rrd (in a worker process)",
+        "writing metrics.json", "writing timeseries.parquet",
+    ]  # fmt: skip
+    res = _run(str(short), "--out", str(tmp_path / "one"), "--no-figures", "--output-jobs", "1")
+    assert res.returncode == 0, res.stderr
+    lines = [ln.strip() for ln in res.stderr.splitlines() if ln.strip().startswith("writing")]
     assert lines == [
         "writing result.npz", "writing metrics.json", "writing timeseries.parquet",
         "writing recording.rrd",
     ]  # fmt: skip
+    bad = _run(str(short), "--out", str(tmp_path / "bad"), "--output-jobs", "3")
+    assert bad.returncode == 2 and "--output-jobs 3: give 1 or 2" in bad.stderr
+    assert not (tmp_path / "bad").exists()
     assert "figures/" not in res.stdout

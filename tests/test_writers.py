@@ -9,9 +9,24 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
+from matplotlib.text import Text
 
+from ftcontrol.metrics import fault_metrics
 from ftcontrol.result import TIME_SERIES_FIELDS, Event, SimResult, synthetic_result
-from ftcontrol.writers.plots import _detector_off, _where_changed, plot_residuals, write_figures
+from ftcontrol.writers.plots import (
+    EVENT_STYLES,
+    _detector_off,
+    _where_changed,
+    event_marks,
+    figure_cartesian,
+    figure_joints,
+    figure_parameters,
+    figure_residuals,
+    figure_torques,
+    plot_residuals,
+    write_figures,
+)
 from ftcontrol.writers.timeseries import (
     read_timeseries_csv,
     read_timeseries_parquet,
@@ -54,8 +69,7 @@ def _assert_pngs(paths: list[Path], out_dir: Path) -> None:
     for p in paths:
         assert p.parent == out_dir
         data = p.read_bytes()
-        assert data[:8] == PNG_SIGNATURE, p
-        assert len(data) > 10_000, f"{p} is only {len(data)} bytes"
+        assert data[:8] == PNG_SIGNATURE, p  # what they draw: the figure_* tests below
 
 
 @pytest.mark.parametrize("n", [3, 2])
@@ -100,7 +114,6 @@ def test_residuals_png_with_the_detector_on_and_off(tmp_path: Path) -> None:
         assert _detector_off(variant), name  # the title says "fault detector off"
         path = plot_residuals(variant, tmp_path / name / "residuals.png")
         assert path.read_bytes()[:8] == PNG_SIGNATURE, name
-    assert len(on.read_bytes()) > 10_000
     # the old result still gets every figure
     _assert_pngs(write_figures(variants["old"], tmp_path / "old_all"), tmp_path / "old_all")
 
@@ -150,12 +163,12 @@ def test_csv_round_trip_is_exact(tmp_path: Path, n: int) -> None:
     # The columns are the SimResult fields themselves, not a transformation of them.
     j = r.joint_names
     assert np.array_equal(back["t [s]"], r.t)
-    assert np.array_equal(back[f"q_{j[-1]} [rad]"], r.q[:, -1])
-    assert np.array_equal(back[f"qdd_des_{j[0]} [rad/s2]"], r.qdd_des[:, 0])
-    assert np.array_equal(back["y_des [m]"], r.x_des[:, 1])
-    assert np.array_equal(back[f"tau_applied_{j[0]} [N m]"], r.tau_applied[:, 0])
-    assert np.array_equal(back[f"saturated_{j[0]}"], r.saturated[:, 0])
-    assert np.array_equal(back[f"phi_hat_{r.param_names[-1]} [kg]"], r.phi_hat[:, -1])
+    assert np.array_equal(back[f"q.{j[-1]} [rad]"], r.q[:, -1])
+    assert np.array_equal(back[f"qdd_des.{j[0]} [rad/s2]"], r.qdd_des[:, 0])
+    assert np.array_equal(back["x_des.y [m]"], r.x_des[:, 1])
+    assert np.array_equal(back[f"tau_applied.{j[0]} [N m]"], r.tau_applied[:, 0])
+    assert np.array_equal(back[f"saturated.{j[0]}"], r.saturated[:, 0])
+    assert np.array_equal(back[f"phi_hat.{r.param_names[-1]} [kg]"], r.phi_hat[:, -1])
 
 
 def test_csv_by_default_keeps_ten_significant_digits(tmp_path: Path) -> None:
@@ -186,14 +199,14 @@ def test_parquet_time_series_reads_back_exact_with_units(tmp_path: Path, n: int)
     schema = pq.read_schema(path)
     meta = {f.name: {k.decode(): v.decode() for k, v in f.metadata.items()} for f in schema}
     j = r.joint_names[0]
-    assert meta["t"]["unit"] == "s" and meta[f"q_{j}"]["unit"] == "rad"
-    assert meta[f"qd_est_{j}"]["unit"] == "rad/s" and meta[f"qdd_des_{j}"]["unit"] == "rad/s²"
-    assert meta[f"tau_applied_{j}"]["unit"] == "N·m" and meta["x"]["unit"] == "m"
-    assert meta[f"phi_hat_{r.param_names[0]}"]["unit"] == "kg"
-    assert meta[f"saturated_{j}"]["unit"] == "" and cols[f"saturated_{j}"].dtype == bool
+    assert meta["t"]["unit"] == "s" and meta[f"q.{j}"]["unit"] == "rad"
+    assert meta[f"qd_est.{j}"]["unit"] == "rad/s" and meta[f"qdd_des.{j}"]["unit"] == "rad/s²"
+    assert meta[f"tau_applied.{j}"]["unit"] == "N·m" and meta["x.x"]["unit"] == "m"
+    assert meta[f"phi_hat.{r.param_names[0]}"]["unit"] == "kg"
+    assert meta[f"saturated.{j}"]["unit"] == "" and cols[f"saturated.{j}"].dtype == bool
     assert all(m["description"] for m in meta.values())
-    assert j in meta[f"q_meas_{j}"]["description"]
-    assert "encoder" in meta[f"q_meas_{j}"]["description"]
+    assert j in meta[f"q_meas.{j}"]["description"]
+    assert "encoder" in meta[f"q_meas.{j}"]["description"]
     assert units == {name: m["unit"] for name, m in meta.items()}
     assert schema.metadata[b"timestep_s"] == repr(float(r.dt)).encode()
 
@@ -213,31 +226,31 @@ def test_csv_header_has_units_and_one_row_per_step(tmp_path: Path) -> None:
     assert len(lines) == 1 + len(r.t)
     assert header[0] == "t [s]"
     for name in (
-        "q_joint1 [rad]",
-        "qd_joint2 [rad/s]",
-        "q_meas_joint1 [rad]",
-        "qd_est_joint1 [rad/s]",
-        "q_des_joint2 [rad]",
-        "qd_des_joint1 [rad/s]",
-        "qdd_des_joint2 [rad/s2]",
-        "x [m]",
-        "y [m]",
-        "x_des [m]",
-        "y_des [m]",
-        "tau_cmd_joint1 [N m]",
-        "tau_applied_joint2 [N m]",
-        "saturated_joint1",
-        "phi_hat_m2 [kg]",
-        "q_ref_joint1 [rad]",
-        "residual_joint2 [N m]",
+        "q.joint1 [rad]",
+        "qd.joint2 [rad/s]",
+        "q_meas.joint1 [rad]",
+        "qd_est.joint1 [rad/s]",
+        "q_des.joint2 [rad]",
+        "qd_des.joint1 [rad/s]",
+        "qdd_des.joint2 [rad/s2]",
+        "x.x [m]",
+        "x.y [m]",
+        "x_des.x [m]",
+        "x_des.y [m]",
+        "tau_cmd.joint1 [N m]",
+        "tau_applied.joint2 [N m]",
+        "saturated.joint1",
+        "phi_hat.m2 [kg]",
+        "q_ref.joint1 [rad]",
+        "residual.joint2 [N m]",
         "reachable",
     ):
         assert name in header
-    flags = [h for h in header if h.startswith("saturated_") or h == "reachable"]
+    flags = [h for h in header if h.startswith("saturated.") or h == "reachable"]
     assert all("[" in h for h in header if h not in flags)
     # t, 7 joint series, x/y/x_des/y_des, 3 torque-ish, φ̂, q_ref and residual, reachable
     assert len(header) == 1 + 7 * 2 + 4 + 3 * 2 + 2 + 2 * 2 + 1
-    sat = header.index("saturated_joint1")
+    sat = header.index("saturated.joint1")
     assert {line.split(",")[sat] for line in lines[1:]} == {"0", "1"}
 
 
@@ -300,3 +313,221 @@ def test_the_joint_and_cartesian_figures_draw_the_real_and_the_desired_motion() 
     err = [ax for ax in fig.axes if ax not in paths and ax.get_lines()]
     e_mm = 1e3 * np.linalg.norm(r.x - r.x_des, axis=1)
     assert any(np.allclose(ln.get_ydata(), e_mm) for ax in err for ln in ax.get_lines())
+
+
+# -- titles, panel letters and events, as a reader sees them ----------------------------------
+
+FIGURE_FUNCTIONS = {
+    "Joint angles": figure_joints,
+    "Cartesian tracking": figure_cartesian,
+    "Joint torques": figure_torques,
+    "Adapted parameters": figure_parameters,
+    "Fault detector residuals": figure_residuals,
+}
+#: legend label → event kind
+KIND_OF_LABEL = {st["label"]: kind for kind, st in EVENT_STYLES.items()}
+
+
+def _with_false_alarm(r: SimResult, joint: int = 0, at: float = 0.7) -> SimResult:
+    """``r`` with a false alarm on ``joint`` (0-based) at ``at`` [s], diagnosed 10 ms later,
+    its events as the simulation makes them."""
+    name = r.joint_names[joint]
+    alarm = [
+        Event(at, "detection", f"{name}: residual beyond threshold", joint=joint),
+        Event(at + 0.01, "diagnosis", f"{name}: unknown", joint=joint),
+    ]
+    diag = {"joint": joint, "detected_at": at, "diagnosed_at": at + 0.01, "type": "unknown"}
+    return dataclasses.replace(
+        r,
+        events=sorted([*r.events, *alarm], key=lambda e: e.t),
+        diagnoses=[*r.diagnoses, {**diag, "parameter": 0.0}],
+    )
+
+
+def _strip(fig: Figure):
+    """The events strip of ``fig`` (its y label is "events"), or None."""
+    strips = [ax for ax in fig.axes if ax.get_ylabel() == "events"]
+    assert len(strips) <= 1
+    return strips[0] if strips else None
+
+
+def _panels(fig: Figure) -> list:
+    """The data panels of ``fig``: every axes but the events strip, top to bottom, left to
+    right."""
+    axes = [ax for ax in fig.axes if ax is not _strip(fig)]
+    return sorted(axes, key=lambda ax: (-round(ax.get_position().y1, 3), ax.get_position().x0))
+
+
+def _legend_texts(fig: Figure) -> list[str]:
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend()] + list(fig.legends)
+    return [t.get_text() for lg in legends for t in lg.get_texts()]
+
+
+def _legend_handles(fig: Figure) -> dict[str, object]:
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend()] + list(fig.legends)
+    return {
+        t.get_text(): h
+        for lg in legends
+        for t, h in zip(lg.get_texts(), lg.legend_handles, strict=True)
+    }
+
+
+def _event_kinds_in_legend(fig: Figure) -> list[str]:
+    return [KIND_OF_LABEL[t] for t in _legend_texts(fig) if t in KIND_OF_LABEL]
+
+
+def _dashes(line) -> object:
+    """A line's dash pattern (the public ``get_linestyle`` says "--" for every dashed one)."""
+    return getattr(line, "_unscaled_dash_pattern", line.get_linestyle())
+
+
+def _dashes_of(kind: str) -> object:
+    from matplotlib.lines import Line2D
+
+    return _dashes(Line2D([], [], linestyle=EVENT_STYLES[kind]["linestyle"]))
+
+
+def _vlines(ax) -> dict[float, list]:
+    """Vertical lines of ``ax`` (axvline: x data [t, t]) by their time, rounded to 1e-9."""
+    out: dict[float, list] = {}
+    for ln in ax.get_lines():
+        x = np.atleast_1d(ln.get_xdata())
+        if len(x) == 2 and x[0] == x[1] and tuple(ln.get_ydata()) == (0, 1):
+            out.setdefault(round(float(x[0]), 9), []).append(ln)
+    return out
+
+
+@pytest.mark.parametrize("n", [3, 2])
+def test_titles_say_what_each_figure_shows_and_the_panels_are_lettered(n: int) -> None:
+    r = _with_false_alarm(_diagnosed(synthetic_result(n=n)))
+    for what, figure in FIGURE_FUNCTIONS.items():
+        fig = figure(r)
+        title = fig.get_suptitle()
+        assert title.startswith(f"{what} — synthetic"), title
+        assert ".png" not in title and "plot_" not in title
+        panels = _panels(fig)
+        letters = [ax.get_title(loc="left") for ax in panels]
+        if len(panels) == 1:  # a figure of one panel has no letter
+            assert letters == [""], what
+        else:
+            assert letters == [f"({c})" for c in "abcdefg"[: len(panels)]], (what, letters)
+            for ax, letter in zip(panels, letters, strict=True):
+                (text,) = [t for t in ax.findobj(Text) if t.get_text() == letter]
+                assert text.get_fontweight() == "bold" and text.get_ha() == "left"
+                assert text.get_position()[0] == 0.0  # at the axes' left edge, above it
+        if what in ("Joint angles", "Joint torques", "Fault detector residuals"):
+            # (a) is the first joint, (b) the second, ...: the letters follow the panels' order
+            assert [ax.get_title().split()[0] for ax in panels] == list(r.joint_names)
+        for ax in panels:  # every axis label has its unit in brackets
+            assert "[" in ax.get_ylabel() and ax.get_ylabel().endswith("]"), (what, ax.get_ylabel())
+        assert panels[-1].get_xlabel() in ("t [s]", "x [m]"), what
+        strip = _strip(fig)
+        assert strip is not None and strip.get_title(loc="left") == ""  # not a panel
+
+
+def test_the_events_strip_tells_events_a_few_ms_apart_from_each_other() -> None:
+    """The lock's fault, detection (+5 ms), diagnosis and reconfiguration (+15 ms) are 15 ms
+    apart on a 1 s axis: on the strip each kind has its own row, the first of each labelled
+    with its delay, and the false alarm its own row and label."""
+    r = _with_false_alarm(_diagnosed(synthetic_result()))
+    strip = _strip(figure_joints(r))
+    rows = {}
+    for ln in strip.get_lines():
+        if ln.get_marker() not in (None, "None", ""):
+            ys = set(np.atleast_1d(ln.get_ydata()).tolist())
+            assert len(ys) == 1
+            rows[ln.get_marker()] = ys.pop()
+    kinds = ["fault", "detection", "diagnosis", "reconfiguration", "false_alarm"]
+    assert set(rows) == {EVENT_STYLES[k]["marker"] for k in kinds}
+    heights = [rows[EVENT_STYLES[k]["marker"]] for k in kinds]
+    assert heights == sorted(heights, reverse=True) and len(set(heights)) == len(kinds)
+    texts = [t.get_text() for t in strip.texts]
+    assert texts == [
+        "fault: joint2 lock @ 0.300 s",
+        "detected +5 ms",
+        "diagnosed lock +15 ms",
+        "reconfigured (joint2) +15 ms",
+        "false alarm: joint1 detected @ 0.700 s, diagnosed unknown +10 ms",
+    ]
+
+
+@pytest.mark.parametrize("figure", list(FIGURE_FUNCTIONS.values()), ids=list(FIGURE_FUNCTIONS))
+def test_each_event_kind_has_its_own_style_and_legend_entry(figure) -> None:
+    """The legend lists the event kinds the run has, and only those, each with its own
+    (colour, line style, marker); a false alarm is not drawn like a detection, in the legend
+    or on the axes."""
+    r = _with_false_alarm(_diagnosed(synthetic_result()))
+    fig = figure(r)
+    kinds = _event_kinds_in_legend(fig)
+    assert kinds == ["fault", "detection", "diagnosis", "reconfiguration", "false_alarm"]
+    handles = _legend_handles(fig)
+    styles = {
+        k: (h.get_color(), h.get_linestyle(), h.get_marker(), h.get_markerfacecolor())
+        for k, h in ((KIND_OF_LABEL[t], h) for t, h in handles.items() if t in KIND_OF_LABEL)
+    }
+    assert len({s[0] for s in styles.values()}) == len(styles)  # colours
+    assert len({s[2] for s in styles.values()}) == len(styles)  # markers
+    assert styles["false_alarm"][:3] != styles["detection"][:3]
+    assert styles["false_alarm"][3] == "white"  # hollow
+    # on the time panels, the line at each event has its kind's colour: the false alarm's
+    # (0.7 s, a detection event) is the false alarm's, the lock's detection (0.305 s) a
+    # detection's
+    time_panels = [ax for ax in _panels(fig) if ax.get_xlabel() == "t [s]" or _vlines(ax)]
+    assert time_panels
+    for ax in time_panels:
+        lines = _vlines(ax)
+        for t, kind in ((0.3, "fault"), (0.305, "detection"), (0.7, "false_alarm")):
+            assert [ln.get_color() for ln in lines[t]] == [EVENT_STYLES[kind]["color"]], t
+            assert [_dashes(ln) for ln in lines[t]] == [_dashes_of(kind)], t
+        assert {ln.get_color() for ln in lines[0.315]} == {
+            EVENT_STYLES["diagnosis"]["color"],
+            EVENT_STYLES["reconfiguration"]["color"],
+        }
+
+
+def test_the_legend_lists_only_the_kinds_a_run_has() -> None:
+    nominal = synthetic_result()
+    only_fault = dataclasses.replace(
+        nominal,
+        events=sorted(
+            [*nominal.events, Event(0.4, "fault", "joint2 locked", 1)], key=lambda e: e.t
+        ),
+        faults=[{"joint": 1, "type": "lock", "time": 0.4, "value": 0.0}],
+    )
+    for figure in FIGURE_FUNCTIONS.values():
+        fig = figure(nominal)
+        assert _event_kinds_in_legend(fig) == []
+        assert _strip(fig) is None  # no events: no strip, the figure is its panels
+        assert not any(_vlines(ax) for ax in fig.axes)
+        assert _event_kinds_in_legend(figure(only_fault)) == ["fault"]
+
+
+def test_false_alarms_are_the_metrics_false_alarms() -> None:
+    """A detection on the joint that locks later (before its fault) is a false alarm, as
+    ftcontrol.metrics.fault_metrics counts it; the lock's own detection is not."""
+    r = _with_false_alarm(_diagnosed(synthetic_result()), joint=1, at=0.2)  # joint 2 locks at 0.3
+    verdicts = {
+        (d["joint"], d["detected_at"]): d["false_alarm"] for d in fault_metrics(r)["diagnoses"]
+    }
+    assert verdicts == {(1, 0.2): True, (1, 0.305): False}
+    marks = {(m.joint, round(m.t, 9)): m.kind for m in event_marks(r) if m.event == "detection"}
+    assert marks == {(1, 0.2): "false_alarm", (1, 0.305): "detection"}
+    # without a diagnosis to go by (a hand-made result), the same rule: no fault by then
+    bare = dataclasses.replace(r, diagnoses=[])
+    marks = {(m.joint, round(m.t, 9)): m.kind for m in event_marks(bare) if m.event == "detection"}
+    assert marks == {(1, 0.2): "false_alarm", (1, 0.305): "detection"}
+    title = _panels(figure_residuals(r))[1].get_title()
+    assert "unknown @ 0.21 s (FALSE ALARM)" in title and "lock @ 0.315 s" in title
+    # detected 5 ms before the fault of its joint, diagnosed 5 ms after it: a false alarm
+    # (the metrics go by the detection), its diagnosis too, though the fault came by then
+    early = _with_false_alarm(dataclasses.replace(_diagnosed(synthetic_result()), diagnoses=[]),
+                              joint=1, at=0.295)  # fmt: skip
+    assert [d["false_alarm"] for d in fault_metrics(early)["diagnoses"]] == [True]
+    kinds = [(m.event, m.kind) for m in event_marks(early) if m.joint == 1 and m.t < 0.31]
+    assert ("detection", "false_alarm") in kinds and ("diagnosis", "false_alarm") in kinds
+
+
+def test_no_figure_of_a_fault_free_run_says_no_data() -> None:
+    for figure in FIGURE_FUNCTIONS.values():
+        fig = figure(synthetic_result())
+        assert not [t for t in fig.findobj(Text) if "no data" in t.get_text().lower()]

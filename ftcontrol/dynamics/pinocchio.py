@@ -22,10 +22,23 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 
 from ftcontrol.errors import check_shape
 from ftcontrol.params import joint_armature
+
+
+class _Pinocchio:
+    """``pinocchio``, imported at its first use: a run that never cross-checks does not pay
+    its import (about 70 ms)."""
+
+    def __getattr__(self, name: str) -> object:
+        import pinocchio
+
+        globals()["pin"] = pinocchio  # later uses go straight to the module
+        return getattr(pinocchio, name)
+
+
+pin = _Pinocchio()
 
 
 def _inline_includes(path: Path) -> ET.Element:

@@ -12,15 +12,22 @@
   a function of the lock angle θ (top), and the lock runs at (θ, fault time) coloured by the
   fraction of the rest of the path that stayed reachable (bottom), on the nominal joint
   trajectories q_j(t): which lock angles hurt, and when the arm passes through them;
-* ``distributions.png`` — detection delay, recovery time, post-fault RMS error and reachable
-  fraction per fault type × controller (× redundancy), the two controllers side by side in
-  the same colours throughout;
+* ``distributions.png`` — per fault type × controller (× redundancy), the two controllers side
+  by side in the same colours throughout, a panel per measure the runs have: detection delay
+  and recovery time (runs whose fault happened), post-fault RMS error (without faults: the
+  whole run's), the share of the path the locked arm still reaches (lock runs) and, in a
+  campaign without faults, the time the most saturated drive was saturated; a measure no run
+  has is left out (the figure shrinks);
 * ``summary.md`` — one row per group with the counts, rates, medians and percentiles.
 
 The maps need lock runs of a planar 2- or 3-joint arm; without them they are skipped and
-``summary.md`` says why. Failed runs count in the table (column ``failed``) but have no
-metrics to plot. The figures are :class:`~matplotlib.figure.Figure` objects on their own Agg
-canvas (never ``pyplot``), as in :mod:`ftcontrol.writers.plots`.
+``summary.md`` says why (as it says why ``distributions.png`` is, when every run failed).
+Failed runs count in the table (column ``failed``) but have no metrics to plot. A run
+without a fault, in a campaign without a controller axis, is grouped under its controller's
+kind (``adaptive``): it had nothing to reconfigure around, whatever ``[reconfiguration]``
+says. The figures are :class:`~matplotlib.figure.Figure` objects on their own Agg canvas
+(never ``pyplot``), as in :mod:`ftcontrol.writers.plots`: titled "<what> — <campaign>", their
+panels lettered, log axes labelled in plain numbers.
 """
 
 from __future__ import annotations
@@ -45,8 +52,9 @@ from matplotlib.transforms import blended_transform_factory
 from ftcontrol.blocks.reference import build_trajectory
 from ftcontrol.errors import ConfigError, FtcontrolError
 from ftcontrol.reach import REACHABLE_MARGIN, reach_margins
-from ftcontrol.writers.plots import DPI, check_format, with_format
+from ftcontrol.writers.formats import ANALYSIS_FILES, DPI, check_format, with_format
 from ftcontrol.writers.plots import _save as plots_save
+from ftcontrol.writers.plots import panel_letters, plain_log_colorbar, plain_log_ticks
 
 __all__ = [
     "ANALYSIS_FILES",
@@ -66,16 +74,33 @@ __all__ = [
 ]
 
 #: The files :func:`write_analysis` writes, in order (the maps only with lock runs).
-ANALYSIS_FILES = (
-    "fault_tolerance_map.png",
-    "lock_angle_map.png",
-    "distributions.png",
-    "summary.md",
-)
 
 #: One colour per controller, in every figure.
 CONTROLLER_COLORS = {"classic": "tab:orange", "fault_tolerant": "tab:blue"}
 CONTROLLER_LABELS = {"classic": "classic controller", "fault_tolerant": "fault-tolerant controller"}
+#: Colours of the other controllers (a fault-free run's controller kind, a plug-in), in order.
+_OTHER_COLORS = ("tab:green", "tab:purple", "tab:brown", "tab:olive", "tab:cyan", "tab:pink")
+
+
+def controller_colors(ctrls: Iterable[str]) -> dict[str, str]:
+    """A colour per controller of ``ctrls``: :data:`CONTROLLER_COLORS`', else the next of
+    the other colours."""
+    out: dict[str, str] = {}
+    k = 0
+    for c in ctrls:
+        if c in CONTROLLER_COLORS:
+            out[c] = CONTROLLER_COLORS[c]
+        elif c not in out:
+            out[c] = _OTHER_COLORS[k % len(_OTHER_COLORS)]
+            k += 1
+    return out
+
+
+def controller_label(c: str) -> str:
+    """``fault-tolerant controller``, ``adaptive controller``, ..."""
+    return CONTROLLER_LABELS.get(c, f"{c} controller")
+
+
 #: One marker per redundancy resolution, in every figure.
 REDUNDANCY_MARKERS = {"paper": "o", "fault_tolerant": "D"}
 REDUNDANCY_LABELS = {"paper": "paper's trajectory", "fault_tolerant": "fault-tolerant redundancy"}
@@ -138,9 +163,15 @@ class CampaignResults:
         return None if value is None else float(value)
 
     def controller(self, row: dict[str, Any]) -> str:
-        """``classic`` or ``fault_tolerant`` (the base scenario's, without a controller axis)."""
+        """``classic`` or ``fault_tolerant``: the controller axis' value, or without one, for a
+        run with a fault, the base scenario's (reconfiguration on or off). A run without a
+        fault and without a controller axis never had anything to reconfigure around: it is
+        its controller's kind (``adaptive``, or the ``controller_kind`` axis' value)."""
         if row.get("in.controller") is not None:
             return str(row["in.controller"])
+        if self.fault_type(row) is None:
+            kind = row.get("in.controller_kind") or (self.base.get("controller") or {}).get("kind")
+            return str(kind or "nominal")
         enabled = (self.base.get("reconfiguration") or {}).get("enabled", True)
         return "fault_tolerant" if enabled else "classic"
 
@@ -237,7 +268,7 @@ def summary_rows(cr: CampaignResults) -> list[dict[str, Any]]:
         ok = [r for r in rows if _ok(r)]
         faulty = [r for r in rows if _is_fault_run(r)]
         rec = _values(faulty, "recovery_time_s")
-        rms = _values(faulty, "after_rms_error_mm")
+        rms = _values(faulty, "after_cartesian_rms_error_mm")
         item: dict[str, Any] = dict(zip(_GROUP_COLUMNS, key, strict=False))
         item |= {
             "runs": len(rows),
@@ -257,7 +288,7 @@ def summary_rows(cr: CampaignResults) -> list[dict[str, Any]]:
             "rms_after_mm": _median(rms),
             "rms_after_p95_mm": float(np.percentile(rms, 95)) if rms else None,
             "path_reachable": float(np.mean(v))
-            if (v := _values(faulty, "path_reachable_fraction"))
+            if (v := _values(faulty, "locked_arm_reach_fraction"))
             else None,
             "rms_run_mm": _median(_values(ok, "cartesian_rms_error_mm")),
             "false_alarms": int(sum(_values(ok, "false_alarms"))),
@@ -488,19 +519,23 @@ def figure_lock_time_map(cr: CampaignResults, n: int) -> Figure:
     fig = _figure(5.2 * len(ctrls) + 1.6, 0.45 * n + 3.0)
     axes = fig.subplots(1, len(ctrls), sharey=True, squeeze=False)[0]
     runs = [r for r in cr.rows if cr.fault_type(r) == "lock" and _is_fault_run(r)]
-    rms = [v for v in _values(runs, "after_rms_error_mm") if v > 0]
+    rms = [v for v in _values(runs, "after_cartesian_rms_error_mm") if v > 0]
     norm = LogNorm(min(rms), max(max(rms), 1.01 * min(rms))) if rms else None
     points = None
     rng = np.random.default_rng(0)  # a little vertical jitter: runs at one joint stay apart
     for ax, ctrl in zip(axes, ctrls, strict=True):
         mine = [r for r in runs if cr.controller(r) == ctrl]
         stopped = [r for r in mine if r.get("safe_stop_s") is not None]
-        shown = [r for r in mine if r not in stopped and r.get("after_rms_error_mm") is not None]
+        shown = [
+            r
+            for r in mine
+            if r not in stopped and r.get("after_cartesian_rms_error_mm") is not None
+        ]
         if shown and norm is not None:
             points = ax.scatter(
                 [cr.fault_time(r) for r in shown],
                 [cr.fault_joint(r) + rng.uniform(-0.15, 0.15) for r in shown],
-                c=[max(float(r["after_rms_error_mm"]), norm.vmin) for r in shown],
+                c=[max(float(r["after_cartesian_rms_error_mm"]), norm.vmin) for r in shown],
                 cmap="RdYlGn_r",
                 norm=norm,
                 s=70,
@@ -520,7 +555,7 @@ def figure_lock_time_map(cr: CampaignResults, n: int) -> Figure:
             )
             ax.legend(loc="upper right", fontsize="small")
         ax.set_title(
-            f"{CONTROLLER_LABELS.get(ctrl, ctrl)}: {len(mine)} lock runs" + (
+            f"{controller_label(ctrl)}: {len(mine)} lock runs" + (
                 f", {len(stopped)} safe stops" if stopped else ""
             ),
             fontsize="medium",
@@ -530,8 +565,10 @@ def figure_lock_time_map(cr: CampaignResults, n: int) -> Figure:
         ax.set_ylim(0.4, n + 0.6)
         ax.grid(True, alpha=0.3)
     if points is not None:
-        fig.colorbar(points, ax=list(axes), label="post-fault RMS error [mm]")
-    fig.suptitle(f"{cr.name} — which joint locking when the arm tolerates")
+        plain_log_colorbar(fig.colorbar(points, ax=list(axes), label="post-fault RMS error [mm]"))
+    if len(axes) > 1:
+        panel_letters(list(axes))
+    fig.suptitle(f"Lock times — {cr.name}\nwhich joint locking when the arm tolerates")
     return fig
 
 
@@ -624,7 +661,7 @@ def _rms_text(cr: CampaignResults, rows: list[dict[str, Any]]) -> str:
     """'median post-fault RMS: fault-tolerant 2.3 mm, classic 150 mm' over ``rows``."""
     parts = []
     for ctrl in ("fault_tolerant", "classic"):
-        v = _values([r for r in rows if cr.controller(r) == ctrl], "after_rms_error_mm")
+        v = _values([r for r in rows if cr.controller(r) == ctrl], "after_cartesian_rms_error_mm")
         if v:
             parts.append(f"{ctrl.replace('_', '-')} {np.median(v):.3g} mm")
     return ("median post-fault RMS: " + ", ".join(parts)) if parts else "no post-fault RMS"
@@ -641,7 +678,7 @@ def figure_fault_tolerance_map(cr: CampaignResults, geo: _Geometry) -> Figure:
         for r in _lock_rows(cr, j)
         if "controller" not in cr.axes or r.get("in.controller") == "fault_tolerant"
     ]
-    rms = _values(shown, "after_rms_error_mm")
+    rms = _values(shown, "after_cartesian_rms_error_mm")
     positive = [v for v in rms if v > 0]
     norm = None
     if positive:
@@ -656,16 +693,16 @@ def figure_fault_tolerance_map(cr: CampaignResults, geo: _Geometry) -> Figure:
     for j, ax in enumerate(axes):
         xs, ys, frac = workspace_reach_fraction(geo.lengths, j, tuple(geo.ranges[j]))
         image = ax.imshow(
-            frac,
+            100.0 * frac,
             origin="lower",
             extent=(xs[0], xs[-1], ys[0], ys[-1]),
             cmap="Blues",
             vmin=0.0,
-            vmax=1.0,
+            vmax=100.0,
             interpolation="bilinear",
         )
-        cs = ax.contour(xs, ys, frac, levels=[0.25, 0.5, 0.75], colors="white", linewidths=0.7)
-        ax.clabel(cs, fmt="%.2f", fontsize="x-small")
+        cs = ax.contour(xs, ys, 100.0 * frac, levels=[25, 50, 75], colors="white", linewidths=0.7)
+        ax.clabel(cs, fmt="%.0f %%", fontsize="x-small")
         circle = np.linspace(0, 2 * np.pi, 361)
         ax.plot(reach * np.cos(circle), reach * np.sin(circle), color="0.5", lw=0.8)
         ax.plot(0.0, 0.0, marker="+", color="black", ms=10, mew=1.5)
@@ -688,7 +725,7 @@ def figure_fault_tolerance_map(cr: CampaignResults, geo: _Geometry) -> Figure:
 
         def error_mm(r: dict[str, Any]) -> float | None:
             # Clipped to the colour scale's floor: a zero error has no place on a log scale.
-            v = r.get("after_rms_error_mm")
+            v = r.get("after_cartesian_rms_error_mm")
             return None if v is None or norm is None else max(float(v), norm.vmin)
 
         drawn = _scatter_by_redundancy(
@@ -728,26 +765,29 @@ def figure_fault_tolerance_map(cr: CampaignResults, geo: _Geometry) -> Figure:
         location="right",
         fraction=0.03,
         pad=0.01,
-        label="fraction of lock angles θ over the joint's range\nfor which the point stays "
-        "reachable",
+        label="lock angles θ (over the joint's range)\nafter which the point stays reachable [%]",
     )
     if points is not None:
         who = "fault-tolerant controller" if "controller" in cr.axes else "runs"
-        fig.colorbar(
-            points,
-            ax=list(axes),
-            location="right",
-            fraction=0.03,
-            pad=0.01,
-            label=f"post-fault RMS error [mm] ({who}),\nat the tool position when the joint locked",
+        plain_log_colorbar(
+            fig.colorbar(
+                points,
+                ax=list(axes),
+                location="right",
+                fraction=0.03,
+                pad=0.01,
+                label=f"post-fault RMS error [mm] ({who}),\nat the tool position when the joint "
+                "locked",
+            )
         )
     handles, labels = axes[0].get_legend_handles_labels()
     handles += _redundancy_handles(redundancies)
     labels += [h.get_label() for h in handles[len(labels) :]]
     fig.legend(handles, labels, loc="outside lower center", ncols=len(handles), fontsize="small")
+    panel_letters(list(axes))
     fig.suptitle(
-        f"{cr.name} — where in the workspace a lock of each joint hurts "
-        f"(dark: reachable after most locks)"
+        f"Fault-tolerance map — {cr.name}\nwhere in the workspace a lock of each joint hurts "
+        "(dark: reachable after most locks)"
     )
     return fig
 
@@ -767,7 +807,7 @@ def figure_lock_angle_map(cr: CampaignResults, geo: _Geometry) -> Figure:
     axes = fig.subplots(
         2, n, sharex="col", squeeze=False, gridspec_kw={"height_ratios": [1.0, 2.2]}
     )
-    norm = Normalize(0.0, 1.0)
+    norm = Normalize(0.0, 100.0)
     points = None
     redundancies: list[str | None] = []
     line_styles = {"paper": "-", "fault_tolerant": "--"}
@@ -776,13 +816,16 @@ def figure_lock_angle_map(cr: CampaignResults, geo: _Geometry) -> Figure:
         lo, hi = geo.ranges[j]
         thetas = np.linspace(lo, hi, 361)
         top.plot(
-            thetas, path_reach_fraction(geo.lengths, j, thetas, geo.path), color="black", lw=1.6
+            thetas,
+            100.0 * path_reach_fraction(geo.lengths, j, thetas, geo.path),
+            color="black",
+            lw=1.6,
         )
-        top.set_ylim(-0.03, 1.03)
+        top.set_ylim(-3.0, 103.0)
         top.set_title(f"joint {j + 1}", fontsize="medium")
         top.grid(True, alpha=0.3)
         if j == 0:
-            top.set_ylabel("nominal path\nwithin reach")
+            top.set_ylabel("nominal path\nwithin reach [%]")
         for v, q in geo.q.items():
             ax.plot(
                 q[:, j],
@@ -804,7 +847,11 @@ def figure_lock_angle_map(cr: CampaignResults, geo: _Geometry) -> Figure:
             redundancies,
             lambda r: r["fault_joint_angle_rad"],
             cr.fault_time,
-            lambda r: r.get("path_reachable_fraction"),
+            lambda r: (
+                None
+                if r.get("locked_arm_reach_fraction") is None
+                else 100.0 * r["locked_arm_reach_fraction"]
+            ),
             cmap="RdYlGn",
             norm=norm,
         )
@@ -822,7 +869,7 @@ def figure_lock_angle_map(cr: CampaignResults, geo: _Geometry) -> Figure:
             location="right",
             fraction=0.03,
             pad=0.01,
-            label="fraction of the rest of the path\nreachable after the lock",
+            label="rest of the path within reach\nafter the lock [%]",
         )
     handles: list[Any] = []
     labels: list[str] = []
@@ -838,9 +885,10 @@ def figure_lock_angle_map(cr: CampaignResults, geo: _Geometry) -> Figure:
     fig.legend(
         handles, labels, loc="outside lower center", ncols=min(len(handles), 4), fontsize="small"
     )
+    panel_letters([*axes[0], *axes[1]])
     fig.suptitle(
-        f"{cr.name} — which lock angles hurt: top, the share of the whole nominal path the arm "
-        "still reaches; bottom, the lock runs"
+        f"Lock angles — {cr.name}\nwhich lock angles hurt: top, the share of the whole nominal "
+        "path the arm still reaches; bottom, the lock runs"
     )
     return fig
 
@@ -879,10 +927,12 @@ def _layout_boxes(cr: CampaignResults) -> tuple[list[_Box], list[tuple[float, st
     return boxes, ticks
 
 
-def _draw_boxes(ax: Axes, boxes: list[_Box], values: list[list[float]]) -> None:
+def _draw_boxes(
+    ax: Axes, boxes: list[_Box], values: list[list[float]], colors: dict[str, str]
+) -> None:
     rng = np.random.default_rng(0)
     for box, vals in zip(boxes, values, strict=True):
-        color = CONTROLLER_COLORS.get(box.controller, "tab:gray")
+        color = colors.get(box.controller, "tab:gray")
         if not vals:
             continue
         ax.boxplot(
@@ -904,138 +954,210 @@ def _draw_boxes(ax: Axes, boxes: list[_Box], values: list[list[float]]) -> None:
         )
 
 
-def figure_distributions(cr: CampaignResults) -> Figure:
-    """``distributions.png`` (see the module docstring)."""
-    boxes, ticks = _layout_boxes(cr)
-    width = max(10.0, 1.9 * len(ticks) * 2 + 2.0)
-    fig = _figure(width, 8.4)
-    axes = fig.subplots(2, 2, sharex=True)
-    top = blended_transform_factory(axes[0, 0].transData, axes[0, 0].transAxes)
+#: The panels of ``distributions.png``: (what, a function drawing it on an axes).
+_Panel = tuple[str, Callable[[Axes], None]]
+#: (rows, columns) of ``distributions.png`` by its number of panels.
+_GRIDS = {1: (1, 1), 2: (1, 2), 3: (1, 3), 4: (2, 2), 5: (2, 3), 6: (2, 3)}
+
+
+def _saturation(rows: Sequence[dict[str, Any]]) -> tuple[list[float], list[str]]:
+    """Per run of ``rows``, the time its most saturated drive was saturated [%], and that
+    drive's name (the suffix of its ``saturated_fraction.<joint>`` column)."""
+    values, joints = [], []
+    for r in rows:
+        cols = {
+            k.partition(".")[2]: float(v)
+            for k, v in r.items()
+            if k.startswith("saturated_fraction.") and isinstance(v, int | float) and v == v
+        }
+        if cols:
+            joint = max(cols, key=lambda j: cols[j])
+            values.append(100.0 * cols[joint])
+            joints.append(joint)
+    return values, joints
+
+
+def _distribution_panels(
+    cr: CampaignResults, boxes: list[_Box], colors: dict[str, str]
+) -> list[_Panel]:
+    """The panels of ``distributions.png`` that have data, in order: detection delay and
+    recovery time (runs whose fault happened), post-fault RMS error (or, without faults, the
+    whole run's), the share of the path the locked arm still reaches (lock runs), and, in a
+    campaign without faults, the time the most saturated drive was saturated."""
     faulty = [[r for r in b.rows if _is_fault_run(r)] for b in boxes]
+    ok = [[r for r in b.rows if _ok(r)] for b in boxes]
+    panels: list[_Panel] = []
 
-    # detection delay [ms]
-    ax = axes[0, 0]
-    vals = [_values(rs, "detection_delay_s", 1e3) for rs in faulty]
-    _draw_boxes(ax, boxes, vals)
-    ax.set_ylabel("detection delay [ms]")
-    ax.set_title("fault detection delay", fontsize="medium")
-    for b, rs, v in zip(boxes, faulty, vals, strict=True):
-        missed = len(rs) - len(v)
-        if missed:
-            ax.text(
-                b.x,
-                0.97,
-                f"{missed} missed",
-                transform=top,
-                ha="center",
-                va="top",
-                fontsize="x-small",
-                color=CONTROLLER_COLORS.get(b.controller, "black"),
-            )
+    def text_color(b: _Box) -> str:
+        return colors.get(b.controller, "black")
 
-    # recovery time [s], never recovered counted above
-    ax = axes[0, 1]
-    vals = [_values(rs, "recovery_time_s") for rs in faulty]
-    _draw_boxes(ax, boxes, vals)
-    tr = blended_transform_factory(ax.transData, ax.transAxes)
-    for b, rs, v in zip(boxes, faulty, vals, strict=True):
-        if not rs:
-            continue
-        never = len(rs) - len(v)
-        color = CONTROLLER_COLORS.get(b.controller, "black")
-        style = {"transform": tr, "ha": "center", "color": color}
-        ax.text(
-            b.x,
-            0.98,
-            f"never\n{never}/{len(rs)}",
-            va="top",
-            fontsize="small",
-            fontweight="bold" if never else "normal",
-            **style,
-        )
-        if not v:  # nothing recovered: say so where the box would be
-            ax.text(
-                b.x,
-                0.4,
-                "none\nrecovered",
-                va="center",
-                fontsize="medium",
-                fontweight="bold",
-                rotation=90,
-                **style,
-            )
-    all_rec = [x for v in vals for x in v]
-    ax.set_ylim(0.0, 1.35 * max(all_rec) if all_rec else 1.0)
-    ax.set_ylabel("recovery time [s]")
-    ax.set_title("recovery time (back within the band; count: never recovered)", fontsize="medium")
+    if any(faulty):
 
-    # post-fault RMS [mm], log
-    ax = axes[1, 0]
-    key, what = "after_rms_error_mm", "post-fault RMS error [mm]"
-    vals = [[x for x in _values(rs, key) if x > 0] for rs in faulty]
-    if not any(vals):  # no fault: the whole run's error
-        key, what = "cartesian_rms_error_mm", "Cartesian RMS error, whole run [mm]"
-        vals = [[x for x in _values([r for r in b.rows if _ok(r)], key) if x > 0] for b in boxes]
-    _draw_boxes(ax, boxes, vals)
-    if any(vals):
-        ax.set_yscale("log")
-        tr = blended_transform_factory(ax.transData, ax.transAxes)
-        by_cluster: dict[float, dict[str, list[float]]] = {}
-        for b, v in zip(boxes, vals, strict=True):
-            center = float(round(b.x))
-            by_cluster.setdefault(center, {})[b.controller] = v
-        for center, d in by_cluster.items():
-            if key == "after_rms_error_mm" and d.get("classic") and d.get("fault_tolerant"):
-                ratio = np.median(d["classic"]) / np.median(d["fault_tolerant"])
-                how = "lower" if ratio >= 1 else "higher"
-                ratio = max(ratio, 1 / ratio)
-                digits = 0 if ratio >= 10 else 1
-                text = f"fault-tolerant controller:\nmedian {ratio:.{digits}f}× {how}"
+        def detection(ax: Axes) -> None:
+            vals = [_values(rs, "detection_delay_s", 1e3) for rs in faulty]
+            _draw_boxes(ax, boxes, vals, colors)
+            top = blended_transform_factory(ax.transData, ax.transAxes)
+            ax.set_ylabel("detection delay [ms]")
+            ax.set_title("fault detection delay", fontsize="medium")
+            for b, rs, v in zip(boxes, faulty, vals, strict=True):
+                missed = len(rs) - len(v)
+                if missed:
+                    ax.text(
+                        b.x,
+                        0.97,
+                        f"{missed} missed",
+                        transform=top,
+                        ha="center",
+                        va="top",
+                        fontsize="x-small",
+                        color=text_color(b),
+                    )
+            if not any(vals):  # every fault missed: the counts are the panel
+                ax.set_ylim(0.0, 1.0)
+
+        def recovery(ax: Axes) -> None:
+            vals = [_values(rs, "recovery_time_s") for rs in faulty]
+            _draw_boxes(ax, boxes, vals, colors)
+            tr = blended_transform_factory(ax.transData, ax.transAxes)
+            for b, rs, v in zip(boxes, faulty, vals, strict=True):
+                if not rs:
+                    continue
+                never = len(rs) - len(v)
+                style = {"transform": tr, "ha": "center", "color": text_color(b)}
                 ax.text(
-                    center,
+                    b.x,
                     0.98,
-                    text,
-                    transform=tr,
-                    ha="center",
+                    f"never\n{never}/{len(rs)}",
                     va="top",
                     fontsize="small",
-                    fontweight="bold",
+                    fontweight="bold" if never else "normal",
+                    **style,
                 )
-        lo, hi = ax.get_ylim()
-        ax.set_ylim(lo, hi * 8.0)
-    ax.set_ylabel(what)
-    ax.set_title(what.replace(" [mm]", "") + " (log scale)", fontsize="medium")
+                if not v:  # nothing recovered: say so where the box would be
+                    ax.text(
+                        b.x,
+                        0.4,
+                        "none\nrecovered",
+                        va="center",
+                        fontsize="medium",
+                        fontweight="bold",
+                        rotation=90,
+                        **style,
+                    )
+            all_rec = [x for v in vals for x in v]
+            ax.set_ylim(0.0, 1.35 * max(all_rec) if all_rec else 1.0)
+            ax.set_ylabel("recovery time [s]")
+            ax.set_title("recovery time (count: never recovered)", fontsize="medium")
 
-    # path reachable fraction
-    ax = axes[1, 1]
-    vals = [_values(rs, "path_reachable_fraction") for rs in faulty]
-    _draw_boxes(ax, boxes, vals)
-    ax.set_ylim(-0.03, 1.1)
-    ax.set_ylabel("fraction of the rest of the path reachable")
-    ax.set_title("path reachable after the lock (geometry)", fontsize="medium")
+        panels += [("detection", detection), ("recovery", recovery)]
 
-    for ax in axes.flat:
-        ax.grid(True, axis="y", alpha=0.3)
-        if not ax.has_data():
-            ax.text(
-                0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.5"
+    key, what = "after_cartesian_rms_error_mm", "post-fault RMS error [mm]"
+    rms = [[x for x in _values(rs, key) if x > 0] for rs in faulty]
+    if not any(rms):  # no fault: the whole run's error
+        key, what = "cartesian_rms_error_mm", "Cartesian RMS error, whole run [mm]"
+        rms = [[x for x in _values(rs, key) if x > 0] for rs in ok]
+    if any(rms):
+
+        def error(ax: Axes) -> None:
+            _draw_boxes(ax, boxes, rms, colors)
+            flat = [x for v in rms for x in v]
+            log = max(flat) > 10.0 * min(flat)
+            if log:
+                ax.set_yscale("log")
+                plain_log_ticks(ax.yaxis)
+            tr = blended_transform_factory(ax.transData, ax.transAxes)
+            by_cluster: dict[float, dict[str, list[float]]] = {}
+            for b, v in zip(boxes, rms, strict=True):
+                by_cluster.setdefault(float(round(b.x)), {})[b.controller] = v
+            for center, d in by_cluster.items():
+                if key != "cartesian_rms_error_mm" and d.get("classic") and d.get("fault_tolerant"):
+                    ratio = np.median(d["classic"]) / np.median(d["fault_tolerant"])
+                    how = "lower" if ratio >= 1 else "higher"
+                    ratio = max(ratio, 1 / ratio)
+                    digits = 0 if ratio >= 10 else 1
+                    text = f"fault-tolerant controller:\nmedian {ratio:.{digits}f}× {how}"
+                    ax.text(
+                        center,
+                        0.98,
+                        text,
+                        transform=tr,
+                        ha="center",
+                        va="top",
+                        fontsize="small",
+                        fontweight="bold",
+                    )
+            if log:
+                lo, hi = ax.get_ylim()
+                ax.set_ylim(lo, hi * 8.0)
+            else:
+                ax.set_ylim(0.0, 1.4 * max(flat))
+            ax.set_ylabel(what)
+            ax.set_title(
+                what.replace(" [mm]", "") + (" (log scale)" if log else ""), fontsize="medium"
             )
+
+        panels.append(("error", error))
+
+    reach = [_values(rs, "locked_arm_reach_fraction", 100.0) for rs in faulty]
+    if any(reach):
+
+        def reachable(ax: Axes) -> None:
+            _draw_boxes(ax, boxes, reach, colors)
+            ax.set_ylim(-3.0, 110.0)
+            ax.set_ylabel("rest of the path within reach [%]")
+            ax.set_title("path reachable after the lock (geometry)", fontsize="medium")
+
+        panels.append(("reachable", reachable))
+
+    if not any(faulty):
+        sat = [_saturation(rs) for rs in ok]
+        joints = {j for _, js in sat for j in js}
+        if any(v for v, _ in sat):
+
+            def saturation(ax: Axes) -> None:
+                vals = [v for v, _ in sat]
+                _draw_boxes(ax, boxes, vals, colors)
+                ax.set_ylim(0.0, 1.25 * max(max(v) for v in vals if v) + 1e-9)
+                which = next(iter(joints)) if len(joints) == 1 else "the most saturated joint"
+                ax.set_ylabel("time saturated [%]")
+                ax.set_title(f"drive saturation ({which})", fontsize="medium")
+
+            panels.append(("saturation", saturation))
+    return panels
+
+
+def figure_distributions(cr: CampaignResults) -> Figure:
+    """``distributions.png`` (see the module docstring): one panel per measure the campaign's
+    runs have values of (:func:`_distribution_panels`), lettered (a), (b), ...
+
+    Raises:
+        ValueError: No run has a value to show (every run failed).
+    """
+    boxes, ticks = _layout_boxes(cr)
+    ctrls = sorted(dict.fromkeys(b.controller for b in boxes), key=lambda c: (c != "classic", c))
+    colors = controller_colors(ctrls)
+    panels = _distribution_panels(cr, boxes, colors)
+    if not panels:
+        raise ValueError(f"no run of {cr.name} has metrics to show (all failed?)")
+    rows, cols = _GRIDS.get(len(panels), (math.ceil(len(panels) / 3), 3))
+    width = cols * max(5.0, 1.9 * len(ticks) + 1.0)
+    fig = _figure(width, 4.2 * rows + 1.0)
+    grid = fig.subplots(rows, cols, squeeze=False)
+    axes = list(grid.flat)
+    for ax in axes[len(panels) :]:
+        fig.delaxes(ax)
+    axes = axes[: len(panels)]
+    for ax, (_, draw) in zip(axes, panels, strict=True):
+        draw(ax)
+        ax.grid(True, axis="y", alpha=0.3)
         ax.set_xticks([x for x, _ in ticks], [lab for _, lab in ticks])
         ax.set_xlim(-0.6, len(ticks) - 0.4)
-        ax.tick_params(axis="x", labelbottom=True)
-    ctrls = list(dict.fromkeys(b.controller for b in boxes))
-    ctrls.sort(key=lambda c: (c != "classic", c))
-    handles = [
-        Patch(
-            facecolor=CONTROLLER_COLORS.get(c, "tab:gray"),
-            alpha=0.6,
-            label=CONTROLLER_LABELS.get(c, c),
-        )
-        for c in ctrls
-    ]
+    if len(axes) > 1:
+        panel_letters(axes)
+    handles = [Patch(facecolor=colors[c], alpha=0.6, label=controller_label(c)) for c in ctrls]
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
     fig.suptitle(
-        f"{cr.name} — {len(cr.rows)} runs by fault type"
+        f"Outcome distributions — {cr.name}\n{len(cr.rows)} runs by fault type"
         + (" and redundancy" if cr.has_groups_of_redundancy else "")
         + " (boxes: quartiles and median, whiskers: range, dots: runs)"
     )
@@ -1096,7 +1218,11 @@ def write_analysis(
         else:
             written.append(plot_fault_tolerance_map(cr, geo, out / files[0], dpi))
             written.append(plot_lock_angle_map(cr, geo, out / files[1], dpi))
-    written.append(plot_distributions(cr, out / files[2], dpi))
+    boxes, _ = _layout_boxes(cr)
+    if _distribution_panels(cr, boxes, {}):
+        written.append(plot_distributions(cr, out / files[2], dpi))
+    else:
+        notes.append("distributions.png skipped: no run has metrics (every run failed).")
     failed = [r for r in cr.rows if r.get("status") == "failed"]
     if failed:
         first = str(failed[0].get("error") or "").strip().splitlines()

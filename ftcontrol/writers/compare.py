@@ -1,4 +1,4 @@
-"""Several runs of one model side by side: figures (PNG) and a Markdown table of their metrics.
+"""Several runs of one model side by side: figures and a Markdown table of their metrics.
 
 Typically the same faulty scenario under the classic adaptive controller and under the
 fault-tolerant one (reconfiguration on), and perhaps the nominal run: after actuator 2 locks,
@@ -6,17 +6,20 @@ the classic run leaves the Cartesian path while the fault-tolerant one recompute
 references around the locked joint and follows the path again.
 
 Like :mod:`ftcontrol.writers.plots`, the figures are :class:`matplotlib.figure.Figure` objects
-on their own Agg canvas, never ``pyplot``. Each run has one colour in every figure; event kinds
-are told apart by marker (on the paths) or line style (vertical lines), not by colour.
+on their own Agg canvas, never ``pyplot``, titled by what they show and the scenarios compared,
+their panels lettered. Each run has one colour *and* one line style (:data:`RUN_STYLES`) in
+every figure, and one legend entry, which says what the run was: its fault and what the
+controller did about it ("lock2_ft — joint2 lock @ 0.5 s, reconfigured"; "nominal — no
+fault"). Event kinds are told apart by marker (:data:`ftcontrol.writers.plots.EVENT_STYLES`).
 
 Files written by :func:`write_comparison` (:data:`COMPARE_FILES`):
 
 - ``compare_cartesian.png``: the desired path (once) and every run's real path, equal aspect,
-  with the fault, detection (false alarms hollow) and reconfiguration marked on each path, and
-  a zoom on the path around the fault;
+  with the fault, detection, diagnosis, reconfiguration, safe stop and false alarm marked on
+  each path, and a zoom on the path around the fault;
 - ``compare_error.png``: the Cartesian error ‖x − x_des‖ [mm] of every run over t [s] (log
-  axis when the runs differ by more than 20x), vertical lines at each run's fault, detection,
-  diagnosis and reconfiguration, shading where its target was unreachable;
+  axis when the runs differ by more than 20x), under an events strip (a row per run: its
+  events' markers and their delays from its fault), shading where its target was unreachable;
 - ``compare_joints.png``: per joint, the desired q_des (once), each run's q_ref where it
   differs from q_des ("desired after the fault") and each run's q [rad];
 - ``compare_torques.png``: per joint, each run's applied torque and the ±limit [N·m];
@@ -26,6 +29,7 @@ Files written by :func:`write_comparison` (:data:`COMPARE_FILES`):
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -36,28 +40,39 @@ from matplotlib.collections import PolyCollection
 from matplotlib.colors import to_rgb, to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Rectangle
+from matplotlib.patches import Patch, Rectangle
 
 from ftcontrol.result import Event, SimResult
+from ftcontrol.writers.formats import COMPARE_FILES, DPI, check_format, with_format
 from ftcontrol.writers.plots import (
     _DES_STYLE,
     _LEGEND_OUTSIDE,
-    DPI,
+    EVENT_STYLES,
     ROW_HEIGHT,
     WIDTH,
+    EventMark,
     _diagnosis_text,
+    _kinds,
     _new_figure,
     _save,
+    _style_strip,
     _time_axes,
     _true_intervals,
     _where_changed,
-    check_format,
+    draw_strip_row,
+    event_handle,
+    event_marks,
+    is_false_alarm,
+    panel_letters,
+    plain_log_ticks,
+    strip_height,
+    suptitle,
     symmetric_limits,
-    with_format,
 )
 
 __all__ = [
     "COMPARE_FILES",
+    "RUN_STYLES",
     "check_comparable",
     "comparison_rows",
     "comparison_table",
@@ -73,15 +88,8 @@ __all__ = [
 ]
 
 #: Files :func:`write_comparison` writes, in the order it returns them.
-COMPARE_FILES = (
-    "compare_cartesian.png",
-    "compare_error.png",
-    "compare_joints.png",
-    "compare_torques.png",
-    "comparison.md",
-)
 
-#: One colour per run, in order (matplotlib's tab10 without grey; black is the reference).
+#: One colour per run, in order (matplotlib's tab10 without grey; black is the reference) ...
 RUN_COLORS = (
     "tab:blue",
     "tab:orange",
@@ -93,16 +101,20 @@ RUN_COLORS = (
     "tab:olive",
     "tab:cyan",
 )
+#: ... and one line style (none of them the dotted "desired after the fault"): with 9 colours
+#: and 5 styles, the first 45 runs have distinct (colour, style) pairs.
+RUN_LINESTYLES: tuple[Any, ...] = (
+    "-",
+    (0, (5, 2)),
+    (0, (6, 1.5, 1.5, 1.5)),
+    (0, (2, 1)),
+    (0, (8, 2, 1.5, 2, 1.5, 2)),
+)
+#: (colour, line style) of the first runs (:func:`_style` gives any run's).
+RUN_STYLES = tuple(zip(RUN_COLORS[:5], RUN_LINESTYLES, strict=True))
 
-#: Event kinds marked on each run, with the marker on its path and the style of its line.
-EVENT_MARKS: dict[str, dict[str, Any]] = {
-    "fault": {"marker": "X", "ms": 12, "linestyle": "-"},
-    "detection": {"marker": "D", "ms": 8, "linestyle": "--"},
-    "diagnosis": {"marker": "v", "ms": 9, "linestyle": ":"},
-    "reconfiguration": {"marker": "^", "ms": 9, "linestyle": "-."},
-}
-#: The kinds marked on the Cartesian paths (diagnosis and reconfiguration usually coincide).
-_PATH_KINDS = ("fault", "detection", "reconfiguration")
+#: The kinds marked on the Cartesian paths.
+_PATH_KINDS = tuple(EVENT_STYLES)
 
 #: The zoom of ``compare_cartesian.png`` spans from this long before the first fault [s] ...
 ZOOM_BEFORE_S = 0.05
@@ -118,6 +130,15 @@ _LOG_FLOOR_MM = 1e-3
 
 def _color(k: int) -> str:
     return RUN_COLORS[k % len(RUN_COLORS)]
+
+
+def _linestyle(k: int) -> Any:
+    return RUN_LINESTYLES[k % len(RUN_LINESTYLES)]
+
+
+def _style(k: int) -> tuple[str, Any]:
+    """(colour, line style) of run ``k``: distinct for the first 45 runs."""
+    return _color(k), _linestyle(k)
 
 
 def check_comparable(results: Sequence[SimResult], labels: Sequence[str]) -> None:
@@ -144,8 +165,40 @@ def check_comparable(results: Sequence[SimResult], labels: Sequence[str]) -> Non
             )
 
 
+def run_description(result: SimResult) -> str:
+    """What the run was, from what it did: its first fault and the controller's answer
+    ("joint2 lock @ 0.5 s, reconfigured"; "…, not reconfigured"; "…, reconfigured, then safe
+    stop"), or "no fault" (whatever the controller was configured to do about one)."""
+    faults = sorted(result.faults, key=lambda f: float(f.get("time", math.inf)))
+    if not faults:
+        what = "no fault"
+    else:
+        f = faults[0]
+        what = f"{_joint(result, f.get('joint'))} {f.get('type', '?')} @ {float(f['time']):.3g} s"
+        if len(faults) > 1:
+            what += f" (+{len(faults) - 1} more)"
+        did = []
+        if result.events_of("reconfiguration"):
+            did.append("reconfigured")
+        if result.events_of("safe_stop"):
+            did.append("safe stop")
+        what += ", " + (", then ".join(did) if did else "not reconfigured")
+    alarms = sum(
+        1 for m in event_marks(result) if m.kind == "false_alarm" and m.event != "diagnosis"
+    )
+    if alarms:
+        what += f", {alarms} false alarm" + ("s" if alarms > 1 else "")
+    return what
+
+
 def _legend_label(result: SimResult, label: str) -> str:
-    return label if result.complete else f"{label} (INCOMPLETE)"
+    text = f"{label} — {run_description(result)}"
+    return text if result.complete else f"{text} (INCOMPLETE)"
+
+
+def _legend_labels(results: Sequence[SimResult], labels: Sequence[str]) -> list[str]:
+    """:func:`_legend_label` of every run."""
+    return [_legend_label(r, lab) for r, lab in zip(results, labels, strict=True)]
 
 
 def _rows_at(t: np.ndarray, times: Sequence[float]) -> list[int]:
@@ -156,13 +209,9 @@ def _rows_at(t: np.ndarray, times: Sequence[float]) -> list[int]:
 
 
 def _is_false_alarm(result: SimResult, event: Event) -> bool:
-    """A detection on a joint with no fault injected on it by then (the truth)."""
-    if event.joint is None:
-        return False
-    return not any(
-        f.get("joint") == event.joint and float(f.get("time", math.inf)) <= event.t + 1e-9
-        for f in result.faults
-    )
+    """A detection (or diagnosis) that :func:`ftcontrol.metrics.fault_metrics` counts as a
+    false alarm: on a joint with no fault injected on it by then."""
+    return is_false_alarm(result, event)
 
 
 def _event_times(result: SimResult, kind: str) -> list[float]:
@@ -191,59 +240,55 @@ def _distinct_references(results: Sequence[SimResult], field: str) -> list[int]:
     return out
 
 
-def _kind_proxies(kinds: Sequence[str], *, markers: bool) -> list[tuple[Line2D, str]]:
-    """Grey legend entries explaining the event markers or line styles."""
+def _kind_proxies(kinds: Sequence[str]) -> list[tuple[Line2D, str]]:
+    """Grey legend entries of the event markers (the marker's shape tells the kind; its
+    colour, the run's)."""
     out = []
     for kind in kinds:
-        m = EVENT_MARKS[kind]
-        if markers:
-            handle = Line2D(
-                [], [], linestyle="none", marker=m["marker"], ms=m["ms"], mfc="0.6", mec="black"
-            )
-        else:
-            handle = Line2D([], [], color="0.35", linestyle=m["linestyle"], linewidth=1.2)
-        out.append((handle, kind))
+        h = event_handle(kind, line=False, color="0.55")
+        out.append((h, EVENT_STYLES[kind]["label"]))
     return out
 
 
-def _legend(ax: Axes, extra: Sequence[tuple[Line2D, str]] = (), **kwargs: Any) -> None:
+def _legend(ax: Axes, extra: Sequence[tuple[Any, str]] = (), **kwargs: Any) -> Any:
     """Legend of ``ax``'s labelled artists (first of each label) followed by ``extra``."""
     entries: dict[str, Any] = {}
     for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
         entries.setdefault(lab, h)
     for h, lab in extra:
         entries.setdefault(lab, h)
-    ax.legend(list(entries.values()), list(entries), **{**_LEGEND_OUTSIDE, **kwargs})
+    return ax.legend(list(entries.values()), list(entries), **{**_LEGEND_OUTSIDE, **kwargs})
 
 
-def _present_kinds(results: Sequence[SimResult], kinds: Sequence[str]) -> list[str]:
-    return [k for k in kinds if any(r.events_of(k) for r in results)]
+def _mark_faults(ax: Axes, results: Sequence[SimResult]) -> bool:
+    """A thin vertical line at each distinct fault time of the runs (the runs' other events
+    are on the events strip or the paths); True if there was one."""
+    times = sorted({round(s, 9) for r in results for s in _event_times(r, "fault")})
+    st = EVENT_STYLES["fault"]
+    for s in times:
+        ax.axvline(s, color=st["color"], linestyle=st["linestyle"], lw=1.0, alpha=0.7, zorder=1.5)
+    return bool(times)
 
 
-def _mark_run_events(
-    ax: Axes, result: SimResult, color: str, kinds: Sequence[str] = tuple(EVENT_MARKS)
-) -> None:
-    """Vertical lines in the run's colour at its events, one line style per kind."""
-    for kind in kinds:
-        for s in _event_times(result, kind):
-            ax.axvline(
-                s,
-                color=color,
-                linestyle=EVENT_MARKS[kind]["linestyle"],
-                linewidth=1.1,
-                alpha=0.8,
-                zorder=1.5,
-            )
+def _fault_entry() -> tuple[Line2D, str]:
+    st = EVENT_STYLES["fault"]
+    return Line2D([], [], color=st["color"], linestyle=st["linestyle"], lw=1.0), "fault"
 
 
 def _title(fig: Any, what: str, results: Sequence[SimResult], labels: Sequence[str]) -> None:
-    """Title ``comparison — <what>``, plus a red line naming the runs that stopped early."""
+    """Title ``<What> — <the scenarios compared>``, plus a red line naming the runs that
+    stopped early."""
+    names = list(dict.fromkeys(str(r.scenario.get("name") or r.arm_name) for r in results))
+    scenarios = ", ".join(names)
+    if len(scenarios) > 90:
+        scenarios = f"{len(results)} runs of {results[0].arm_name}"
+    title = f"{what} — {scenarios}"
     stopped = [lab for r, lab in zip(results, labels, strict=True) if not r.complete]
-    title = f"comparison — {what}"
     if stopped:
-        fig.suptitle(f"{title}\nINCOMPLETE: {', '.join(stopped)}", color="tab:red")
+        note = textwrap.shorten(f"INCOMPLETE: {', '.join(stopped)}", width=110)
+        suptitle(fig, f"{title}\n{note}", color="tab:red")
     else:
-        fig.suptitle(title)
+        suptitle(fig, title)
 
 
 def _time_limits(ax: Axes, results: Sequence[SimResult]) -> None:
@@ -254,33 +299,93 @@ def _time_limits(ax: Axes, results: Sequence[SimResult]) -> None:
             ax.set_xlim(lo, hi)
 
 
+def _t_span(results: Sequence[SimResult]) -> tuple[float, float]:
+    ts = [r.t for r in results if len(r.t)]
+    if not ts:
+        return (0.0, 1.0)
+    return min(float(t[0]) for t in ts), max(float(t[-1]) for t in ts)
+
+
 def _error_mm(result: SimResult) -> np.ndarray:
     return 1e3 * np.linalg.norm(result.x - result.x_des, axis=1)
 
 
-_PAST = {
-    "fault": "fault",
+_VERB = {
     "detection": "detected",
     "diagnosis": "diagnosed",
     "reconfiguration": "reconfigured",
+    "safe_stop": "safe stop",
 }
 
 
-def _event_summary(result: SimResult) -> str:
-    """``fault @ 0.5 s, detected +5 ms`` and ``diagnosed +15 ms, ...`` on a second line: the
-    run's first event of each marked kind, timed from its first fault."""
-    parts = []
-    fault = _event_times(result, "fault")
-    for kind in EVENT_MARKS:
-        times = _event_times(result, kind)
-        if not times:
+def _delay_ms(seconds: float) -> str:
+    return f"+{1e3 * seconds:.3g} ms"
+
+
+def _event_summary(marks: Sequence[EventMark]) -> str:
+    """One line of a run's events: ``joint2 lock @ 0.5 s: detected +2 ms, diagnosed +12 ms,
+    reconfigured +12 ms; false alarm: joint1 @ 0.7 s`` (the first of each kind; the type
+    diagnosed only when it is not the fault's: ``diagnosed stuck (WRONG) +12 ms``)."""
+    parts: list[str] = []
+    faults = [m for m in marks if m.kind == "fault"]
+    fault_type = ""
+    if faults:
+        what = faults[0].text.removeprefix("fault: ").rsplit(" @ ", 1)[0]
+        fault_type = what.split()[-1] if what else ""
+        parts.append(f"{what} @ {faults[0].t:.3g} s")
+    answers = []
+    for kind, verb in _VERB.items():
+        first = next((m for m in marks if m.kind == kind), None)
+        if first is None:
             continue
-        if kind != "fault" and fault and times[0] >= fault[0]:
-            parts.append(f"{_PAST[kind]} +{1e3 * (times[0] - fault[0]):.0f} ms")
-        else:
-            parts.append(f"{_PAST[kind]} @ {times[0]:.3g} s")
-    lines = [", ".join(parts[i : i + 2]) for i in range(0, len(parts), 2)]
-    return "\n".join(f"  {line}" for line in lines)
+        if first.delay is None:
+            answers.append(first.text)
+            continue
+        if kind == "diagnosis":  # the type diagnosed, when it is not the fault's
+            words = first.text.split()
+            if len(words) > 3 and words[1] != fault_type:
+                verb += f" {words[1]} (WRONG)"
+        answers.append(f"{verb} {_delay_ms(first.delay)}")
+    text = ", ".join(parts)
+    if answers:
+        text += (": " if text else "") + ", ".join(answers)
+    alarms = [m for m in marks if m.kind == "false_alarm" and m.event != "diagnosis"]
+    alarms = alarms or [m for m in marks if m.kind == "false_alarm"]
+    if alarms:
+        a = alarms[0]
+        text += ("; " if text else "") + f"false alarm: {_joint_of(a)} @ {a.t:.3g} s"
+        if len(alarms) > 1:
+            text += f" (+{len(alarms) - 1} more)"
+    return text
+
+
+def _joint_of(mark: EventMark) -> str:
+    """The joint a false alarm's text names (``false alarm: joint2 detected @ ...``)."""
+    words = mark.text.removeprefix("false alarm: ").split()
+    return words[0] if words else "?"
+
+
+def _draw_runs_strip(
+    ax: Axes,
+    results: Sequence[SimResult],
+    labels: Sequence[str],
+    marks: Sequence[Sequence[EventMark]],
+) -> list[str]:
+    """An events strip with a row per run that has events (first run on top): its events'
+    markers (kind's shape and colour, nested where they crowd) and a one-line summary of
+    their delays. Returns the kinds drawn."""
+    shown = [k for k, m in enumerate(marks) if m]
+    span = _t_span(results)
+    for row, k in enumerate(shown):
+        draw_strip_row(
+            ax, len(shown) - 1 - row, marks[k], _event_summary(marks[k]), span, nested=True
+        )
+    _style_strip(ax, len(shown), label="")
+    ax.set_yticks(range(len(shown)), [labels[k] for k in reversed(shown)], fontsize="small")
+    for tick, k in zip(ax.get_yticklabels(), reversed(shown), strict=True):
+        tick.set_color(_darker(_color(k), 0.8))
+    ax.tick_params(axis="y", length=0)
+    return sorted({kind for m in marks for kind in _kinds(m)}, key=list(EVENT_STYLES).index)
 
 
 # --- figures -----------------------------------------------------------------------------------
@@ -294,7 +399,7 @@ def _path_width(k: int, count: int) -> float:
 
 def _curve_width(k: int, count: int) -> float:
     """Line width of run ``k`` of ``count`` in the time plots (the first widest, below)."""
-    return 1.2 + 1.2 * (count - 1 - k)
+    return 1.2 + 1.0 * (count - 1 - k)
 
 
 def _darker(color: str, factor: float = 0.55) -> tuple[float, float, float]:
@@ -302,113 +407,135 @@ def _darker(color: str, factor: float = 0.55) -> tuple[float, float, float]:
     return (factor * r, factor * g, factor * b)
 
 
+def _run_line(k: int, count: int, width: float | None = None) -> dict[str, Any]:
+    """The line style of run ``k`` of ``count``: its colour and dashes, the first widest and
+    lowest."""
+    color, dashes = _style(k)
+    return {
+        "color": color,
+        "linestyle": dashes,
+        "linewidth": _curve_width(k, count) if width is None else width,
+        "zorder": 2 + k / 100,
+    }
+
+
 def _draw_paths(
     ax: Axes,
     results: Sequence[SimResult],
     labels: Sequence[str],
+    marks: Sequence[Sequence[EventMark]],
     window: tuple[float, float] | None = None,
-) -> None:
-    """Desired and real paths of every run on ``ax``, events marked; ``window``: t range [s]."""
+) -> list[tuple[Any, str]]:
+    """Desired and real paths of every run on ``ax``, events marked; ``window``: t range [s].
+
+    Returns the legend entries: the desired path(s), then one per run."""
 
     def rows(t: np.ndarray) -> np.ndarray:
         if window is None:
             return np.ones(len(t), dtype=bool)
         return (t >= window[0]) & (t <= window[1])
 
+    entries: list[tuple[Any, str]] = []
     for m, k in enumerate(_distinct_references(results, "x_des")):
         r = results[k]
         x_des = r.x_des[rows(r.t)]
-        label = "desired" if m == 0 else f"desired ({labels[k]})"
-        ax.plot(x_des[:, 0], x_des[:, 1], label=label, **_DES_STYLE)  # type: ignore[arg-type]
+        label = "desired path" if m == 0 else f"desired path ({labels[k]})"
+        (line,) = ax.plot(x_des[:, 0], x_des[:, 1], **_DES_STYLE)  # type: ignore[arg-type]
+        entries.append((line, label))
         if len(x_des) and window is None:
-            ax.plot(*x_des[0, :2], "o", ms=9, mfc="none", mec="black", label="start", zorder=4)
-            ax.plot(*x_des[-1, :2], "s", ms=9, mfc="none", mec="black", label="end", zorder=4)
+            for xy, marker, word in ((x_des[0, :2], "o", "start"), (x_des[-1, :2], "s", "end")):
+                ax.plot(*xy, marker, ms=9, mfc="none", mec="black", zorder=4)
+                ax.annotate(
+                    word,
+                    tuple(xy),
+                    xytext=(-8, 5),
+                    textcoords="offset points",
+                    ha="right",
+                    fontsize="small",
+                    color="0.2",
+                )
     count = len(results)
     for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
-        color, x, width = _color(k), r.x, _path_width(k, count)
+        x = r.x
+        style = _run_line(k, count, _path_width(k, count))
         faults = _event_times(r, "fault")
         t_fault = faults[0] if faults else math.inf
         shown = rows(r.t)
         before = shown & (r.t <= t_fault)
         after = shown & (r.t >= t_fault)
-        style = {
-            "color": color,
-            "linewidth": width,
-            "solid_capstyle": "butt",
-            "zorder": 2 + k / 100,
-        }
         if before.any():
-            alpha = 0.35 if faults else 0.85
-            ax.plot(x[before, 0], x[before, 1], alpha=alpha, **style)  # type: ignore[arg-type]
+            alpha = 0.4 if faults else 0.85
+            ax.plot(x[before, 0], x[before, 1], alpha=alpha, solid_capstyle="butt", **style)
         if after.any():
-            ax.plot(x[after, 0], x[after, 1], alpha=0.85, **style)  # type: ignore[arg-type]
-        ax.plot([], [], color=color, linewidth=width, label=_legend_label(r, lab))
-        for kind in _PATH_KINDS:
-            for false_alarm in (False, True):
-                times = [
-                    e.t
-                    for e in r.events_of(kind)
-                    if (kind == "detection" and _is_false_alarm(r, e)) == false_alarm
-                ]
-                idx = [i for i in _rows_at(r.t, times) if shown[i]]
-                if not idx:
-                    continue
-                m = EVENT_MARKS[kind]
-                ax.plot(
-                    x[idx, 0],
-                    x[idx, 1],
-                    linestyle="none",
-                    marker=m["marker"],
-                    ms=m["ms"] + 3 * (count - 1 - k),
-                    mfc="white" if false_alarm else color,
-                    mec=color if false_alarm else "black",
-                    mew=2.0 if false_alarm else 1.0,
-                    zorder=5 + k / 100,
-                )
+            ax.plot(x[after, 0], x[after, 1], alpha=0.85, solid_capstyle="butt", **style)
+        entries.append((Line2D([], [], **style), _legend_label(r, lab)))
+        for kind in _kinds(marks[k]):
+            idx = [i for i in _rows_at(r.t, [m.t for m in marks[k] if m.kind == kind]) if shown[i]]
+            if not idx:
+                continue
+            st = EVENT_STYLES[kind]
+            hollow = bool(st.get("hollow"))
+            ax.plot(
+                x[idx, 0],
+                x[idx, 1],
+                linestyle="none",
+                marker=st["marker"],
+                ms=8 + 2.5 * (count - 1 - k),
+                mfc="white" if hollow else style["color"],
+                mec=style["color"] if hollow else "black",
+                mew=2.0 if hollow else 0.8,
+                zorder=5 + k / 100,
+            )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, alpha=0.3)
+    return entries
 
 
 def figure_compare_cartesian(results: Sequence[SimResult], labels: Sequence[str]) -> Figure:
     """The desired end-effector path (dashed, once) and every run's real path [m].
 
-    Equal aspect. On each run's path, a marker where its fault happened (X), where it was
-    detected (diamond; hollow for a false alarm, a detection on a joint without a fault) and
-    where the controller reconfigured (triangle); start (circle) and end (square) of the
-    desired path. A run's path is drawn faint before its fault. The first run is the widest
-    line, each next one narrower and on top, so that runs on the same path stay visible. When
-    a run has a fault, a second panel zooms on the path from
-    :data:`ZOOM_BEFORE_S` before the first fault to :data:`ZOOM_AFTER_S` after it (the region is
-    outlined in the first panel).
+    Equal aspect. Each run in its colour and line style; on its path, a marker (its kind's
+    shape, :data:`~ftcontrol.writers.plots.EVENT_STYLES`, in the run's colour) at its fault,
+    detection, diagnosis, reconfiguration, safe stop and false alarm (hollow); start and end
+    of the desired path. A run's path is drawn faint before its fault. The first run is the
+    widest line, each next one narrower and on top, so that runs on the same path stay
+    visible. When a run has a fault, panel (b) zooms on the path from :data:`ZOOM_BEFORE_S`
+    before the first fault to :data:`ZOOM_AFTER_S` after it (outlined in panel (a)). Two
+    legends: one entry per run (and the desired path), and the event markers.
 
     Returns:
         The figure (not saved; :func:`plot_compare_cartesian` saves it).
     """
+    marks = [event_marks(r) for r in results]
     faults = [s for r in results for s in _event_times(r, "fault")]
-    fig = _new_figure(12.0, 10.5 if faults else 7.0)
+    fig = _new_figure(12.5, 10.5 if faults else 7.0)
     if faults:
         ax, zoom = fig.subplots(2, 1, gridspec_kw={"height_ratios": [1.6, 1.0]})
     else:
         ax, zoom = fig.subplots(), None
-    _draw_paths(ax, results, labels)
-    ax.set_title("whole run", fontsize="medium")
-    proxies = _kind_proxies(_present_kinds(results, _PATH_KINDS), markers=True)
-    if any(_is_false_alarm(r, e) for r in results for e in r.events_of("detection")):
-        m = EVENT_MARKS["detection"]
-        hollow = Line2D(
-            [], [], linestyle="none", marker=m["marker"], ms=m["ms"], mfc="white", mec="0.4", mew=2
+    entries = _draw_paths(ax, results, labels, marks)
+    ax.set_title(
+        "whole run" + (" (each path faint before its run's fault)" if faults else ""),
+        fontsize="medium",
+    )
+    kinds = [k for k in _PATH_KINDS if any(k in _kinds(m) for m in marks)]
+    if kinds:  # a legend of its own, on the zoom if there is one (each axes' legend is laid
+        # out by tight_layout; a second one on the same axes would not be)
+        proxies = _kind_proxies(kinds)
+        (zoom or ax).legend(
+            [h for h, _ in proxies],
+            [lab for _, lab in proxies],
+            title="events (marker: kind; colour: run)",
+            **{**_LEGEND_OUTSIDE, "loc": "lower left", "bbox_to_anchor": (1.01, 0.0)},
         )
-        proxies.insert(2, (hollow, "false alarm (no fault on that joint)"))
-    if faults:
-        grey = {"color": "0.4", "linewidth": 2.0}
-        proxies.append((Line2D([], [], alpha=0.35, **grey), "before the fault"))  # type: ignore[arg-type]
-        proxies.append((Line2D([], [], alpha=0.85, **grey), "after the fault"))  # type: ignore[arg-type]
-    _legend(ax, proxies)
+        if zoom is None:
+            ax.add_artist(ax.get_legend())
+    ax.legend([h for h, _ in entries], [lab for _, lab in entries], title="runs", **_LEGEND_OUTSIDE)
     if zoom is not None:
         window = (min(faults) - ZOOM_BEFORE_S, min(faults) + ZOOM_AFTER_S)
-        _draw_paths(zoom, results, labels, window)
+        _draw_paths(zoom, results, labels, marks, window)
         zoom.set_title(
             f"around the fault: t = {max(window[0], 0.0):.3g} … {window[1]:.3g} s",
             fontsize="medium",
@@ -432,14 +559,15 @@ def figure_compare_cartesian(results: Sequence[SimResult], labels: Sequence[str]
                 )
             )
             ax.annotate(
-                "zoomed below",
+                "zoomed in (b)",
                 (float(lo[0]), float(hi[1])),
                 xytext=(0, 4),
                 textcoords="offset points",
                 fontsize="small",
                 color="0.3",
             )
-    _title(fig, "end-effector path", results, labels)
+        panel_letters([ax, zoom])
+    _title(fig, "End-effector paths", results, labels)
     return fig
 
 
@@ -467,9 +595,7 @@ def _use_log(errors: Sequence[np.ndarray], scale: str) -> bool:
     return top > 20.0 * max(typical, _LOG_FLOOR_MM)
 
 
-def _shade_unreachable(
-    ax: Axes, intervals: list[tuple[float, float]], color: str, label: str
-) -> None:
+def _shade_unreachable(ax: Axes, intervals: list[tuple[float, float]], color: str) -> None:
     """Shade ``intervals`` [s] full height in ``color``, hatched, as one artist."""
     if not intervals:
         return
@@ -483,7 +609,6 @@ def _shade_unreachable(
             hatch="//",
             linewidth=0.0,
             zorder=0.5,
-            label=f"{label}: target unreachable",
         ),
         autolim=False,
     )
@@ -507,10 +632,11 @@ def figure_compare_error(
 ) -> Figure:
     """The Cartesian error ‖x − x_des‖ [mm] of every run over t [s].
 
-    Vertical lines in the run's colour at its fault (solid), detection (dashed), diagnosis
-    (dotted) and reconfiguration (dash-dot); the legend gives their times. Where a run's
+    Each run in its colour and line style, a thin line at every fault. Above, when a run has
+    events, an events strip: a row per run with its events' markers (kind's shape and colour)
+    and their delays from its fault ("joint2 lock @ 0.5 s: detected +2 ms, ..."). Where a run's
     Cartesian target was beyond the reach of the reconfigured arm (``reachable`` false), the
-    background is shaded in its colour.
+    background is shaded in its colour, hatched.
 
     Args:
         error_scale: ``linear``, ``log``, or ``auto``: log when the runs' errors differ by more
@@ -522,29 +648,42 @@ def figure_compare_error(
     errors = [_error_mm(r) for r in results]
     log = _use_log(errors, error_scale)
     floor = _log_floor(errors)
-    fig = _new_figure(WIDTH + 2.0, 5.5)
-    ax = fig.subplots()
+    marks = [event_marks(r) for r in results]
+    rows = sum(1 for m in marks if m)
+    fig = _new_figure(WIDTH + 3.0, 5.5 + strip_height(rows))
+    strip, (ax,) = _time_axes(fig, 1, rows)
+    kinds: list[str] = []
+    if strip is not None:
+        kinds = _draw_runs_strip(strip, results, labels, marks)
+    count = len(results)
+    unreachable = False
     for k, (r, lab, err) in enumerate(zip(results, labels, errors, strict=True)):
-        color = _color(k)
-        summary = _event_summary(r)
-        label = _legend_label(r, lab) + (f"\n{summary}" if summary else "")
         shown = np.maximum(err, floor) if log else err
-        ax.plot(r.t, shown, color=color, linewidth=1.4, label=label)
-        _mark_run_events(ax, r, color)
+        ax.plot(r.t, shown, label=_legend_label(r, lab), **_run_line(k, count))
         reachable = np.asarray(r.reachable, dtype=bool)
         if reachable.shape == r.t.shape:
-            _shade_unreachable(ax, _true_intervals(~reachable, r.t), color, lab)
+            intervals = _true_intervals(~reachable, r.t)
+            _shade_unreachable(ax, intervals, _color(k))
+            unreachable = unreachable or bool(intervals)
+    _mark_faults(ax, results)
     if log:
         ax.set_yscale("log")
         ax.set_ylim(bottom=floor)
+        plain_log_ticks(ax.yaxis)
     else:
         ax.set_ylim(bottom=0.0)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("Cartesian error [mm]" + (" (log scale)" if log else ""))
+    ax.set_ylabel(r"Cartesian error $\|x - x_d\|$ [mm]" + (" (log scale)" if log else ""))
     ax.grid(True, alpha=0.3, which="both" if log else "major")
     _time_limits(ax, results)
-    _legend(ax, _kind_proxies(_present_kinds(results, tuple(EVENT_MARKS)), markers=False))
-    _title(fig, "Cartesian error ‖x − x_des‖", results, labels)
+    extra: list[tuple[Any, str]] = []
+    if unreachable:
+        patch = Patch(facecolor="0.9", edgecolor="0.5", hatch="//", linewidth=0.0)
+        extra.append((patch, "target unreachable (hatched in the run's colour)"))
+    if any(r.events_of("fault") for r in results):
+        extra.append(_fault_entry())
+    extra += [(event_handle(k, line=False), EVENT_STYLES[k]["label"]) for k in kinds]
+    _legend(ax, extra)
+    _title(fig, "Cartesian error", results, labels)
     return fig
 
 
@@ -562,56 +701,56 @@ def plot_compare_error(
 
 
 def figure_compare_joints(results: Sequence[SimResult], labels: Sequence[str]) -> Figure:
-    """Joint angles [rad] over t [s], one subplot per joint.
+    """Joint angles [rad] over t [s], one panel per joint.
 
     The scenario's desired q_des (black dashed, once); each run's q_ref (dotted, a darker
     shade of its colour) where it differs from q_des, the "desired after the fault" that a
-    reconfigured controller tracked; each run's real q (solid; the first run widest, as in
-    :func:`plot_compare_cartesian`, so that runs on the same curve stay visible).
+    reconfigured controller tracked; each run's real q (its colour and line style; the first
+    run widest, as in :func:`figure_compare_cartesian`, so that runs on the same curve stay
+    visible); a thin line at every fault.
 
     Returns:
         The figure (not saved; :func:`plot_compare_joints` saves it).
     """
     n = results[0].n
-    fig = _new_figure(WIDTH + 1.5, ROW_HEIGHT * n + 0.8)
-    axes = _time_axes(fig, n)
+    fig = _new_figure(WIDTH + 3.0, ROW_HEIGHT * n + 0.8)
+    _, axes = _time_axes(fig, n)
     refs = _distinct_references(results, "q_des")
+    count = len(results)
+    names = _legend_labels(results, labels)
+    replanned = False
     for i, ax in enumerate(axes):
         for m, k in enumerate(refs):
             label = "desired $q_d$" if m == 0 else f"desired $q_d$ ({labels[k]})"
             ax.plot(results[k].t, results[k].q_des[:, i], label=label, **_DES_STYLE)  # type: ignore[arg-type]
-        for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
-            color = _color(k)
-            ax.plot(
-                r.t,
-                r.q[:, i],
-                color=color,
-                linewidth=_curve_width(k, len(results)),
-                alpha=0.9,
-                zorder=2 + k / 100,
-                label=_legend_label(r, lab),
-            )
+        for k, r in enumerate(results):
+            style = _run_line(k, count)
+            ax.plot(r.t, r.q[:, i], alpha=0.9, label=names[k], **style)
             q_ref = _where_changed(r.q_ref, r.q_des)
             if q_ref is not None and not np.all(np.isnan(q_ref[:, i])):
+                replanned = True
                 ax.plot(
                     r.t,
                     q_ref[:, i],
-                    color=_darker(color),
+                    color=_darker(style["color"]),
                     linestyle=":",
                     linewidth=2.0,
                     zorder=3.5,
-                    label=f"{lab}: desired after the fault",
                 )
-            _mark_run_events(ax, r, color, ("fault",))
+        _mark_faults(ax, results)
         ax.set_title(results[0].joint_names[i], fontsize="medium")
         ax.set_ylabel("angle [rad]")
         _time_limits(ax, results)
-    extra: list[tuple[Line2D, str]] = []
-    for ax in axes[1:]:
-        extra += list(zip(*ax.get_legend_handles_labels(), strict=True))
-    extra += _kind_proxies(_present_kinds(results, ("fault",)), markers=False)
+    if len(axes) > 1:
+        panel_letters(axes)
+    extra: list[tuple[Any, str]] = []
+    if replanned:
+        ref = Line2D([], [], color="0.3", linestyle=":", linewidth=2.0)
+        extra.append((ref, "desired after the fault (dotted, the run's colour)"))
+    if any(r.events_of("fault") for r in results):
+        extra.append(_fault_entry())
     _legend(axes[0], extra)
-    _title(fig, "joint angles", results, labels)
+    _title(fig, "Joint angles", results, labels)
     return fig
 
 
@@ -624,29 +763,24 @@ def plot_compare_joints(
 
 
 def figure_compare_torques(results: Sequence[SimResult], labels: Sequence[str]) -> Figure:
-    """Applied joint torques [N·m] over t [s], one subplot per joint, with ±tau_limit.
+    """Applied joint torques [N·m] over t [s], one panel per joint, with ±tau_limit.
 
-    Each run in its colour, a vertical line (its colour, solid) at its fault.
+    Each run in its colour and line style, a thin line at every fault.
 
     Returns:
         The figure (not saved; :func:`plot_compare_torques` saves it).
     """
     n = results[0].n
-    fig = _new_figure(WIDTH + 1.5, ROW_HEIGHT * n + 0.8)
-    axes = _time_axes(fig, n)
+    fig = _new_figure(WIDTH + 3.0, ROW_HEIGHT * n + 0.8)
+    _, axes = _time_axes(fig, n)
     limits = _distinct_references(results, "tau_limit")
+    count = len(results)
+    names = _legend_labels(results, labels)
     for i, ax in enumerate(axes):
-        for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
-            color = _color(k)
-            ax.plot(
-                r.t,
-                r.tau_applied[:, i],
-                color=color,
-                linewidth=1.2,
-                alpha=0.9,
-                label=_legend_label(r, lab),
-            )
-            _mark_run_events(ax, r, color, ("fault",))
+        for k, r in enumerate(results):
+            style = _run_line(k, count)
+            ax.plot(r.t, r.tau_applied[:, i], alpha=0.9, label=names[k], **style)
+        _mark_faults(ax, results)
         for k in limits:
             lim = float(results[k].tau_limit[i])
             if not np.isfinite(lim):
@@ -656,8 +790,10 @@ def figure_compare_torques(results: Sequence[SimResult], labels: Sequence[str]) 
         ax.set_title(f"{results[0].joint_names[i]}  (limit ±{lim0:.3g} N·m)", fontsize="medium")
         ax.set_ylabel("torque [N·m]")
         _time_limits(ax, results)
-    _legend(axes[0], _kind_proxies(_present_kinds(results, ("fault",)), markers=False))
-    _title(fig, "applied joint torques", results, labels)
+    if len(axes) > 1:
+        panel_letters(axes)
+    _legend(axes[0], [_fault_entry()] if any(r.events_of("fault") for r in results) else [])
+    _title(fig, "Applied joint torques", results, labels)
     return fig
 
 
@@ -912,7 +1048,10 @@ def comparison_rows(result: SimResult, metrics: dict[str, Any] | None = None) ->
             rows[label] = _fmt(_get(metrics, key))
     reconf = result.scenario.get("reconfiguration")
     if isinstance(reconf, dict) and "enabled" in reconf:
-        rows["reconfiguration enabled"] = _fmt(bool(reconf["enabled"]))
+        enabled = _fmt(bool(reconf["enabled"]))
+        if reconf["enabled"] and not result.events_of("reconfiguration"):
+            enabled += " (not used: no fault)" if not result.faults else " (not used)"
+        rows["reconfiguration enabled"] = enabled
     for key, label in _RUN_ROWS[1:]:
         if _get(metrics, key) is not None:
             rows[label] = _fmt(_get(metrics, key))

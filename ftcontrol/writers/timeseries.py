@@ -1,14 +1,15 @@
 """Write a :class:`~ftcontrol.result.SimResult` as one table, one row per physics step:
 Parquet (:func:`write_timeseries_parquet`, the run's default) or CSV (on request).
 
-Parquet: plain column names (``q_joint1``), float64 exact, flags as booleans; every field
-carries its unit and a description in its metadata (``unit``, ``description``), the file the
-scenario, arm and time step (:func:`read_timeseries_parquet` returns them).
+Parquet: plain column names (``q.joint1``: the field, a dot, the joint's name), float64
+exact, flags as booleans; every field carries its unit and a description in its metadata
+(``unit``, ``description``), the file the scenario, arm and time step
+(:func:`read_timeseries_parquet` returns them).
 
 CSV: the first line is the header (no comment character, so spreadsheets and
 ``pandas.read_csv`` read it as column names); every name carries its unit in brackets, e.g.
-``q_joint1 [rad]``. Floats are written with ``%.10g`` by default (``digits``; 17 round-trips a
-float64 exactly); ``saturated_*`` columns are 0/1 integers.
+``q.joint1 [rad]``. Floats are written with ``%.10g`` by default (``digits``; 17 round-trips a
+float64 exactly); ``saturated.*`` columns are 0/1 integers.
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ _INT_FMT = "%d"
 
 def _is_flag(name: str) -> bool:
     """Columns written as 0/1 and read back as bool."""
-    return name.startswith("saturated_") or name == _REACHABLE
+    return name.startswith("saturated.") or name == _REACHABLE
 
 
 def _check_name(name: str) -> str:
@@ -99,7 +100,7 @@ def _series(result: SimResult) -> list[tuple[str, str, str, np.ndarray]]:
     def per_joint(field: str, dtype: type = float) -> None:
         arr = block(field, len(joints)).astype(dtype)
         for i, j in enumerate(joints):
-            add(f"{field}_{j}", field, j, arr[:, i])
+            add(f"{field}.{j}", field, j, arr[:, i])
 
     add("t", "t", "", np.asarray(result.t, dtype=float))
     for field in _JOINT_SERIES:
@@ -109,15 +110,15 @@ def _series(result: SimResult) -> list[tuple[str, str, str, np.ndarray]]:
         raise ValueError(f"x has {dims} coordinates, expected 2 (planar) or 3 (spatial)")
     x, x_des = block("x", dims), block("x_des", dims)
     for i, a in enumerate("xyz"[:dims]):
-        add(a, "x", a, x[:, i])
+        add(f"x.{a}", "x", a, x[:, i])
     for i, a in enumerate("xyz"[:dims]):
-        add(f"{a}_des", "x_des", a, x_des[:, i])
+        add(f"x_des.{a}", "x_des", a, x_des[:, i])
     per_joint("tau_cmd")
     per_joint("tau_applied")
     per_joint("saturated", bool)
     phi_hat = block("phi_hat", len(params))
     for i, p in enumerate(params):
-        add(f"phi_hat_{p}", "phi_hat", p, phi_hat[:, i])
+        add(f"phi_hat.{p}", "phi_hat", p, phi_hat[:, i])
     per_joint("q_ref")
     per_joint("residual")
     reachable = np.asarray(result.reachable)
@@ -130,12 +131,15 @@ def _series(result: SimResult) -> list[tuple[str, str, str, np.ndarray]]:
 def timeseries_columns(result: SimResult) -> dict[str, np.ndarray]:
     """The columns of the CSV table, in order: header name (with unit) → (T,) array.
 
-    Columns: ``t [s]``; per joint ``q_<j> [rad]``, ``qd_<j> [rad/s]``, ``q_meas_<j> [rad]``,
-    ``qd_est_<j> [rad/s]``, ``q_des_<j> [rad]``, ``qd_des_<j> [rad/s]``,
-    ``qdd_des_<j> [rad/s2]``; ``x [m]``, ``y [m]``, ``x_des [m]``, ``y_des [m]``; per joint
-    ``tau_cmd_<j> [N m]``, ``tau_applied_<j> [N m]``, ``saturated_<j>`` (bool); per parameter
-    ``phi_hat_<p> [kg]``; per joint ``q_ref_<j> [rad]`` (the reference tracked) and
-    ``residual_<j> [N m]`` (the fault detector's); ``reachable`` (bool).
+    Columns (``<field>.<joint>``, ``<field>.<axis>``, ``<field>.<parameter>``: the field of
+    :class:`~ftcontrol.result.SimResult`, then the model's joint name, the axis or the
+    parameter's name): ``t [s]``; per joint ``q.<j> [rad]``, ``qd.<j> [rad/s]``,
+    ``q_meas.<j> [rad]``, ``qd_est.<j> [rad/s]``, ``q_des.<j> [rad]``, ``qd_des.<j> [rad/s]``,
+    ``qdd_des.<j> [rad/s2]``; ``x.x [m]``, ``x.y [m]`` (and ``x.z``), ``x_des.x [m]``,
+    ``x_des.y [m]``; per joint ``tau_cmd.<j> [N m]``, ``tau_applied.<j> [N m]``,
+    ``saturated.<j>`` (bool); per parameter ``phi_hat.<p> [kg]``; per joint ``q_ref.<j> [rad]``
+    (the reference tracked) and ``residual.<j> [N m]`` (the fault detector's); ``reachable``
+    (bool).
 
     Raises:
         ValueError: A series does not have len(t) rows or the expected width, a name contains
@@ -214,7 +218,7 @@ def write_timeseries_csv(result: SimResult, path: Path, digits: int = 10) -> Pat
     """Write the time series of ``result`` to ``path`` as CSV (columns: :func:`timeseries_columns`).
 
     Units: time [s], angles [rad], speeds [rad/s], accelerations [rad/s²], positions [m],
-    torques [N·m], masses [kg]; ``saturated_*`` is 0/1. Floats with ``digits`` significant
+    torques [N·m], masses [kg]; ``saturated.*`` is 0/1. Floats with ``digits`` significant
     digits (17: every float64 exactly). Parent directories are created.
 
     Returns:
@@ -235,7 +239,7 @@ def write_timeseries_csv(result: SimResult, path: Path, digits: int = 10) -> Pat
 def read_timeseries_csv(path: Path) -> dict[str, np.ndarray]:
     """Read a CSV written by :func:`write_timeseries_csv`: column name (with unit) → (T,) array.
 
-    Values are float64 (units as in the header), except ``saturated_*`` and ``reachable``,
+    Values are float64 (units as in the header), except ``saturated.*`` and ``reachable``,
     which come back as bool.
     """
     with Path(path).open(encoding="utf-8") as fh:

@@ -1,0 +1,204 @@
+"""The folder of one run (``ftcontrol run --out DIR``): every output, in the order that keeps
+what was computed, the slow ones (figures, recording) drawn by worker processes meanwhile.
+
+:func:`write_run` writes the resolved scenario, ``result.npz`` (first: whatever fails later,
+the whole result is kept), ``metrics.json``, the time series, the figures and the recording.
+With :class:`OutputWorkers` started before the simulation, two forked processes import
+matplotlib and rerun while the simulation runs on the other core, then draw the figures and
+write the recording while this process writes the data files: the same files, byte for byte
+the same figures, in less wall time.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import sys
+import warnings
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from ftcontrol.result import SimResult
+
+#: Files of a run folder besides the figures (which go in ``figures/``).
+RUN_FILES = (
+    "scenario.toml",
+    "result.npz",
+    "metrics.json",
+    "timeseries.parquet",
+    "timeseries.csv",
+    "recording.rrd",
+)
+
+
+def _warm(modules: tuple[str, ...]) -> None:
+    """Import ``modules`` in a worker (while the parent simulates)."""
+    import importlib
+
+    for name in modules:
+        importlib.import_module(name)
+
+
+def _draw(result: SimResult, out_dir: Path, names: tuple[str, ...], fmt: str, dpi: float):
+    """Draw the named figures (:data:`~ftcontrol.writers.formats.RUN_FIGURES`) into
+    ``out_dir``."""
+    from ftcontrol.writers.plots import write_figures
+
+    return write_figures(result, out_dir, fmt, dpi, only=names)
+
+
+def _record(result: SimResult, path: Path) -> Path | None:
+    from ftcontrol.writers.rerun_writer import write_recording
+
+    return write_recording(result, path)
+
+
+class OutputWorkers:
+    """Two worker processes for a run's figures and recording, started before it simulates.
+
+    ``fork`` children of this process (where the platform has no ``fork``, or ``jobs`` < 2,
+    :attr:`enabled` is false and :func:`write_run` writes everything itself). Use as a
+    context manager: leaving it shuts the workers down.
+    """
+
+    def __init__(self, figures: bool = True, recording: bool = True, jobs: int = 2) -> None:
+        self.pools: list[ProcessPoolExecutor] = []
+        want = figures or recording
+        if not want or jobs < 2 or "fork" not in multiprocessing.get_all_start_methods():
+            return
+        ctx = multiprocessing.get_context("fork")
+        # one pool per worker, so that each warms up the imports its own tasks need
+        warm = (
+            ("ftcontrol.writers.plots",),
+            (
+                ("ftcontrol.writers.rerun_writer", "ftcontrol.writers.plots")
+                if recording
+                else ("ftcontrol.writers.plots",)
+            ),
+        )
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns of fork() in a process with threads (numpy's BLAS pool
+            # here); the children only import and draw, without BLAS threads or locks held
+            warnings.simplefilter("ignore", DeprecationWarning)
+            for modules in warm:
+                pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+                pool.submit(_warm, modules)
+                self.pools.append(pool)
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.pools)
+
+    def submit(self, k: int, fn: Callable[..., Any], *args: Any) -> Future:
+        return self.pools[k % len(self.pools)].submit(fn, *args)
+
+    def close(self) -> None:
+        for pool in self.pools:
+            pool.shutdown(wait=True, cancel_futures=True)
+        self.pools = []
+
+    def __enter__(self) -> OutputWorkers:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def write_run(
+    result: SimResult,
+    out: Path,
+    scenario_data: dict | None,
+    *,
+    rerun: bool = True,
+    spawn: bool = False,
+    connect: str | None = None,
+    csv: bool = False,
+    fig_format: str = "png",
+    dpi: float | None = None,
+    figures: bool = True,
+    report: Callable[[str], None] | None = None,
+    workers: OutputWorkers | None = None,
+) -> list[Path]:
+    """Every output of a run: the resolved scenario (every key with its value, defaults
+    included: :meth:`Scenario.to_data`; the folder runs again on its own), result, metrics,
+    time series (Parquet with units; also CSV with ``csv``), figures (unless ``figures`` is
+    false), rerun recording (``rerun``; ``spawn``/``connect`` also stream it to a viewer).
+
+    ``report`` gets a line as each output starts (progress). With ``workers`` (enabled), the
+    figures and the file recording are written by them, concurrently with the data files;
+    streaming to a viewer stays in this process.
+
+    Returns:
+        The files written, in the order above.
+    """
+    from ftcontrol.metrics import write_metrics
+    from ftcontrol.scenario import dump_toml
+    from ftcontrol.writers.formats import DPI
+    from ftcontrol.writers.timeseries import write_timeseries_csv, write_timeseries_parquet
+
+    def step(what: str) -> None:
+        if report is not None:
+            report(f"writing {what}")
+
+    dpi = dpi or DPI
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    if scenario_data is not None:
+        (out / "scenario.toml").write_text(dump_toml(scenario_data))
+        written.append(out / "scenario.toml")
+    step("result.npz")  # the whole result first: what was computed is kept
+    result.save(out / "result.npz")
+    written.append(out / "result.npz")
+    pool = workers if workers is not None and workers.enabled else None
+    record_here = spawn or connect is not None or (rerun and pool is None)
+    pending: list[tuple[str, Future]] = []
+    if pool is not None and figures:
+        from ftcontrol.writers.formats import RUN_FIGURES
+
+        step(f"figures/*.{fig_format} (in 2 processes)")
+        names = RUN_FIGURES
+        # the second worker also writes the recording: it takes the smaller half
+        cut = (len(names) + 1) // 2
+        for k, part in enumerate((names[:cut], names[cut:])):
+            if part:
+                job = pool.submit(k, _draw, result, out / "figures", part, fig_format, dpi)
+                pending.append((f"figures {', '.join(part)}", job))
+    if pool is not None and rerun and not record_here:
+        step("recording.rrd (in a worker process)")
+        pending.append(("recording.rrd", pool.submit(1, _record, result, out / "recording.rrd")))
+    step("metrics.json")
+    written.append(write_metrics(result, out / "metrics.json"))
+    step("timeseries.parquet")
+    written.append(write_timeseries_parquet(result, out / "timeseries.parquet"))
+    if csv:
+        step("timeseries.csv")
+        written.append(write_timeseries_csv(result, out / "timeseries.csv"))
+    if figures and pool is None:
+        from ftcontrol.writers.plots import write_figures
+
+        step(f"figures/*.{fig_format}")
+        written.extend(write_figures(result, out / "figures", fig_format, dpi))
+    if record_here:
+        from ftcontrol.writers.rerun_writer import write_recording
+
+        step("recording.rrd" if rerun else "to the rerun viewer")
+        rec = write_recording(
+            result, out / "recording.rrd" if rerun else None, spawn=spawn, connect=connect
+        )
+        if rec is not None:
+            written.append(rec)
+    failures = []
+    for what, future in pending:
+        try:
+            done = future.result()
+        except Exception as exc:  # reported below, with what is missing
+            failures.append((what, exc))
+            continue
+        written.extend(done if isinstance(done, list) else [done])
+    if failures:
+        what, exc = failures[0]
+        names = ", ".join(w for w, _ in failures)
+        print(f"ftcontrol run: could not write {names}: {exc}", file=sys.stderr)
+        raise exc
+    return written

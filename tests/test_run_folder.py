@@ -1,0 +1,90 @@
+"""The run folder written with worker processes is the one written without them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from ftcontrol.result import synthetic_result
+from ftcontrol.writers.plots import FIGURES, write_figures
+from ftcontrol.writers.run_folder import OutputWorkers, write_run
+from tests.conftest import with_lock
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+
+def test_workers_write_the_same_folder(tmp_path: Path) -> None:
+    """Same files, the figures byte for byte (PNG, no timestamp), the recording readable
+    with the same entities: no figure dropped or drawn twice by the split, nothing lost."""
+    from rerun.chunk import RrdReader
+
+    r = with_lock(synthetic_result(duration=0.5), 1, 0.2)
+    lines: list[str] = []
+    with OutputWorkers() as workers:
+        assert workers.enabled  # fork exists here: the parallel path is the one tested
+        par = write_run(r, tmp_path / "par", None, workers=workers, report=lines.append)
+    ser = write_run(r, tmp_path / "ser", None)
+    a, b = _files(tmp_path / "par"), _files(tmp_path / "ser")
+    assert set(a) == set(b)
+    assert {f"figures/{n}.png" for n in FIGURES} <= set(a)
+    for name in a:
+        if name.endswith(".png"):
+            assert a[name] == b[name], name
+    assert sorted(p.relative_to(tmp_path / "par").as_posix() for p in par) == sorted(
+        p.relative_to(tmp_path / "ser").as_posix() for p in ser
+    )
+
+    def entities(path: Path) -> set[str]:
+        return {c.entity_path for c in RrdReader(path).stream()}
+
+    assert entities(tmp_path / "par" / "recording.rrd") == entities(
+        tmp_path / "ser" / "recording.rrd"
+    )
+    assert any("in a worker" in line for line in lines)
+
+
+def test_a_failing_figure_is_named_and_the_data_files_stay(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    """A worker's failure reaches the caller naming the figures it was drawing; result.npz,
+    metrics and the time series were written before."""
+    import ftcontrol.writers.plots as plots
+
+    def broken(result: object, path: Path, dpi: float) -> Path:
+        raise RuntimeError("no ink")
+
+    monkeypatch.setitem(plots.FIGURES, "torques", broken)  # forked workers inherit it
+    r = synthetic_result(duration=0.2)
+    with OutputWorkers(recording=False) as workers, pytest.raises(RuntimeError, match="no ink"):
+        write_run(r, tmp_path, None, rerun=False, workers=workers)
+    for name in ("result.npz", "metrics.json", "timeseries.parquet"):
+        assert (tmp_path / name).is_file(), name
+    err = capsys.readouterr().err
+    assert "could not write figures" in err and "torques" in err and "residuals" not in err
+
+
+def test_the_figures_drawn_are_the_figures_named() -> None:
+    """The light list the CLI cleans up and splits by (no matplotlib) is the drawn one."""
+    from ftcontrol.writers.formats import RUN_FIGURES
+
+    assert tuple(FIGURES) == RUN_FIGURES
+
+
+def test_only_some_figures(tmp_path: Path) -> None:
+    r = synthetic_result(duration=0.2)
+    written = write_figures(r, tmp_path, only=("residuals", "joints"))
+    assert [p.name for p in written] == ["joints.png", "residuals.png"]  # FIGURES order
+    with pytest.raises(ValueError, match=r"unknown figure .joint.: one of joints"):
+        write_figures(r, tmp_path, only=("joint",))
+
+
+def test_no_workers_without_fork_or_outputs(monkeypatch) -> None:
+    import multiprocessing
+
+    assert not OutputWorkers(figures=False, recording=False).enabled
+    assert not OutputWorkers(jobs=1).enabled
+    monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
+    assert not OutputWorkers().enabled
