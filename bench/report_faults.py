@@ -64,7 +64,7 @@ def lock_table() -> str:
             rec = m["recovery_time_s"]
             after, steady = m["after"], m["steady"]
             peaks = ", ".join(f"{x:.1f}" for x in after["torque_peak_nm"])
-            unreachable = 100 * m["unreachable_fraction"]
+            unreachable = 100 * after["unreachable_fraction"]
             rows.append(
                 f"| `{name}` | {_ms(det)} | {_ms(dia)} | {'never' if rec is None else f'{rec:.2f}'}"
                 f" | {after['cartesian_rms_error_mm']:.2f} | {after['cartesian_max_error_mm']:.1f}"

@@ -510,7 +510,9 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
     ):
         row[key] = f.get(src[0], {}).get(src[1]) if f else None
     row["recovery_time_s"] = f.get("recovery_time_s") if f else None
-    row["after_unreachable_fraction"] = f.get("unreachable_fraction") if f else None
+    row["after_unreachable_fraction"] = (
+        f.get("after", {}).get("unreachable_fraction") if f else None
+    )
     peaks = f.get("after", {}).get("torque_peak_nm") if f else None
     _flatten("after_torque_peak_nm", peaks if peaks else [None] * len(joints), row, joints)
     # where the fault hit: the locked angle and the tool's position then (fault maps), and

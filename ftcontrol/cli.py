@@ -144,7 +144,7 @@ def _summary(result: SimResult, metrics: dict) -> str:
             + ("never" if rec is None else f"{rec:.3f} s")
             + f" (back within {faults['recovery_band_mm']:g} mm for "
             f"{faults['recovery_dwell_s']:g} s), unreachable "
-            f"{100 * faults['unreachable_fraction']:.0f} %"
+            f"{100 * faults['after']['unreachable_fraction']:.0f} %"
         )
     return "\n".join(lines)
 

@@ -122,7 +122,7 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
           or to a safe stop, over the rows whose target the arm could reach
           (``steady_reachable_fraction`` of that window);
         * ``recovery_time_s`` (:func:`recovery_time` after the last fault, to the end or the
-          safe stop), ``unreachable_fraction`` (rows after the first fault) and
+          safe stop), ``after.unreachable_fraction`` (rows after the first fault) and
           ``safe_stop`` (:func:`safe_stop_metrics`).
     """
     if not r.faults and not r.diagnoses:
@@ -206,14 +206,17 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
         {
             "first_fault_s": t_f,
             "before": tracking_metrics(r, before) | torque_metrics(r, before),
-            "after": tracking_metrics(r, after) | torque_metrics(r, after),
+            "after": tracking_metrics(r, after)
+            | torque_metrics(r, after)
+            | {
+                "unreachable_fraction": (
+                    float(np.mean(~r.reachable[k:])) if len(r.reachable) > k else 0.0
+                )
+            },
             "recovery_band_mm": RECOVERY_BAND_MM,
             "recovery_dwell_s": RECOVERY_DWELL_S,
             "recovery_time_s": recovery,
             "steady": steady,
-            "unreachable_fraction": (
-                float(np.mean(~r.reachable[k:])) if len(r.reachable) > k else 0.0
-            ),
         }
     )
     return out

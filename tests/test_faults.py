@@ -304,7 +304,7 @@ def test_unreachable_path_is_followed_at_the_nearest_point_and_reported() -> Non
     fault is beyond it. No NaN, events and metrics say so."""
     r = simulate(load_scenario(SCENARIOS / "scara_lock1_ft.toml"))
     m = compute_metrics(r)["faults"]
-    assert 0.15 < m["unreachable_fraction"] < 0.22  # measured 0.181
+    assert 0.15 < m["after"]["unreachable_fraction"] < 0.22  # measured 0.181
     assert r.events_of("unreachable")
     assert np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.q_ref))
 

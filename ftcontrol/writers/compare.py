@@ -830,7 +830,6 @@ _KNOWN_FAULT_KEYS = frozenset(
         "recovery_dwell_s",
         "recovery_time_s",
         "steady",
-        "unreachable_fraction",
     }
 )
 _UNITS = {"_mm": "mm", "_ms": "ms", "_s": "s", "_nm": "N·m", "_kg": "kg", "_rad": "rad"}
@@ -937,8 +936,8 @@ def _derived_fault_metrics(result: SimResult) -> dict[str, Any]:
                 "saturated_fraction": [float(v) for v in np.mean(result.saturated[rows], axis=0)],
             }
         reachable = np.asarray(result.reachable, dtype=bool)
-        if reachable.shape == result.t.shape and rows.any():
-            out["unreachable_fraction"] = float(np.mean(~reachable[rows]))
+        if "after" in out and reachable.shape == result.t.shape:
+            out["after"]["unreachable_fraction"] = float(np.mean(~reachable[rows]))
     return out
 
 
@@ -1020,8 +1019,9 @@ def _fault_rows(result: SimResult, fm: dict[str, Any]) -> dict[str, str]:
     if _get(fm, "after.saturated_fraction") is not None:
         sat = [100.0 * float(s) for s in _get(fm, "after.saturated_fraction")]
         rows[f"post-fault time saturated [%] ({names})"] = _fmt(sat)
-    if fm.get("unreachable_fraction") is not None:
-        rows["post-fault target unreachable [%]"] = _fmt(100.0 * fm["unreachable_fraction"])
+    if _get(fm, "after.unreachable_fraction") is not None:
+        unreachable = 100.0 * _get(fm, "after.unreachable_fraction")
+        rows["post-fault target unreachable [%]"] = _fmt(unreachable)
     for key, value in fm.items():  # entries added to the metrics later: shown as they are
         if key not in _KNOWN_FAULT_KEYS and not isinstance(value, dict | list):
             rows[_label_of(key)] = _fmt(value)

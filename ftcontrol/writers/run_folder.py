@@ -15,7 +15,7 @@ import multiprocessing
 import sys
 import warnings
 from collections.abc import Callable
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
@@ -33,11 +33,24 @@ RUN_FILES = (
 
 
 def _warm(modules: tuple[str, ...]) -> None:
-    """Import ``modules`` in a worker (while the parent simulates)."""
+    """Import ``modules`` in a worker and draw a small figure with text and mathtext (font
+    and parser caches), while the parent simulates."""
     import importlib
+    import io
 
     for name in modules:
         importlib.import_module(name)
+    if "ftcontrol.writers.plots" in modules:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(2, 1), dpi=50)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        ax.plot([0, 1], [0, 1], label=r"$q_d$ [rad]")
+        ax.set_title("(a)", loc="left", fontweight="bold")
+        ax.legend()
+        fig.savefig(io.BytesIO(), format="png")
 
 
 def _draw(result: SimResult, out_dir: Path, names: tuple[str, ...], fmt: str, dpi: float):
@@ -152,21 +165,31 @@ def write_run(
     written.append(out / "result.npz")
     pool = workers if workers is not None and workers.enabled else None
     record_here = spawn or connect is not None or (rerun and pool is None)
-    pending: list[tuple[str, Future]] = []
+    # tasks for the workers, each figure one, handed out as workers come free (their costs
+    # differ by 4x); the one that imported rerun starts with the recording
+    queue: list[tuple[str, Callable[..., Any], tuple[Any, ...]]] = []
     if pool is not None and figures:
         from ftcontrol.writers.formats import RUN_FIGURES
 
-        step(f"figures/*.{fig_format} (in 2 processes)")
-        names = RUN_FIGURES
-        # the second worker also writes the recording: it takes the smaller half
-        cut = (len(names) + 1) // 2
-        for k, part in enumerate((names[:cut], names[cut:])):
-            if part:
-                job = pool.submit(k, _draw, result, out / "figures", part, fig_format, dpi)
-                pending.append((f"figures {', '.join(part)}", job))
+        step(f"figures/*.{fig_format} (in 2 worker processes)")
+        for name in RUN_FIGURES:
+            args = (result, out / "figures", (name,), fig_format, dpi)
+            queue.append((f"figures/{name}.{fig_format}", _draw, args))
     if pool is not None and rerun and not record_here:
         step("recording.rrd (in a worker process)")
-        pending.append(("recording.rrd", pool.submit(1, _record, result, out / "recording.rrd")))
+        queue.insert(
+            min(1, len(queue)), ("recording.rrd", _record, (result, out / "recording.rrd"))
+        )
+    running: dict[Future, tuple[int, str]] = {}
+    order = [what for what, _, _ in queue]
+
+    def hand_out(k: int) -> None:
+        if queue and pool is not None:
+            what, fn, args = queue.pop(0)
+            running[pool.submit(k, fn, *args)] = (k, what)
+
+    for k in range(2 if pool is not None else 0):
+        hand_out(k)
     step("metrics.json")
     written.append(write_metrics(result, out / "metrics.json"))
     step("timeseries.parquet")
@@ -188,17 +211,23 @@ def write_run(
         )
         if rec is not None:
             written.append(rec)
-    failures = []
-    for what, future in pending:
-        try:
-            done = future.result()
-        except Exception as exc:  # reported below, with what is missing
-            failures.append((what, exc))
-            continue
-        written.extend(done if isinstance(done, list) else [done])
+    done: dict[str, list[Path]] = {}
+    failures: list[tuple[str, BaseException]] = []
+    while running:
+        finished, _ = wait(running, return_when=FIRST_COMPLETED)
+        for future in finished:
+            k, what = running.pop(future)
+            try:
+                paths = future.result()
+            except Exception as exc:  # reported below, with what is missing
+                failures.append((what, exc))
+            else:
+                done[what] = [p for p in (paths if isinstance(paths, list) else [paths]) if p]
+            hand_out(k)
+    for what in order:  # in a fixed order, whichever worker finished first
+        written.extend(done.get(what, []))
     if failures:
-        what, exc = failures[0]
-        names = ", ".join(w for w, _ in failures)
-        print(f"ftcontrol run: could not write {names}: {exc}", file=sys.stderr)
-        raise exc
+        missing = ", ".join(w for w, _ in failures)
+        print(f"ftcontrol run: could not write {missing}: {failures[0][1]}", file=sys.stderr)
+        raise failures[0][1]
     return written
