@@ -35,7 +35,6 @@ import hashlib
 import json
 import math
 import time
-import tomllib
 import traceback
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -324,20 +323,15 @@ def load_campaign(path: str | Path, *, allow_large: bool = False) -> Campaign:
             than ``max_runs`` without ``allow_large``, or a run whose scenario is invalid (the
             error names the run and its values).
     """
-    from ftcontrol.scenario import _Table, parse_scenario
+    from ftcontrol.scenario import _Table, parse_scenario, read_toml
 
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"campaign file {str(path)!r} does not exist")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path} is not valid TOML: {exc}") from None
-    top = _Table(raw, "")
+    raw = read_toml(path, "campaign file")
+    top = _Table(raw, "", doc="campaign")
     name = top.string("name", path.stem)
     base_rel = top.string("base", required=True)
-    seed = top.integer("seed", 0)
-    max_runs = top.integer("max_runs", DEFAULT_MAX_RUNS)
+    seed = top.integer("seed", 0, minimum=0)
+    max_runs = top.integer("max_runs", DEFAULT_MAX_RUNS, minimum=1)
     base_data = read_scenario_data(path.parent / base_rel)
     blocks = top.table("blocks")
     for key in list(blocks.data):
@@ -377,6 +371,12 @@ def load_campaign(path: str | Path, *, allow_large: bool = False) -> Campaign:
         raise ConfigError(f"axis {sorted(both)[0]!r} is set in more than one of fixed/grid/random")
     if samples < 1:
         raise ConfigError(f"random.samples = {samples}: the campaign would expand to no runs")
+    size = samples * math.prod(len(v) for v in grid.values())
+    if size > max_runs and not allow_large:  # before expanding: a million runs cost 3 GB
+        raise ConfigError(
+            f"campaign {name!r} expands to {size} runs, more than max_runs = {max_runs}; "
+            "pass --yes (or raise max_runs in the file) to run them"
+        )
     c = Campaign(name, str(path), base_data, seed, max_runs, fixed, grid, random, samples)
     runs = _expand(c)
     for r in runs:
@@ -387,9 +387,13 @@ def load_campaign(path: str | Path, *, allow_large: bool = False) -> Campaign:
             f"campaign {name!r} expands to {len(runs)} runs, more than max_runs = {max_runs}; "
             "pass --yes (or raise max_runs in the file) to run them"
         )
+    from ftcontrol.sim import check_run_cost
+
     for r in runs:
         try:
-            parse_scenario(r.scenario, f"{name}#{r.index}")
+            sc = parse_scenario(r.scenario, f"{name}#{r.index}")
+            if not allow_large:
+                check_run_cost(sc)
         except FtcontrolError as exc:
             raise ConfigError(
                 f"run {r.index} ({r.values}) is not a valid scenario: {exc}"
@@ -427,6 +431,10 @@ RESULT_COLUMNS: dict[str, tuple[str, str]] = {
     "final_cartesian_rms_error_mm": ("mm", "RMS tool-path error over the last 20 % of the run"),
     "saturated_fraction": ("", "fraction of the steps the joint's drive was saturated"),
     "mass_relative_error": ("", "final (estimate − true) / true of the link mass"),
+    "outside_joint_range": (
+        "",
+        "the desired trajectory left a joint's range, run by simulation.outside_joint_range",
+    ),
     "false_alarms": ("", "detections on a joint with no fault"),
     "n_faults": ("", "faults injected"),
     "faults_json": ("", "the faults injected and what became of them, as JSON (joints from 1)"),
@@ -480,6 +488,7 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
     for key in ("cartesian_rms_error_mm", "cartesian_max_error_mm"):
         row[key] = metrics["tracking"].get(key)
     row["final_cartesian_rms_error_mm"] = metrics["final_window"].get("cartesian_rms_error_mm")
+    row["outside_joint_range"] = bool(metrics["run"].get("outside_joint_range", False))
     _flatten("saturated_fraction", metrics["torques"]["saturated_fraction"], row, joints)
     _flatten(
         "mass_relative_error",
@@ -556,7 +565,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     try:
         sc = parse_scenario(spec.scenario, f"run {spec.index}")
         try:
-            result = simulate(sc)
+            result = simulate(sc, allow_large=True)  # its cost checked when it was loaded
             row["status"] = "ok"
             row["error"] = ""
         except SimulationDiverged as exc:

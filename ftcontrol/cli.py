@@ -13,7 +13,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from ftcontrol.errors import ConfigError, FtcontrolError, SimulationDiverged
+from ftcontrol.errors import ConfigError, FtcontrolError, OutputError, SimulationDiverged
 from ftcontrol.result import SimResult
 from ftcontrol.writers.run_folder import RUN_FILES, OutputWorkers, write_run
 
@@ -22,6 +22,10 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     from ftcontrol.arm import available_models
     from ftcontrol.verify import verify
 
+    if args.states < 1:
+        raise ConfigError(f"--states {args.states}: give at least 1 random state")
+    if args.seed < 0:
+        raise ConfigError(f"--seed {args.seed}: a seed is an integer ≥ 0")
     models = args.model or available_models()
     report = verify(models, n_states=args.states, seed=args.seed)
     print(report.to_json() if args.json else report.to_table())
@@ -36,7 +40,7 @@ class _Progress:
     line; otherwise it prints a line every quarter.
     """
 
-    def __init__(self, duration: float, after: float = 2.0) -> None:
+    def __init__(self, duration: float, after: float = 1.0) -> None:
         self.duration = duration
         self.after = after
         self.start: float | None = None
@@ -70,9 +74,24 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def _check_out_dir(out: Path, overwrite: bool) -> None:
+def check_writable_dir(out: Path, option: str = "--out") -> None:
+    """Refuse, before anything runs, an output directory that cannot be made or written:
+    a file there or above it, or a nearest existing folder this user cannot write."""
+    import os
+
     if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {str(out)!r} exists and is not a directory")
+        raise ConfigError(f"{option} {str(out)!r} exists and is not a directory")
+    above = out.absolute()
+    while not above.exists():
+        above = above.parent
+    if not above.is_dir():
+        raise ConfigError(f"{option} {str(out)!r} is below {str(above)!r}, a file, not a folder")
+    if not os.access(above, os.W_OK | os.X_OK):
+        raise ConfigError(f"{option} {str(out)!r}: {str(above)!r} is not writable by this user")
+
+
+def _check_out_dir(out: Path, overwrite: bool) -> None:
+    check_writable_dir(out)
     if out.is_dir() and any(out.iterdir()):
         if not overwrite:
             raise ConfigError(
@@ -85,6 +104,7 @@ def _check_out_dir(out: Path, overwrite: bool) -> None:
         # in figures/ too
         ours = {
             *RUN_FILES,
+            *(f"{n}.part" for n in RUN_FILES),  # what a killed run left half-written
             *(n for fmt in FORMATS for n in with_format(COMPARE_FILES, fmt)),
             *(f"figures/{n}.{fmt}" for fmt in FORMATS for n in RUN_FIGURES),
         }
@@ -152,15 +172,25 @@ def _summary(result: SimResult, metrics: dict) -> str:
 def _cmd_run(args: argparse.Namespace) -> int:
     from ftcontrol.metrics import compute_metrics
     from ftcontrol.scenario import load_scenario
-    from ftcontrol.sim import simulate
+    from ftcontrol.sim import check_run_cost, simulate
+    from ftcontrol.writers.viewer import viewer_url
 
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError(f"--seed {args.seed}: a seed is an integer ≥ 0")
+    if args.output_jobs not in (1, 2):
+        raise ConfigError(f"--output-jobs {args.output_jobs}: give 1 or 2")
+    if args.connect is not None:
+        try:
+            viewer_url(args.connect)
+        except ValueError as exc:
+            raise ConfigError(f"--connect: {exc}") from None
+    _check_figure_options(args)
     scenario = load_scenario(args.scenario)
     if args.seed is not None:
         scenario = dataclasses.replace(scenario, seed=args.seed)
+    if not args.yes:
+        check_run_cost(scenario)
     out = Path(args.out)
-    _check_figure_options(args)
-    if args.output_jobs not in (1, 2):
-        raise ConfigError(f"--output-jobs {args.output_jobs}: give 1 or 2")
     _check_out_dir(out, args.overwrite)  # before anything runs or is written
     progress = _Progress(scenario.duration)
     status = 0
@@ -170,7 +200,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     with workers:
         try:
-            result = simulate(scenario, progress=progress)
+            result = simulate(scenario, progress=progress, allow_large=True)  # checked
         except SimulationDiverged as exc:
             progress.close()
             print(f"ftcontrol run: {exc}; writing what was computed", file=sys.stderr)
@@ -279,11 +309,39 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_pool_options(args: argparse.Namespace) -> None:
+    """--jobs, --scheduler and --connect-timeout of ``campaign`` and ``benchmark``."""
+    import math
+
+    if args.jobs is not None and args.jobs < 1:
+        raise ConfigError(f"--jobs must be ≥ 1, got {args.jobs} (leave it out: every core)")
+    timeout = getattr(args, "connect_timeout", 1.0)
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise ConfigError(f"--connect-timeout must be a positive number of seconds, got {timeout}")
+    scheduler = getattr(args, "scheduler", None)
+    if scheduler is not None:
+        from urllib.parse import urlsplit
+
+        url = scheduler if "://" in scheduler else f"tcp://{scheduler}"
+        try:
+            parts = urlsplit(url)
+            ok = bool(parts.hostname) and parts.port is not None and " " not in scheduler
+        except ValueError:
+            ok = False
+        if not ok:
+            raise ConfigError(
+                f"--scheduler {scheduler!r} is not a scheduler address: give HOST:PORT or "
+                "tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786)"
+            )
+
+
 def _cmd_campaign(args: argparse.Namespace) -> int:
     from ftcontrol.campaign import CampaignProgress, load_campaign, run_campaign
 
-    campaign = load_campaign(args.campaign, allow_large=args.yes)
+    _check_pool_options(args)
     out = Path(args.out)
+    check_writable_dir(out)
+    campaign = load_campaign(args.campaign, allow_large=args.yes)
     progress = CampaignProgress(len(campaign.runs))
     try:
         report = run_campaign(
@@ -320,8 +378,12 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     from ftcontrol.benchmark import benchmark_runs, score, score_table
     from ftcontrol.campaign import CampaignProgress, ResultTable, run_campaign
 
-    if args.jobs is not None and args.jobs < 1:
-        raise ConfigError(f"--jobs must be ≥ 1, got {args.jobs}")
+    _check_pool_options(args)
+    if args.seed < 0:
+        raise ConfigError(f"--seed {args.seed}: a seed is an integer ≥ 0")
+    if args.runs < 1:
+        raise ConfigError(f"--runs {args.runs}: give at least 1 run")
+    check_writable_dir(Path(args.out))
     blocks = {}
     if args.params is not None:
         path = Path(args.params)
@@ -493,8 +555,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="2: draw the figures and write the recording in two worker processes, started "
         "before the simulation (where the platform can fork); 1: all in this process (2)",
     )
-    p.add_argument("--spawn", action="store_true", help="also stream to a spawned rerun viewer")
-    p.add_argument("--connect", metavar="ADDR", help="also stream to a running rerun viewer")
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="run a scenario estimated beyond 2 GiB of arrays or 600 s of stepping",
+    )
+    p.add_argument(
+        "--spawn",
+        action="store_true",
+        help="also stream to a spawned rerun viewer (needs a display; gives up after about 15 s)",
+    )
+    p.add_argument(
+        "--connect",
+        metavar="ADDR",
+        help="also stream to a running rerun viewer, HOST:PORT or rerun+http://HOST:PORT/proxy "
+        "(gives up after about 15 s when it does not take the data; the file is kept)",
+    )
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser(
@@ -617,6 +693,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
+    except OutputError as exc:  # the work was done; an output is missing
+        print(f"ftcontrol {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except FtcontrolError as exc:
         print(f"ftcontrol {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+import numpy as np
+
 
 class FtcontrolError(Exception):
     """Base class of every error ftcontrol raises on purpose."""
@@ -65,6 +67,11 @@ class ConfigError(FtcontrolError, ValueError):
     """A scenario or campaign value is missing, of the wrong type, or out of range."""
 
 
+class OutputError(FtcontrolError):
+    """An output could not be written (a figure, the recording, a viewer that did not take
+    the data); what was written before it is kept, and the message names what is missing."""
+
+
 class SimulationDiverged(FtcontrolError):
     """A simulation produced NaN or a speed beyond the physical bound.
 
@@ -74,6 +81,27 @@ class SimulationDiverged(FtcontrolError):
     def __init__(self, message: str, result: object | None = None) -> None:
         self.result = result
         super().__init__(message)
+
+
+class InputError(FtcontrolError, ValueError):
+    """An array argument is not numbers, or holds NaN or ±inf."""
+
+
+def state_vector(name: str, value: object, n: int) -> np.ndarray:
+    """``value`` as a contiguous float64 vector of length ``n`` (a joint state).
+
+    Raises:
+        InputError: It is not numbers (text, None, objects) or holds NaN or ±inf.
+        ShapeError: It is numbers of another shape.
+    """
+    try:
+        x = np.ascontiguousarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be {n} numbers, got {value!r}") from None
+    check_shape(name, x, (n,))
+    if not np.all(np.isfinite(x)):
+        raise InputError(f"{name} must be finite, got {x.tolist()}")
+    return x
 
 
 def check_shape(name: str, value: object, expected: tuple[int, ...]) -> None:

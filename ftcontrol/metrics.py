@@ -247,6 +247,8 @@ def compute_metrics(r: SimResult) -> dict[str, Any]:
             "wall_time_s": r.wall_time,
             "real_time_factor": duration / r.wall_time if r.wall_time > 0 else math.inf,
             "seed": r.seed,
+            # a trajectory run although it leaves a joint's range (an explicit override)
+            "outside_joint_range": bool(r.events_of("outside_range")),
         },
         "tracking": tracking_metrics(r),
         "torques": torque_metrics(r),

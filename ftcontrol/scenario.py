@@ -42,23 +42,55 @@ RECONFIGURATION_METHODS = ("auto", "jacobian")
 RECONFIGURATION_TASKS = ("position", "pose")
 TRAJECTORY_KINDS = ("quintic", "minimum_jerk", "sinusoids", "fault_tolerant_redundancy")
 SENSOR_KINDS = ("encoder", "ideal")
+#: ``simulation.outside_joint_range``: refuse a desired trajectory that leaves a joint's
+#: range (the model's ``range`` of a limited joint), or run it (marked in the events and
+#: the metrics).
+OUTSIDE_RANGE = ("refuse", "allow")
+#: The most instants of a trajectory the joint-range check evaluates.
+MAX_RANGE_SAMPLES = 200_000
+
+
+def _has_text(val: Any) -> bool:
+    """``val`` holds a string at any depth (numpy would turn ``"3"`` into 3.0)."""
+    if isinstance(val, str | bytes):
+        return True
+    return isinstance(val, list | tuple) and any(_has_text(v) for v in val)
 
 
 class _Table:
-    """A TOML table being validated: every read is checked and recorded; leftovers are errors."""
+    """A TOML table being validated: every read is checked and recorded; leftovers are errors.
 
-    def __init__(self, data: Any, where: str) -> None:
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{where} must be a table, got {type(data).__name__}")
-        self.data = dict(data)
+    With an ``errors`` list (shared by the tables of one document), a wrong value is recorded
+    there and a stand-in returned (its default, or a harmless value), so that one pass finds
+    every error of the document; without, the first raises.
+    """
+
+    def __init__(
+        self, data: Any, where: str, errors: list[str] | None = None, doc: str = "scenario"
+    ) -> None:
         self.where = where
+        self.errors = errors
+        self.doc = doc  # what the document is, named where a top-level key is at fault
         self.used: set[str] = set()
+        if not isinstance(data, Mapping):
+            self._fail(f"{where or 'the ' + doc} must be a table, got {type(data).__name__}")
+            data = {}
+        self.data = dict(data)
+
+    def _fail(self, message: str) -> None:
+        if self.errors is None:
+            raise ConfigError(message)
+        self.errors.append(message)
+
+    def key(self, key: str) -> str:
+        """The key's full name, as a file writes it (``simulation.timestep``, ``duration``)."""
+        return f"{self.where}.{key}" if self.where else key
 
     def _get(self, key: str, required: bool) -> Any:
         self.used.add(key)
         if key not in self.data:
             if required:
-                raise ConfigError(f"{self.where}: missing required key {key!r}")
+                self._fail(f"{self.where or self.doc}: missing required key {key!r}")
             return None
         return self.data[key]
 
@@ -72,14 +104,19 @@ class _Table:
         minimum: float | None = None,
     ) -> float:
         val = self._get(key, required)
+        stand_in = default if default is not None else max(1.0, minimum or 0.0)
         if val is None:
-            return default  # type: ignore[return-value]
+            return default if not required else stand_in  # type: ignore[return-value]
+        name = self.key(key)
         if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-            raise ConfigError(f"{self.where}.{key} must be a finite number, got {val!r}")
+            self._fail(f"{name} must be a finite number, got {val!r}")
+            return stand_in
         if positive and val <= 0:
-            raise ConfigError(f"{self.where}.{key} must be > 0, got {val!r}")
+            self._fail(f"{name} must be > 0, got {val!r}")
+            return stand_in
         if minimum is not None and val < minimum:
-            raise ConfigError(f"{self.where}.{key} must be ≥ {minimum}, got {val!r}")
+            self._fail(f"{name} must be ≥ {minimum}, got {val!r}")
+            return stand_in
         return float(val)
 
     def integer(
@@ -91,12 +128,16 @@ class _Table:
         minimum: float | None = None,
     ) -> int:
         val = self._get(key, required)
+        stand_in = default if default is not None else max(1, int(minimum or 0))
         if val is None:
-            return default  # type: ignore[return-value]
+            return default if not required else stand_in  # type: ignore[return-value]
+        name = self.key(key)
         if isinstance(val, bool) or not isinstance(val, int):
-            raise ConfigError(f"{self.where}.{key} must be an integer, got {val!r}")
+            self._fail(f"{name} must be an integer, got {val!r}")
+            return stand_in
         if minimum is not None and val < minimum:
-            raise ConfigError(f"{self.where}.{key} must be ≥ {minimum:g}, got {val!r}")
+            self._fail(f"{name} must be ≥ {minimum:g}, got {val!r}")
+            return stand_in
         return val
 
     def string(
@@ -108,20 +149,24 @@ class _Table:
         choices: tuple[str, ...] | None = None,
     ) -> str:
         val = self._get(key, required)
+        stand_in = default if default is not None else (choices[0] if choices else "")
         if val is None:
-            return default  # type: ignore[return-value]
+            return default if not required else stand_in  # type: ignore[return-value]
         if not isinstance(val, str):
-            raise ConfigError(f"{self.where}.{key} must be a string, got {val!r}")
+            self._fail(f"{self.key(key)} must be a string, got {val!r}")
+            return stand_in
         if choices is not None and val not in choices:
-            raise ConfigError(f"{self.where}.{key} = {val!r} is not one of: {', '.join(choices)}")
+            self._fail(f"{self.key(key)} = {val!r} is not one of: {', '.join(choices)}")
+            return stand_in
         return val
 
     def boolean(self, key: str, default: bool | None = None, *, required: bool = False) -> bool:
         val = self._get(key, required)
         if val is None:
-            return default
+            return default if default is not None or not required else False  # type: ignore[return-value]
         if not isinstance(val, bool):
-            raise ConfigError(f"{self.where}.{key} must be true or false, got {val!r}")
+            self._fail(f"{self.key(key)} must be true or false, got {val!r}")
+            return bool(default)
         return val
 
     def array(
@@ -136,14 +181,21 @@ class _Table:
     ) -> np.ndarray:
         """An array of the given shape (−1: any length); one number broadcasts if allowed."""
         val = self._get(key, required)
+        stand_in = default if default is not None else np.ones([max(s, 1) for s in shape])
         if val is None:
-            return default  # type: ignore[return-value]
+            return default if not required else stand_in  # type: ignore[return-value]
+        name = self.key(key)
+        if _has_text(val):
+            self._fail(f"{name} must be numbers, not text, got {val!r}")
+            return stand_in
         try:
             arr = np.asarray(val, dtype=float)
         except (TypeError, ValueError):
-            raise ConfigError(f"{self.where}.{key} must be numbers, got {val!r}") from None
+            self._fail(f"{name} must be numbers, got {val!r}")
+            return stand_in
         if isinstance(val, bool) or arr.dtype == object or not np.all(np.isfinite(arr)):
-            raise ConfigError(f"{self.where}.{key} must be finite numbers, got {val!r}")
+            self._fail(f"{name} must be finite numbers, got {val!r}")
+            return stand_in
         if arr.ndim == 0 and scalar_ok:
             arr = np.full(shape, float(arr))
         want = tuple(
@@ -152,27 +204,39 @@ class _Table:
         if arr.shape != want:
             shp = " × ".join("any" if s < 0 else str(s) for s in shape)
             alt = " or be one number" if scalar_ok else ""
-            raise ConfigError(
-                f"{self.where}.{key} must have shape ({shp}){alt}, got shape {arr.shape}: {val!r}"
-            )
+            self._fail(f"{name} must have shape ({shp}){alt}, got shape {arr.shape}: {val!r}")
+            return stand_in
         if positive and np.any(arr <= 0):
-            raise ConfigError(
-                f"{self.where}.{key} must be positive definite (every diagonal entry > 0), "
-                f"got {arr.tolist()}"
+            self._fail(
+                f"{name} must be positive definite (every diagonal entry > 0), got {arr.tolist()}"
             )
+            return stand_in
         return arr
 
     def table(self, key: str) -> _Table:
         val = self._get(key, False)
-        return _Table({} if val is None else val, f"{self.where}.{key}" if self.where else key)
+        return _Table({} if val is None else val, self.key(key), self.errors, self.doc)
 
     def finish(self) -> None:
         extra = sorted(set(self.data) - self.used)
         if extra:
-            raise ConfigError(
-                f"{self.where or 'scenario'}: unknown key {extra[0]!r}; valid keys: "
+            what = "unknown key" if len(extra) == 1 else "unknown keys"
+            self._fail(
+                f"{self.where or self.doc}: {what} {', '.join(map(repr, extra))}; valid keys: "
                 f"{', '.join(sorted(self.used))}"
             )
+
+
+class _Stop(Exception):
+    """Validation cannot go on (the errors so far are in the document's list)."""
+
+
+def collected(source: str, errors: list[str]) -> ConfigError:
+    """One error naming every problem found in ``source``."""
+    if len(errors) == 1:
+        return ConfigError(errors[0])
+    listed = "\n".join(f"  - {e}" for e in errors)
+    return ConfigError(f"{source}: {len(errors)} problems:\n{listed}")
 
 
 @dataclass(frozen=True)
@@ -183,11 +247,14 @@ class SimulationConfig:
         timestep: Physics step [s] (default: the MJCF's ``option/timestep``).
         control_period: Control period [s], a whole number of physics steps (default: one).
         max_speed: A joint faster than this [rad/s] means the simulation diverged.
+        outside_joint_range: ``refuse`` (default) a desired trajectory that leaves a limited
+            joint's range, or ``allow`` it (the run then has an ``outside_range`` event).
     """
 
     timestep: float
     control_period: float
     max_speed: float = 50.0
+    outside_joint_range: str = "refuse"
 
     @property
     def decimation(self) -> int:
@@ -455,9 +522,9 @@ def _trajectory(t: _Table, n: int) -> TrajectoryConfig:
         if base.kind == kind:
             raise ConfigError(f"{t.where}.base cannot itself be fault_tolerant_redundancy")
         spec["base"] = {"kind": base.kind, "spec": base.spec}
-        spec["knots"] = t.integer("knots", 5)
+        spec["knots"] = t.integer("knots", 5, minimum=1)
         spec["margin"] = t.number("margin", 0.005, minimum=0.0)
-        spec["seed"] = t.integer("seed", 0)
+        spec["seed"] = t.integer("seed", 0, minimum=0)
         t.finish()
         return TrajectoryConfig(kind, spec)
     try:
@@ -489,6 +556,49 @@ def _trajectory(t: _Table, n: int) -> TrajectoryConfig:
     return TrajectoryConfig(kind, spec)
 
 
+def joint_range_excursions(
+    arm: Arm, trajectory: TrajectoryConfig, duration: float, period: float
+) -> list[tuple[int, float, float]]:
+    """Where the desired trajectory leaves a limited joint's range (the model's ``range``):
+    (joint, 0-based; time [s]; angle [rad or m]) of the first excursion of each joint, at
+    the control period's instants (at most :data:`MAX_RANGE_SAMPLES` instants, evenly spaced,
+    for a longer run). A lock-tolerant (searched) trajectory is not checked."""
+    from ftcontrol.blocks.reference import build_trajectory
+
+    if trajectory.kind == "fault_tolerant_redundancy":
+        return []
+    m = arm.model
+    count = min(round(duration / period) + 1, MAX_RANGE_SAMPLES)  # a long run: evenly spaced
+    t = np.linspace(0.0, duration, count)
+    q = build_trajectory(trajectory.kind, trajectory.spec, arm).evaluate(t)[0]
+    out = []
+    for j in range(arm.n):
+        if not m.jnt_limited[j]:
+            continue
+        lo, hi = m.jnt_range[j]
+        bad = np.flatnonzero((q[:, j] < lo - 1e-9) | (q[:, j] > hi + 1e-9))
+        if len(bad):
+            out.append((j, float(t[bad[0]]), float(q[bad[0], j])))
+    return out
+
+
+def _check_joint_ranges(arm: Arm, trajectory: TrajectoryConfig, duration: float, tc: float) -> None:
+    found = joint_range_excursions(arm, trajectory, duration, tc)
+    if not found:
+        return
+    m = arm.model
+    lines = [
+        f"{arm.joint_names[j]} reaches {q:.6g} at t = {tm:.4f} s, outside its range "
+        f"[{m.jnt_range[j][0]:g}, {m.jnt_range[j][1]:g}]"
+        for j, tm, q in found
+    ]
+    raise ConfigError(
+        f"trajectory leaves the joints' ranges of {arm.name}: {'; '.join(lines)}. Give a "
+        'trajectory within them, or set [simulation] outside_joint_range = "allow" to run it '
+        "anyway (marked in the run's events and metrics)"
+    )
+
+
 def _block(t: _Table, role: str, default: str | None, ctx: Any) -> tuple[str, dict[str, Any]]:
     """The kind of a block's table and its parameters, validated by the block's declaration
     and its own :meth:`~ftcontrol.blocks.Block.check` (``ctx``: a CheckContext)."""
@@ -505,15 +615,36 @@ def _block(t: _Table, role: str, default: str | None, ctx: Any) -> tuple[str, di
 def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenario:
     """Validate a scenario given as plain data (a parsed TOML document).
 
+    Every wrong key and value of the document is reported at once (one ConfigError listing
+    them); a check that needs the values before it (a fault's time against the duration,
+    say) stops there, with what was found so far.
+
     Raises:
         ConfigError: Anything wrong, with the key, the value and what is allowed.
         UnknownModelError, ModelCompileError: The model cannot be loaded.
     """
-    top = _Table(data, "")
+    errors: list[str] = []
+    try:
+        scenario = _parse(data, source, errors)
+    except _Stop:
+        raise collected(source, errors) from None
+    except ConfigError as exc:
+        if not errors:
+            raise
+        raise collected(source, [*errors, str(exc)]) from None
+    if errors:
+        raise collected(source, errors)
+    return scenario
+
+
+def _parse(data: Mapping[str, Any], source: str, errors: list[str]) -> Scenario:
+    top = _Table(data, "", errors)
     name = top.string("name", Path(source).stem)
     description = top.string("description", "")
     model = top.string("model", required=True)
     equip = _equip(top)
+    if errors:  # everything after needs the model
+        raise _Stop
     try:
         arm = load_arm(model, equip=equip)
     except ConfigError as exc:  # a drive table of [equip]: name the key as the file has it
@@ -525,7 +656,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
         )
     n = arm.n
     duration = top.number("duration", required=True, positive=True)
-    seed = top.integer("seed", 0)
+    seed = top.integer("seed", 0, minimum=0)
     offset = top.array("initial_offset", (n,), default=np.zeros(n), scalar_ok=True)
 
     st = top.table("simulation")
@@ -540,10 +671,13 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
     if duration < tc:
         raise ConfigError(f"duration = {duration} s is shorter than one control period ({tc} s)")
     max_speed = st.number("max_speed", 50.0, positive=True)
+    outside = st.string("outside_joint_range", "refuse", choices=OUTSIDE_RANGE)
     st.finish()
-    simulation = SimulationConfig(dt, tc, max_speed)
+    simulation = SimulationConfig(dt, tc, max_speed, outside)
 
     trajectory = _trajectory(top.table("trajectory"), n)
+    if outside == "refuse" and not errors:
+        _check_joint_ranges(arm, trajectory, duration, tc)
     ct = top.table("controller")
     from ftcontrol.blocks.protocol import CheckContext
     from ftcontrol.drives import DriveParams
@@ -602,7 +736,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenari
         )
     rc.finish()
 
-    faults = _faults(top._get("faults", False), arm, duration, limit)
+    faults = _faults(top._get("faults", False), arm, duration, limit, errors)
     pl = top.table("plant")
     payload = pl.number("payload_mass", None, minimum=0.0)
     if payload is not None:
@@ -659,7 +793,9 @@ def _equip(top: _Table) -> dict[str, Any] | None:
     return out
 
 
-def _faults(data: Any, arm: Arm, duration: float, limit: np.ndarray) -> tuple[FaultConfig, ...]:
+def _faults(
+    data: Any, arm: Arm, duration: float, limit: np.ndarray, errors: list[str] | None = None
+) -> tuple[FaultConfig, ...]:
     """Validate the ``[[faults]]`` array of tables."""
     if data is None:
         return ()
@@ -668,7 +804,7 @@ def _faults(data: Any, arm: Arm, duration: float, limit: np.ndarray) -> tuple[Fa
     n = arm.n
     faults = []
     for i, item in enumerate(data):
-        t = _Table(item, f"faults[{i}]")
+        t = _Table(item, f"faults[{i}]", errors)
         if "joint" not in t.data:
             raise ConfigError(f"faults[{i}]: missing required key 'joint'")
         joint = t.integer("joint", 0)
@@ -700,6 +836,13 @@ def _faults(data: Any, arm: Arm, duration: float, limit: np.ndarray) -> tuple[Fa
                 raise ConfigError(f"faults[{i}].bias must be nonzero [rad]")
         length = t.number("duration", positive=True) if "duration" in t.data else None
         t.finish()
+        for k, other in enumerate(faults):
+            if other.joint == joint - 1 and abs(other.time - time) < 1e-12:
+                raise ConfigError(
+                    f"faults[{k}] ({other.type}) and faults[{i}] ({kind}) both strike joint "
+                    f"{joint} at {time} s: a joint takes one fault at an instant (give them "
+                    "different times, or one fault)"
+                )
         faults.append(FaultConfig(joint - 1, kind, time, value, length))
     return tuple(sorted(faults, key=lambda f: f.time))
 
@@ -746,6 +889,33 @@ def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """The TOML document of a file (``what``: "scenario file", "campaign file", ...).
+
+    Raises:
+        ConfigError: The file is missing, a folder, unreadable, not UTF-8 text (saved as
+            UTF-16, say) or not TOML; the message names the file.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{what} {str(path)!r} is a folder, not a file")
+    if not path.is_file():
+        raise ConfigError(f"{what} {str(path)!r} does not exist")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}); save it as UTF-8, "
+            "as TOML requires"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
+    try:
+        return tomllib.loads(text.removeprefix("\ufeff"))  # a BOM some editors write
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path} is not valid TOML: {exc}") from None
+
+
 def read_scenario_data(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     """The TOML data of a scenario file, with ``extends = "other.toml"`` resolved.
 
@@ -757,15 +927,10 @@ def read_scenario_data(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[s
         ConfigError: A file is missing, is not TOML, or the ``extends`` chain loops.
     """
     path = Path(path).resolve()
-    if not path.is_file():
-        raise ConfigError(f"scenario file {str(path)!r} does not exist")
     if path in _seen:
         chain = " → ".join(p.name for p in (*_seen, path))
         raise ConfigError(f"scenario files extend each other in a loop: {chain}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "scenario file")
     parent = data.pop("extends", None)
     if parent is None:
         return data

@@ -384,13 +384,79 @@ def chain_lengths(chain: SerialChain) -> np.ndarray:
     return np.array([*np.linalg.norm(r, axis=1), float(np.linalg.norm(chain.tool))])
 
 
-def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = None) -> SimResult:
+#: A run whose arrays :func:`run_cost` estimates above this is refused unless allowed [bytes].
+MAX_RUN_BYTES = 2 * 1024**3
+#: ... or whose stepping it estimates longer than this [s] (at :data:`STEP_COST_S` a step).
+MAX_RUN_SECONDS = 600.0
+#: The estimate's cost of one physics step [s]: above what this machine measures for the
+#: bundled arms (4–10 µs), so that the estimate errs long.
+STEP_COST_S = 2e-5
+
+
+@dataclass(frozen=True)
+class RunCost:
+    """What a run will take, estimated before anything is allocated.
+
+    Attributes:
+        steps: Physics steps.
+        bytes: The arrays it allocates (the reference table, the log, the result) [bytes].
+        seconds: Stepping time at :data:`STEP_COST_S` a step [s].
+    """
+
+    steps: int
+    bytes: int
+    seconds: float
+
+    def describe(self) -> str:
+        return (
+            f"{self.steps:,} physics steps, about {self.bytes / 2**30:.3g} GiB of arrays and "
+            f"{self.seconds:.3g} s of stepping"
+        )
+
+
+def run_cost(scenario: Scenario) -> RunCost:
+    """Estimate a run's steps, memory and time from its scenario alone (the model's joint
+    count; nothing allocated)."""
+    arm = load_arm(scenario.model, equip=scenario.equip)
+    n = arm.n
+    steps = max(1, round(scenario.duration / scenario.simulation.timestep))
+    p = 10 * n  # at most ten parameters a link
+    # the result's series (13 n + p + 8 floats a row), the log, the reference table, noise
+    per_row = 13 * n + p + 8 + lg.log_width(n) + (3 * n + 24) + n
+    return RunCost(steps, 8 * per_row * steps, steps * STEP_COST_S)
+
+
+def check_run_cost(scenario: Scenario) -> RunCost:
+    """:func:`run_cost`, refused when above :data:`MAX_RUN_BYTES` or :data:`MAX_RUN_SECONDS`.
+
+    Raises:
+        ConfigError: The estimate, the limit, and how to go on (``allow_large``, ``--yes``).
+    """
+    cost = run_cost(scenario)
+    if cost.bytes > MAX_RUN_BYTES or cost.seconds > MAX_RUN_SECONDS:
+        raise ConfigError(
+            f"scenario {scenario.name!r} (duration {scenario.duration:g} s, timestep "
+            f"{scenario.simulation.timestep:g} s) would take {cost.describe()}: more than the "
+            f"limits of {MAX_RUN_BYTES / 2**30:g} GiB and {MAX_RUN_SECONDS:g} s; shorten the "
+            "duration or lengthen the timestep, or pass --yes (allow_large=True) to run it"
+        )
+    return cost
+
+
+def simulate(
+    scenario: Scenario,
+    *,
+    progress: Callable[[float], None] | None = None,
+    allow_large: bool = False,
+) -> SimResult:
     """Run one scenario in closed loop.
 
     Args:
         scenario: A validated scenario (:func:`ftcontrol.scenario.load_scenario`).
         progress: Called with the fraction done: 0 when stepping starts, then every
             :data:`CHUNK` physics steps.
+        allow_large: Run even when :func:`run_cost` is beyond the limits
+            (:data:`MAX_RUN_BYTES`, :data:`MAX_RUN_SECONDS`).
 
     Returns:
         The result. Its time series have one row per physics step, from t = 0 to
@@ -399,8 +465,11 @@ def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = N
     Raises:
         SimulationDiverged: NaN, MuJoCo's bad-acceleration warning, or a joint faster than
             ``simulation.max_speed``; ``.result`` holds the rows up to then (incomplete).
-        ConfigError: The model's integrator is RK4.
+        ConfigError: The model's integrator is RK4, or the run is beyond the limits
+            (:func:`check_run_cost`) without ``allow_large``.
     """
+    if not allow_large:
+        check_run_cost(scenario)
     loop = prepare(scenario)
     return run(loop, progress=progress)
 
@@ -711,6 +780,24 @@ def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
                 if end <= r.t[-1]:
                     events.append(Event(end, "fault_end", f"{text}: over", f.joint))
             events.append(Event(f.time, "fault", text, f.joint))
+    if loop.scenario.simulation.outside_joint_range == "allow":
+        m = loop.arm.model
+        for j, name in enumerate(r.joint_names):
+            if not m.jnt_limited[j]:
+                continue
+            lo, hi = m.jnt_range[j]
+            out = np.flatnonzero((r.q_des[:, j] < lo - 1e-9) | (r.q_des[:, j] > hi + 1e-9))
+            if len(out):
+                k = int(out[0])
+                events.append(
+                    Event(
+                        float(r.t[k]),
+                        "outside_range",
+                        f"{name}'s desired angle {r.q_des[k, j]:.6g} leaves its range "
+                        f"[{lo:g}, {hi:g}] (allowed by simulation.outside_joint_range)",
+                        j,
+                    )
+                )
     for diag in r.diagnoses:
         events.extend(_diagnosis_events(r, diag))
     events.extend(_mode_events(r, loop))

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from ftcontrol.errors import OutputError
 from ftcontrol.result import synthetic_result
 from ftcontrol.writers.plots import FIGURES, write_figures
 from ftcontrol.writers.run_folder import OutputWorkers, write_run
@@ -46,9 +47,7 @@ def test_workers_write_the_same_folder(tmp_path: Path) -> None:
     assert any("in a worker" in line for line in lines)
 
 
-def test_a_failing_figure_is_named_and_the_data_files_stay(
-    tmp_path: Path, monkeypatch, capsys
-) -> None:
+def test_a_failing_figure_is_named_and_the_data_files_stay(tmp_path: Path, monkeypatch) -> None:
     """A worker's failure reaches the caller naming the figures it was drawing; result.npz,
     metrics and the time series were written before."""
     import ftcontrol.writers.plots as plots
@@ -58,12 +57,13 @@ def test_a_failing_figure_is_named_and_the_data_files_stay(
 
     monkeypatch.setitem(plots.FIGURES, "torques", broken)  # forked workers inherit it
     r = synthetic_result(duration=0.2)
-    with OutputWorkers(recording=False) as workers, pytest.raises(RuntimeError, match="no ink"):
+    with (
+        OutputWorkers(recording=False) as workers,
+        pytest.raises(OutputError, match=r"could not write figures/torques\.png: no ink"),
+    ):
         write_run(r, tmp_path, None, rerun=False, workers=workers)
     for name in ("result.npz", "metrics.json", "timeseries.parquet"):
         assert (tmp_path / name).is_file(), name
-    err = capsys.readouterr().err
-    assert "could not write figures" in err and "torques" in err and "residuals" not in err
 
 
 def test_the_figures_drawn_are_the_figures_named() -> None:
@@ -88,3 +88,37 @@ def test_no_workers_without_fork_or_outputs(monkeypatch) -> None:
     assert not OutputWorkers(jobs=1).enabled
     monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
     assert not OutputWorkers().enabled
+
+
+def test_a_write_that_fails_leaves_the_old_file_and_no_part(tmp_path: Path) -> None:
+    """Killed or failing half-way, an output is the previous file or nothing: never a
+    truncated one (the .part beside it is removed)."""
+    from ftcontrol.writers.run_folder import atomically
+
+    path = tmp_path / "metrics.json"
+    path.write_text("old")
+
+    def half(part: Path) -> None:
+        part.write_text("half")
+        raise KeyboardInterrupt  # as a Ctrl-C in the middle of the write
+
+    with pytest.raises(KeyboardInterrupt):
+        atomically(path, half)
+    assert path.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json"]
+    atomically(path, lambda part: part.write_text("new"))
+    assert path.read_text() == "new" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "metrics.json"
+    ]
+
+
+def test_a_recording_that_fails_leaves_no_file(tmp_path: Path, monkeypatch) -> None:
+    import ftcontrol.writers.rerun_writer as rw
+
+    def broken(*_: object) -> None:
+        raise RuntimeError("no disk")
+
+    monkeypatch.setattr(rw, "_send_events", broken)
+    with pytest.raises(RuntimeError, match="no disk"):
+        rw.write_recording(synthetic_result(duration=0.1), tmp_path / "recording.rrd")
+    assert list(tmp_path.iterdir()) == []

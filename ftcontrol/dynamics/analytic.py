@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ftcontrol.dynamics import planar
-from ftcontrol.errors import NotPlanarChainError, check_shape
+from ftcontrol.errors import NotPlanarChainError, state_vector
 from ftcontrol.params import PlanarChainParams
 
 #: Joint counts with a hand-derived closed form: 2 (section 3.1) and 3 (section 3.2).
@@ -51,9 +51,7 @@ class AnalyticDynamics:
         self._arm, self._ipm = p.armature, p.izz_per_mass
 
     def _vec(self, name: str, x: np.ndarray) -> np.ndarray:
-        x = np.ascontiguousarray(x, dtype=float)
-        check_shape(name, x, (self.n,))
-        return x
+        return state_vector(name, x, self.n)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) [kg·m²], shape (n, n), rotor armature included (eq. 64 for 2R)."""

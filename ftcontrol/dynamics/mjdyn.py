@@ -8,7 +8,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ftcontrol.errors import check_shape
+from ftcontrol.errors import state_vector
 
 
 class MujocoDynamics:
@@ -26,13 +26,11 @@ class MujocoDynamics:
         self.n = self.model.nv
 
     def _set(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
-        check_shape("q", np.asarray(q), (self.n,))
-        self.data.qpos[:] = q
+        self.data.qpos[:] = state_vector("q", q, self.n)
         if v is None:
             self.data.qvel[:] = 0.0
         else:
-            check_shape("v", np.asarray(v), (self.n,))
-            self.data.qvel[:] = v
+            self.data.qvel[:] = state_vector("v", v, self.n)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) [kg·m²] from ``mj_fullM``, armature included, shape (nv, nv)."""
@@ -51,7 +49,6 @@ class MujocoDynamics:
     def inverse(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``mj_inverse``: the joint torque that gives acceleration a [N·m], shape (nv,)."""
         self._set(q, v)
-        check_shape("a", np.asarray(a), (self.n,))
-        self.data.qacc[:] = a
+        self.data.qacc[:] = state_vector("a", a, self.n)
         mujoco.mj_inverse(self.model, self.data)
         return self.data.qfrc_inverse.copy()

@@ -23,7 +23,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ftcontrol.errors import check_shape
+from ftcontrol.errors import state_vector
 from ftcontrol.params import joint_armature
 
 
@@ -260,8 +260,7 @@ class PinocchioDynamics:
         return cls(*build_pinocchio_from_mujoco(model))
 
     def _vec(self, name: str, x: np.ndarray) -> np.ndarray:
-        x = np.ascontiguousarray(x, dtype=float)
-        check_shape(name, x, (self.n,))
+        x = state_vector(name, x, self.n)
         return x - self.q0 if name == "q" else x
 
     # -- the matrices --------------------------------------------------------------------

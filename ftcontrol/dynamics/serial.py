@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from ftcontrol.errors import ModelStructureError, check_shape
+from ftcontrol.errors import ModelStructureError, state_vector
 
 # columns of K
 K_TYPE = 0  # 0 hinge, 1 slide
@@ -899,9 +899,7 @@ class SerialDynamics:
         return cls(serial_chain(model, label))
 
     def _v(self, name: str, x: np.ndarray) -> np.ndarray:
-        x = np.ascontiguousarray(x, dtype=float)
-        check_shape(name, x, (self.n,))
-        return x
+        return state_vector(name, x, self.n)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) [kg·m²] (n, n), armature included."""

@@ -46,6 +46,7 @@ and radii are static rows of the same entities.
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 import uuid
@@ -65,6 +66,9 @@ from ftcontrol.writers.geometry import Poses, pose_rows, quat_to_mat, visual_geo
 APPLICATION_ID = "ftcontrol"
 #: Name of the timeline; a duration, in seconds.
 TIMELINE = "sim_time"
+#: The longest a recording waits for a viewer to take its data [s] (rerun's own default is
+#: to wait forever when nothing listens).
+FLUSH_TIMEOUT_S = 5.0
 #: Port of the viewer started by ``spawn=True`` (rerun's default).
 SPAWN_PORT = 9876
 
@@ -624,10 +628,11 @@ def make_blueprint(result: SimResult, scene: Scene | None = None) -> rrb.Bluepri
 
 
 def _grpc_url(address: str) -> str:
-    """A rerun gRPC URL from ``rerun+http://host:port/proxy`` (kept) or ``host:port``."""
-    if "://" in address:
-        return address
-    return f"rerun+http://{address}/proxy"
+    """A rerun gRPC URL from ``rerun+http://host:port/proxy`` (kept) or ``host:port``
+    (:func:`ftcontrol.writers.viewer.viewer_url`; ValueError when it is not an address)."""
+    from ftcontrol.writers.viewer import viewer_url
+
+    return viewer_url(address)
 
 
 def _spawn_viewer(rec: rr.RecordingStream) -> str:
@@ -670,17 +675,18 @@ def write_recording(
         The file written, or None when ``path`` is None.
 
     Raises:
-        ValueError: No sink (``path`` None, ``spawn`` False, ``connect`` None), or
-            ``decimate_3d`` < 1.
+        ValueError: No sink (``path`` None, ``spawn`` False, ``connect`` None),
+            ``decimate_3d`` < 1, or ``connect`` is not an address.
         RuntimeError: rerun logging is disabled (``RERUN=off`` in the environment), or a
-            viewer (``spawn``, ``connect``) could not be reached: rerun gives up after about
-            6 s (spawn waits about 6 s more for the viewer to start; on a machine without a
-            display the spawned viewer exits at once). The file, if asked for, is written
-            completely all the same.
+            viewer (``spawn``, ``connect``) could not be reached or did not take the data
+            within :data:`FLUSH_TIMEOUT_S` (about 15 s in all, measured: rerun also waits
+            on disconnecting). The file, if asked for, is written completely all the same.
     """
     if path is None and not spawn and connect is None:
         raise ValueError("write_recording needs a path, spawn=True or connect=ADDR")
     decimated_rows(0, decimate_3d)  # validate before opening anything
+    if connect is not None:
+        _grpc_url(connect)
     name = result.scenario.get("name")
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(result))
     if not rec.is_enabled():
@@ -693,9 +699,12 @@ def write_recording(
             urls.append(_grpc_url(connect))
         sinks: list[rr.GrpcSink | rr.FileSink] = [rr.GrpcSink(u) for u in urls]
         out = None if path is None else Path(path)
-        if out is not None:
-            sinks.append(rr.FileSink(out))
+        # written beside, then renamed: a run killed meanwhile leaves no file without footer
+        part = None if out is None else out.with_name(out.name + ".part")
+        if part is not None:
+            sinks.append(rr.FileSink(part))
         rec.set_sinks(*sinks)
+        sent, late = False, None
         try:
             rows = decimated_rows(len(result.t), decimate_3d)
             scene = scene_rows(result, rows)
@@ -705,7 +714,18 @@ def write_recording(
             _send_series(rec, result, time)
             _send_scene(rec, result, rows, scene)
             _send_events(rec, result.events)
-            rec.flush()
+            try:
+                rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
+            except RuntimeError as exc:  # a viewer that did not take it: the file is whole
+                late = exc
+            sent = True
         finally:
             rec.disconnect()
+            if part is not None and out is not None:
+                if sent and part.exists():
+                    os.replace(part, out)
+                else:
+                    part.unlink(missing_ok=True)
+    if late is not None:
+        raise RuntimeError(f"the rerun viewer did not take the data: {late}") from late
     return out

@@ -12,7 +12,7 @@ the same figures, in less wall time.
 from __future__ import annotations
 
 import multiprocessing
-import sys
+import os
 import warnings
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -30,6 +30,25 @@ RUN_FILES = (
     "timeseries.csv",
     "recording.rrd",
 )
+
+
+def atomically(path: Path, write: Callable[[Path], Any]) -> Path:
+    """``write(part)`` to ``<path>.part`` beside ``path``, then rename it to ``path``: a run
+    killed meanwhile leaves the previous file or none, never a truncated one (and the
+    ``.part`` file, which ``--overwrite`` removes)."""
+    part = path.with_name(path.name + ".part")
+    try:
+        write(part)
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
+    os.replace(part, path)
+    return path
+
+
+def _save_npz(result: SimResult, part: Path) -> None:
+    with open(part, "wb") as f:  # a file object: numpy would add ".npz" to the name
+        result.save(f)
 
 
 def _warm(modules: tuple[str, ...]) -> None:
@@ -158,11 +177,10 @@ def write_run(
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     if scenario_data is not None:
-        (out / "scenario.toml").write_text(dump_toml(scenario_data))
-        written.append(out / "scenario.toml")
+        text = dump_toml(scenario_data)
+        written.append(atomically(out / "scenario.toml", lambda p: p.write_text(text)))
     step("result.npz")  # the whole result first: what was computed is kept
-    result.save(out / "result.npz")
-    written.append(out / "result.npz")
+    written.append(atomically(out / "result.npz", lambda p: _save_npz(result, p)))
     pool = workers if workers is not None and workers.enabled else None
     record_here = spawn or connect is not None or (rerun and pool is None)
     # tasks for the workers, each figure one, handed out as workers come free (their costs
@@ -191,28 +209,35 @@ def write_run(
     for k in range(2 if pool is not None else 0):
         hand_out(k)
     step("metrics.json")
-    written.append(write_metrics(result, out / "metrics.json"))
+    written.append(atomically(out / "metrics.json", lambda p: write_metrics(result, p)))
     step("timeseries.parquet")
-    written.append(write_timeseries_parquet(result, out / "timeseries.parquet"))
+    parquet = out / "timeseries.parquet"
+    written.append(atomically(parquet, lambda p: write_timeseries_parquet(result, p)))
     if csv:
         step("timeseries.csv")
-        written.append(write_timeseries_csv(result, out / "timeseries.csv"))
+        csv_path = out / "timeseries.csv"
+        written.append(atomically(csv_path, lambda p: write_timeseries_csv(result, p)))
     if figures and pool is None:
         from ftcontrol.writers.plots import write_figures
 
         step(f"figures/*.{fig_format}")
         written.extend(write_figures(result, out / "figures", fig_format, dpi))
+    failures: list[tuple[str, BaseException]] = []
     if record_here:
         from ftcontrol.writers.rerun_writer import write_recording
 
-        step("recording.rrd" if rerun else "to the rerun viewer")
-        rec = write_recording(
-            result, out / "recording.rrd" if rerun else None, spawn=spawn, connect=connect
-        )
-        if rec is not None:
-            written.append(rec)
+        what = "recording.rrd" if rerun else "the stream to the rerun viewer"
+        step(what)
+        try:
+            rec = write_recording(
+                result, out / "recording.rrd" if rerun else None, spawn=spawn, connect=connect
+            )
+        except RuntimeError as exc:  # a viewer not reached, or not taking the data in time
+            failures.append((what, exc))
+        else:
+            if rec is not None:
+                written.append(rec)
     done: dict[str, list[Path]] = {}
-    failures: list[tuple[str, BaseException]] = []
     while running:
         finished, _ = wait(running, return_when=FIRST_COMPLETED)
         for future in finished:
@@ -227,7 +252,11 @@ def write_run(
     for what in order:  # in a fixed order, whichever worker finished first
         written.extend(done.get(what, []))
     if failures:
+        from ftcontrol.errors import OutputError
+
         missing = ", ".join(w for w, _ in failures)
-        print(f"ftcontrol run: could not write {missing}: {failures[0][1]}", file=sys.stderr)
-        raise failures[0][1]
+        kept = ", ".join(p.relative_to(out).as_posix() for p in written)
+        raise OutputError(
+            f"could not write {missing}: {failures[0][1]} (written: {kept})"
+        ) from failures[0][1]
     return written
