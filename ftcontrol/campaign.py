@@ -223,13 +223,37 @@ def _draw(spec: Any, rng: np.random.Generator, axis: Axis, where: str) -> Any:
             f"{{choice = [...]}}, got {spec!r}"
         )
     ((kind, arg),) = spec.items()
-    if kind == "uniform" and isinstance(arg, list) and len(arg) == 2:
-        return float(rng.uniform(float(arg[0]), float(arg[1])))
-    if kind == "integers" and isinstance(arg, list) and len(arg) == 2:
-        return int(rng.integers(int(arg[0]), int(arg[1]) + 1))
-    if kind == "choice" and isinstance(arg, list) and arg:
+
+    def numbers(kinds: tuple[type, ...]) -> tuple[Any, Any]:
+        ok = (
+            isinstance(arg, list)
+            and len(arg) == 2
+            and all(isinstance(a, kinds) and not isinstance(a, bool) for a in arg)
+            and all(math.isfinite(a) for a in arg)
+        )
+        what = "two integers" if kinds == (int,) else "two finite numbers"
+        if not ok:
+            raise ConfigError(f"{where}: {kind} takes [low, high], {what}; got {arg!r}")
+        if arg[0] > arg[1]:
+            raise ConfigError(
+                f"{where}: {kind} = {arg!r} has low > high; write [{arg[1]}, {arg[0]}]"
+            )
+        return arg[0], arg[1]
+
+    if kind == "uniform":
+        lo, hi = numbers((int, float))
+        return float(rng.uniform(float(lo), float(hi)))
+    if kind == "integers":
+        lo, hi = numbers((int,))
+        return int(rng.integers(lo, hi + 1))
+    if kind == "choice":
+        if not isinstance(arg, list) or not arg:
+            raise ConfigError(f"{where}: choice takes a non-empty list of values, got {arg!r}")
         return arg[int(rng.integers(len(arg)))]
-    raise ConfigError(f"{where}: unknown distribution {kind!r} or bad arguments {arg!r}")
+    raise ConfigError(
+        f"{where}: unknown distribution {kind!r}; one of uniform = [a, b], integers = [a, b], "
+        "choice = [...]"
+    )
 
 
 def _check_value(axis: Axis, value: Any, where: str) -> Any:

@@ -80,6 +80,21 @@ def test_every_grid_point_gets_the_same_draws(tmp_path: Path) -> None:
         ),
         ("[random]\nfault_time = {normal = [0, 1]}\n", r"unknown distribution 'normal'"),
         (
+            '[random]\nfault_time = {uniform = ["a", "b"]}\n',
+            r"random.fault_time: uniform takes \[low, high\], two finite numbers; got \['a', 'b'\]",
+        ),
+        (
+            "[random]\nfault_joint = {integers = [3, 1]}\n",
+            r"random.fault_joint: integers = \[3, 1\] has low > high; write \[1, 3\]",
+        ),
+        (
+            "[random]\nfault_joint = {integers = [1.5, 3]}\n",
+            r"integers takes \[low, high\], two integers",
+        ),
+        ("[random]\nfault_joint = {choice = []}\n", r"choice takes a non-empty list"),
+        ("max_runs = 0\n" + TINY, r"max_runs must be ≥ 1, got 0"),
+        ("colour = 1\n" + TINY, r"^campaign: unknown key 'colour'"),
+        (
             "[fixed]\nfault_time = 0.5\n[grid]\nfault_time = [0.5]\n",
             r"axis 'fault_time' is set in more than one",
         ),
@@ -93,6 +108,25 @@ def test_every_grid_point_gets_the_same_draws(tmp_path: Path) -> None:
 def test_bad_campaigns_are_named(tmp_path: Path, body: str, message: str) -> None:
     with pytest.raises(ftcontrol.ConfigError, match=message):
         load_campaign(_files(tmp_path, body))
+
+
+def test_a_negative_campaign_seed_is_named(tmp_path: Path) -> None:
+    path = _files(tmp_path, TINY)
+    path.write_text(path.read_text().replace("seed = 3", "seed = -1"))
+    with pytest.raises(ftcontrol.ConfigError, match=r"^seed must be ≥ 0, got -1"):
+        load_campaign(path)
+
+
+def test_a_huge_grid_is_refused_before_it_is_expanded(tmp_path: Path) -> None:
+    """A million runs: refused from the grid's size, at once, without building them."""
+    import time
+
+    body = "[grid]\nfault_time = [" + ", ".join(f"{0.1 + k * 1e-4:.4f}" for k in range(1000))
+    body += "]\n[random]\nsamples = 1000\nfault_joint = {integers = [1, 3]}\n"
+    t0 = time.perf_counter()
+    with pytest.raises(ftcontrol.ConfigError, match="expands to 1000000 runs, more than max_runs"):
+        load_campaign(_files(tmp_path, "[fixed]\nfault_type = 'lock'\n" + body))
+    assert time.perf_counter() - t0 < 5.0  # expanding them took 50 s and 3.4 GB
 
 
 def test_more_runs_than_the_cap_with_confirmation(tmp_path: Path) -> None:
