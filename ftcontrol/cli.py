@@ -235,8 +235,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    import json
-    import zipfile
 
     from ftcontrol.writers.compare import check_comparable, comparison_table, write_comparison
 
@@ -274,17 +272,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         )
     results = []
     for d in dirs:
-        try:
-            results.append(SimResult.load(d / "result.npz"))
-        except (
-            OSError,
-            ValueError,
-            KeyError,
-            TypeError,
-            zipfile.BadZipFile,
-            json.JSONDecodeError,
-        ) as exc:
-            raise ConfigError(f"{str(d / 'result.npz')!r} cannot be read: {exc}") from exc
+        results.append(SimResult.load(d / "result.npz"))  # a ConfigError naming the file
     first = results[0]
     for d, r in zip(dirs, results, strict=True):
         if r.joint_names != first.joint_names:

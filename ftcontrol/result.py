@@ -8,6 +8,7 @@ joints and p the number of adapted parameters.
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -171,24 +172,39 @@ class SimResult:
 
     @classmethod
     def load(cls, path: str | Path) -> SimResult:
-        """Read a result written by :meth:`save`."""
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            arrays = {k: z[k] for k in ARRAY_FIELDS if k in z}
-        return cls(
-            scenario=meta["scenario"],
-            arm_name=meta["arm_name"],
-            joint_names=tuple(meta["joint_names"]),
-            param_names=tuple(meta["param_names"]),
-            events=[Event(**e) for e in meta["events"]],
-            faults=meta.get("faults", []),
-            diagnoses=meta.get("diagnoses", []),
-            complete=meta["complete"],
-            message=meta["message"],
-            wall_time=meta["wall_time"],
-            seed=meta["seed"],
-            **arrays,
-        )
+        """Read a result written by :meth:`save`.
+
+        Raises:
+            ConfigError: The file is missing, or is not a result :meth:`save` wrote (not an
+                ``.npz``, truncated, or without its fields); the message names the file.
+        """
+        from ftcontrol.errors import ConfigError
+
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError(f"result file {str(path)!r} does not exist")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(str(z["meta"]))
+                arrays = {k: z[k] for k in ARRAY_FIELDS if k in z}
+            return cls(
+                scenario=meta["scenario"],
+                arm_name=meta["arm_name"],
+                joint_names=tuple(meta["joint_names"]),
+                param_names=tuple(meta["param_names"]),
+                events=[Event(**e) for e in meta["events"]],
+                faults=meta.get("faults", []),
+                diagnoses=meta.get("diagnoses", []),
+                complete=meta["complete"],
+                message=meta["message"],
+                wall_time=meta["wall_time"],
+                seed=meta["seed"],
+                **arrays,
+            )
+        except (OSError, ValueError, KeyError, EOFError, TypeError, zipfile.BadZipFile) as exc:
+            raise ConfigError(
+                f"{str(path)!r} is not a result ftcontrol wrote (result.npz): {exc}"
+            ) from None
 
 
 def synthetic_result(n: int = 3, duration: float = 1.0, dt: float = 0.001) -> SimResult:

@@ -274,3 +274,22 @@ def test_the_dynamics_refuse_states_that_are_not_finite_numbers_of_the_right_sha
             dyn.mass_matrix(q)
         assert str(info.value).startswith("q "), (type(dyn).__name__, info.value)
         assert isinstance(info.value, ftcontrol.FtcontrolError)
+
+
+@pytest.mark.parametrize(
+    "content", [b"garbage", b"PK\x03\x04 truncated zip", None], ids=["text", "zip", "missing"]
+)
+def test_a_result_file_that_is_not_one_is_named(tmp_path: Path, content: bytes | None) -> None:
+    from ftcontrol.result import SimResult, synthetic_result
+
+    path = tmp_path / "result.npz"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(ftcontrol.ConfigError, match=r"result\.npz"):
+        SimResult.load(path)
+    np.savez(path, meta=np.array("{}"))  # an npz, but not a result's
+    with pytest.raises(ftcontrol.ConfigError, match="not a result ftcontrol wrote"):
+        SimResult.load(path)
+    r = synthetic_result(duration=0.05)
+    r.save(path)
+    assert SimResult.load(path).n == r.n

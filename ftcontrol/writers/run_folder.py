@@ -226,14 +226,16 @@ def write_run(
     if record_here:
         from ftcontrol.writers.rerun_writer import write_recording
 
-        what = "recording.rrd" if rerun else "the stream to the rerun viewer"
-        step(what)
+        step("recording.rrd" if rerun else "to the rerun viewer")
+        path = out / "recording.rrd" if rerun else None
         try:
-            rec = write_recording(
-                result, out / "recording.rrd" if rerun else None, spawn=spawn, connect=connect
-            )
+            rec = write_recording(result, path, spawn=spawn, connect=connect)
         except RuntimeError as exc:  # a viewer not reached, or not taking the data in time
-            failures.append((what, exc))
+            if path is not None and path.is_file():  # the file is whole all the same
+                written.append(path)
+                failures.append(("the stream to the rerun viewer", exc))
+            else:
+                failures.append(("recording.rrd" if rerun else "the stream to the viewer", exc))
         else:
             if rec is not None:
                 written.append(rec)
