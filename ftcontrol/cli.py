@@ -20,10 +20,10 @@ from ftcontrol.writers.run_folder import RUN_FILES, OutputWorkers, write_run
 
 def _cmd_verify(args: argparse.Namespace) -> int:
     from ftcontrol.arm import available_models
-    from ftcontrol.verify import verify
+    from ftcontrol.verify import MAX_STATES, verify
 
-    if args.states < 1:
-        raise ConfigError(f"--states {args.states}: give at least 1 random state")
+    if not 1 <= args.states <= MAX_STATES:
+        raise ConfigError(f"--states {args.states}: give 1 to {MAX_STATES} random states")
     if args.seed < 0:
         raise ConfigError(f"--seed {args.seed}: a seed is an integer ≥ 0")
     models = args.model or available_models()
@@ -76,18 +76,27 @@ class _Progress:
 
 def check_writable_dir(out: Path, option: str = "--out") -> None:
     """Refuse, before anything runs, an output directory that cannot be made or written:
-    a file there or above it, or a nearest existing folder this user cannot write."""
-    import os
+    a file there or above it, a name the system refuses, or a nearest existing folder where
+    a file cannot be made (tried: a temporary file, removed at once; ``os.access`` says yes
+    to root everywhere, ``/proc`` included)."""
+    import tempfile
 
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"{option} {str(out)!r} exists and is not a directory")
-    above = out.absolute()
-    while not above.exists():
-        above = above.parent
-    if not above.is_dir():
-        raise ConfigError(f"{option} {str(out)!r} is below {str(above)!r}, a file, not a folder")
-    if not os.access(above, os.W_OK | os.X_OK):
-        raise ConfigError(f"{option} {str(out)!r}: {str(above)!r} is not writable by this user")
+    try:
+        if out.exists() and not out.is_dir():
+            raise ConfigError(f"{option} {str(out)!r} exists and is not a directory")
+        above = out.absolute()
+        while not above.exists():
+            above = above.parent
+        if not above.is_dir():
+            raise ConfigError(
+                f"{option} {str(out)!r} is below {str(above)!r}, a file, not a folder"
+            )
+        with tempfile.TemporaryFile(dir=above):
+            pass
+    except OSError as exc:
+        raise ConfigError(
+            f"{option} {str(out)!r} cannot be written: {exc.strerror or exc}"
+        ) from None
 
 
 def _check_out_dir(out: Path, overwrite: bool) -> None:
@@ -98,18 +107,37 @@ def _check_out_dir(out: Path, overwrite: bool) -> None:
                 f"--out {str(out)!r} is not empty (another run's outputs?); choose an empty "
                 "directory or pass --overwrite"
             )
-        from ftcontrol.writers.formats import COMPARE_FILES, FORMATS, RUN_FIGURES, with_format
+        from ftcontrol.writers.formats import FORMATS, RUN_FIGURES
 
         # only what ftcontrol writes (its figures in any format): a file of the user's stays,
         # in figures/ too
         ours = {
             *RUN_FILES,
             *(f"{n}.part" for n in RUN_FILES),  # what a killed run left half-written
-            *(n for fmt in FORMATS for n in with_format(COMPARE_FILES, fmt)),
             *(f"figures/{n}.{fmt}" for fmt in FORMATS for n in RUN_FIGURES),
         }
+        for name in ("figures", *RUN_FILES):  # what a run writes must be writable as such
+            path = out / name
+            if name == "figures" and path.exists() and not path.is_dir():
+                raise ConfigError(f"--out: {str(path)!r} is a file; a run writes a folder there")
+            if name != "figures" and path.is_dir():
+                raise ConfigError(f"--out: {str(path)!r} is a folder; a run writes a file there")
+        removed = []
         for name in sorted(ours):
-            (out / name).unlink(missing_ok=True)
+            path = out / name
+            try:
+                if path.is_file():
+                    path.unlink()
+                    removed.append(name)
+            except OSError as exc:
+                raise ConfigError(
+                    f"--overwrite: cannot remove {str(path)!r}: {exc.strerror}"
+                ) from None
+        if removed:
+            print(
+                f"  --overwrite removed {len(removed)} files of the last run: {', '.join(removed)}",
+                file=sys.stderr,
+            )
 
 
 def _summary(result: SimResult, metrics: dict) -> str:
@@ -297,6 +325,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The most runs ``ftcontrol benchmark`` draws (each is validated before the first starts).
+MAX_BENCHMARK_RUNS = 100_000
+
+
 def _check_pool_options(args: argparse.Namespace) -> None:
     """--jobs, --scheduler and --connect-timeout of ``campaign`` and ``benchmark``."""
     import math
@@ -369,8 +401,8 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     _check_pool_options(args)
     if args.seed < 0:
         raise ConfigError(f"--seed {args.seed}: a seed is an integer ≥ 0")
-    if args.runs < 1:
-        raise ConfigError(f"--runs {args.runs}: give at least 1 run")
+    if not 1 <= args.runs <= MAX_BENCHMARK_RUNS:
+        raise ConfigError(f"--runs {args.runs}: give 1 to {MAX_BENCHMARK_RUNS} runs")
     check_writable_dir(Path(args.out))
     blocks = {}
     if args.params is not None:

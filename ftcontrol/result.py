@@ -202,9 +202,25 @@ class SimResult:
                 **arrays,
             )
         except (OSError, ValueError, KeyError, EOFError, TypeError, zipfile.BadZipFile) as exc:
+            why = str(exc)
+            if "allow_pickle" in why:  # numpy's advice to unpickle an unknown file: not ours
+                why = "it is no npz archive (numpy reads it as a pickle, which is never loaded)"
             raise ConfigError(
-                f"{str(path)!r} is not a result ftcontrol wrote (result.npz): {exc}"
+                f"{str(path)!r} is not a result ftcontrol wrote (result.npz): {why}"
             ) from None
+
+
+def check_result(value: object, who: str) -> SimResult:
+    """``value`` itself if it is a :class:`SimResult`, else a ConfigError saying what
+    ``who`` (a writer's name) takes."""
+    if not isinstance(value, SimResult):
+        from ftcontrol.errors import ConfigError
+
+        raise ConfigError(
+            f"{who} takes a SimResult (from simulate(...) or SimResult.load(path)), got "
+            f"{type(value).__name__} {str(value)[:60]!r}"
+        )
+    return value
 
 
 def synthetic_result(n: int = 3, duration: float = 1.0, dt: float = 0.001) -> SimResult:

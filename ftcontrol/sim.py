@@ -443,6 +443,20 @@ def check_run_cost(scenario: Scenario) -> RunCost:
     return cost
 
 
+def _check_scenario(scenario: object) -> None:
+    """A Scenario, with the values ``dataclasses.replace`` can break without validation."""
+    if not isinstance(scenario, Scenario):
+        raise ConfigError(
+            "simulate takes a Scenario (load_scenario(path) or parse_scenario(data)), got "
+            f"{type(scenario).__name__}"
+        )
+    d, s = scenario.duration, scenario.seed
+    if isinstance(d, bool) or not isinstance(d, int | float) or not (math.isfinite(d) and d > 0):
+        raise ConfigError(f"duration must be a finite number > 0 [s], got {d!r}")
+    if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+        raise ConfigError(f"seed must be an integer ≥ 0, got {s!r}")
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -468,6 +482,7 @@ def simulate(
         ConfigError: The model's integrator is RK4, or the run is beyond the limits
             (:func:`check_run_cost`) without ``allow_large``.
     """
+    _check_scenario(scenario)
     if not allow_large:
         check_run_cost(scenario)
     loop = prepare(scenario)

@@ -615,12 +615,35 @@ _HAND_CHECKS = (
 )
 
 
-def verify(models: Sequence[str | Path], n_states: int = 200, seed: int = 0) -> VerifyReport:
-    """Run :func:`verify_arm` on each model (bundled name or MJCF path).
+#: The most random states a check takes (each state is a few matrices per check).
+MAX_STATES = 100_000
+
+
+def verify(
+    models: Sequence[str | Path] | str | Path, n_states: int = 200, seed: int = 0
+) -> VerifyReport:
+    """Run :func:`verify_arm` on each model (bundled name or MJCF path; one name alone is
+    one model).
 
     Raises:
+        ConfigError: No model, ``n_states`` not an integer in 1 … :data:`MAX_STATES`, or a
+            seed that is not an integer ≥ 0.
         FtcontrolError: A model cannot be loaded (unknown name, missing file, compile error).
     """
+    from ftcontrol.errors import ConfigError
+
+    if isinstance(models, str | Path):
+        models = [models]
+    if not models:
+        raise ConfigError("verify needs at least one model (a bundled name or an MJCF file)")
+    if (
+        isinstance(n_states, bool)
+        or not isinstance(n_states, int)
+        or not 1 <= n_states <= MAX_STATES
+    ):
+        raise ConfigError(f"n_states must be an integer from 1 to {MAX_STATES}, got {n_states!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"seed must be an integer ≥ 0, got {seed!r}")
     report = VerifyReport(seed=seed, n_states=n_states)
     arms = [load_arm(m) for m in models]  # load all first: bad input fails before any work
     for arm in arms:

@@ -37,7 +37,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import LogFormatter
 
-from ftcontrol.result import Event, SimResult
+from ftcontrol.result import Event, SimResult, check_result
 from ftcontrol.writers.formats import DPI, RUN_FIGURES, check_format
 
 __all__ = [
@@ -953,6 +953,7 @@ def write_figures(
         ValueError: An unknown format, a resolution outside 10–1200 dpi, or an unknown
             figure name in ``only``.
     """
+    check_result(result, "write_figures")
     check_format(fmt, dpi)
     unknown = sorted(set(only or ()) - set(FIGURES))
     if unknown:

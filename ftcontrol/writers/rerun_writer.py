@@ -59,7 +59,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.error_utils import catch_and_log_exceptions
 
-from ftcontrol.result import Event, SimResult
+from ftcontrol.result import Event, SimResult, check_result
 from ftcontrol.writers.geometry import Poses, pose_rows, quat_to_mat, visual_geoms
 
 #: Application id of every recording (the viewer groups recordings and blueprints by it).
@@ -682,6 +682,7 @@ def write_recording(
             within :data:`FLUSH_TIMEOUT_S` (about 15 s in all, measured: rerun also waits
             on disconnecting). The file, if asked for, is written completely all the same.
     """
+    check_result(result, "write_recording")
     if path is None and not spawn and connect is None:
         raise ValueError("write_recording needs a path, spawn=True or connect=ADDR")
     decimated_rows(0, decimate_3d)  # validate before opening anything
