@@ -567,15 +567,21 @@ def joint_range_excursions(
 
     if trajectory.kind == "fault_tolerant_redundancy":
         return []
-    m = arm.model
     count = min(round(duration / period) + 1, MAX_RANGE_SAMPLES)  # a long run: evenly spaced
     t = np.linspace(0.0, duration, count)
     q = build_trajectory(trajectory.kind, trajectory.spec, arm).evaluate(t)[0]
+    return range_excursions(arm.model, t, q)
+
+
+def range_excursions(model: Any, t: np.ndarray, q: np.ndarray) -> list[tuple[int, float, float]]:
+    """The first instant each limited joint of ``model`` is outside its ``range`` along the
+    joint angles ``q`` [rad or m] (T, n) at times ``t`` [s] (T,): (joint, 0-based; time;
+    angle)."""
     out = []
-    for j in range(arm.n):
-        if not m.jnt_limited[j]:
+    for j in range(q.shape[1]):
+        if not model.jnt_limited[j]:
             continue
-        lo, hi = m.jnt_range[j]
+        lo, hi = model.jnt_range[j]
         bad = np.flatnonzero((q[:, j] < lo - 1e-9) | (q[:, j] > hi + 1e-9))
         if len(bad):
             out.append((j, float(t[bad[0]]), float(q[bad[0], j])))

@@ -43,7 +43,7 @@ from ftcontrol.errors import ConfigError, SimulationDiverged
 from ftcontrol.kinematics import forward_kinematics_batch
 from ftcontrol.params import PlanarChainParams, planar_chain_params
 from ftcontrol.result import Event, SimResult
-from ftcontrol.scenario import FaultConfig, Scenario
+from ftcontrol.scenario import FaultConfig, Scenario, range_excursions
 from ftcontrol.trajectory import cartesian_reference
 
 #: Physics steps between two checks for divergence (and progress reports).
@@ -797,22 +797,17 @@ def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
             events.append(Event(f.time, "fault", text, f.joint))
     if loop.scenario.simulation.outside_joint_range == "allow":
         m = loop.arm.model
-        for j, name in enumerate(r.joint_names):
-            if not m.jnt_limited[j]:
-                continue
+        for j, t_out, q_out in range_excursions(m, r.t, r.q_des):
             lo, hi = m.jnt_range[j]
-            out = np.flatnonzero((r.q_des[:, j] < lo - 1e-9) | (r.q_des[:, j] > hi + 1e-9))
-            if len(out):
-                k = int(out[0])
-                events.append(
-                    Event(
-                        float(r.t[k]),
-                        "outside_range",
-                        f"{name}'s desired angle {r.q_des[k, j]:.6g} leaves its range "
-                        f"[{lo:g}, {hi:g}] (allowed by simulation.outside_joint_range)",
-                        j,
-                    )
+            events.append(
+                Event(
+                    t_out,
+                    "outside_range",
+                    f"{r.joint_names[j]}'s desired angle {q_out:.6g} leaves its range "
+                    f"[{lo:g}, {hi:g}] (allowed by simulation.outside_joint_range)",
+                    j,
                 )
+            )
     for diag in r.diagnoses:
         events.extend(_diagnosis_events(r, diag))
     events.extend(_mode_events(r, loop))
