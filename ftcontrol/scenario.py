@@ -449,6 +449,18 @@ class Scenario:
     source: str = ""
     equip: dict[str, Any] | None = None
 
+    def __post_init__(self) -> None:
+        # parse_scenario checks these with the rest; dataclasses.replace does not parse
+        d, s = self.duration, self.seed
+        if (
+            isinstance(d, bool)
+            or not isinstance(d, int | float)
+            or not (math.isfinite(d) and d > 0)
+        ):
+            raise ConfigError(f"duration must be a finite number > 0 [s], got {d!r}")
+        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+            raise ConfigError(f"seed must be an integer ≥ 0, got {s!r}")
+
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists, not arrays), for results and metrics files."""
 

@@ -444,17 +444,12 @@ def check_run_cost(scenario: Scenario) -> RunCost:
 
 
 def _check_scenario(scenario: object) -> None:
-    """A Scenario, with the values ``dataclasses.replace`` can break without validation."""
+    """A Scenario (its values are checked when it is made, replaced ones too)."""
     if not isinstance(scenario, Scenario):
         raise ConfigError(
             "simulate takes a Scenario (load_scenario(path) or parse_scenario(data)), got "
             f"{type(scenario).__name__}"
         )
-    d, s = scenario.duration, scenario.seed
-    if isinstance(d, bool) or not isinstance(d, int | float) or not (math.isfinite(d) and d > 0):
-        raise ConfigError(f"duration must be a finite number > 0 [s], got {d!r}")
-    if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-        raise ConfigError(f"seed must be an integer ≥ 0, got {s!r}")
 
 
 def simulate(

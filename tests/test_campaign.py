@@ -117,16 +117,19 @@ def test_a_negative_campaign_seed_is_named(tmp_path: Path) -> None:
         load_campaign(path)
 
 
-def test_a_huge_grid_is_refused_before_it_is_expanded(tmp_path: Path) -> None:
-    """A million runs: refused from the grid's size, at once, without building them."""
-    import time
+def test_a_huge_grid_is_refused_before_it_is_expanded(tmp_path: Path, monkeypatch) -> None:
+    """A million runs: refused from the grid's size, without building them (expanding them
+    took 50 s and 3.4 GB)."""
+    import ftcontrol.campaign as campaign
 
+    def expanded(_: object) -> None:
+        raise AssertionError("the runs were expanded before the size was checked")
+
+    monkeypatch.setattr(campaign, "_expand", expanded)
     body = "[grid]\nfault_time = [" + ", ".join(f"{0.1 + k * 1e-4:.4f}" for k in range(1000))
     body += "]\n[random]\nsamples = 1000\nfault_joint = {integers = [1, 3]}\n"
-    t0 = time.perf_counter()
     with pytest.raises(ftcontrol.ConfigError, match="expands to 1000000 runs, more than max_runs"):
         load_campaign(_files(tmp_path, "[fixed]\nfault_type = 'lock'\n" + body))
-    assert time.perf_counter() - t0 < 5.0  # expanding them took 50 s and 3.4 GB
 
 
 def test_more_runs_than_the_cap_with_confirmation(tmp_path: Path) -> None:

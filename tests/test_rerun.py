@@ -404,6 +404,11 @@ def test_a_spatial_arm_is_drawn_in_3d(tmp_path: Path) -> None:
 
 # --- the model's own geometry -------------------------------------------------------------------
 
+#: The recording holds float32 (7 significant digits): a point of an arm within 1.5 m, through
+#: a quaternion and a translation, is off by up to a few 1e-7 m; 1e-5 m leaves margin while a
+#: wrong convention (quaternion order, a capsule's missed offset) is off by centimetres.
+F32_M = 1e-5
+
 
 def _rotate(quat_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
     """v rotated by unit quaternions (x, y, z, w), both (..., 4) and (..., 3): independent of
@@ -474,7 +479,7 @@ def test_the_bodies_move_as_the_run_did(panda) -> None:
     assert len(trans) == len(rows)
     np.testing.assert_allclose(rec.times(f"/arm/geometry/{body}"), r.t[rows], atol=1e-9)
     local = np.array(site.pos)
-    np.testing.assert_allclose(trans + _rotate(quat, local), r.x[rows], atol=2e-6)
+    np.testing.assert_allclose(trans + _rotate(quat, local), r.x[rows], atol=F32_M)
     assert np.ptp(trans, axis=0).max() > 0.01  # it moves
 
 
@@ -507,9 +512,9 @@ def test_each_shape_sits_where_mujoco_puts_its_geom(panda) -> None:
             (centre,), (q_local,) = comp[f"{prefix}:centers"], comp[f"{prefix}:quaternions"]
             axis = _rotate(np.array(q_local), np.array([0.0, 0.0, 1.0]))
         world = trans + _rotate(quat, np.array(centre))
-        np.testing.assert_allclose(world, d.geom_xpos[g.id], atol=1e-5, err_msg=entity)
+        np.testing.assert_allclose(world, d.geom_xpos[g.id], atol=F32_M, err_msg=entity)
         np.testing.assert_allclose(
-            _rotate(quat, axis), d.geom_xmat[g.id].reshape(3, 3)[:, 2], atol=1e-5
+            _rotate(quat, axis), d.geom_xmat[g.id].reshape(3, 3)[:, 2], atol=F32_M
         )
         checked += 1
     assert checked >= 15
@@ -529,12 +534,12 @@ def test_a_planar_arm_is_drawn_where_its_model_is(tmp_path: Path) -> None:
     rec = Recording(write_recording(r, tmp_path / "scara.rrd"))
     pts = np.array([s[0] for s in rec.column("/arm/links", "LineStrips3D:strips")])
     z_tool = 0.45 - 3 * 0.06  # models/scara_3dof: link1 at 0.45, each next body 0.06 lower
-    np.testing.assert_allclose(pts[:, -1, 2], z_tool, atol=1e-6)
-    np.testing.assert_allclose(pts[:, -1, :2], r.x[decimated_rows(len(r.t), 10)], atol=1e-5)
-    np.testing.assert_allclose(pts[:, 0], [[0.0, 0.0, 0.45]] * len(pts), atol=1e-6)
+    np.testing.assert_allclose(pts[:, -1, 2], z_tool, atol=F32_M)
+    np.testing.assert_allclose(pts[:, -1, :2], r.x[decimated_rows(len(r.t), 10)], atol=F32_M)
+    np.testing.assert_allclose(pts[:, 0], [[0.0, 0.0, 0.45]] * len(pts), atol=F32_M)
     path = np.array(rec.column("/arm/path_real", "LineStrips3D:strips")[-1][0])
-    np.testing.assert_allclose(path[:, :2], r.x, atol=1e-6)
-    np.testing.assert_allclose(path[:, 2], z_tool, atol=1e-6)
+    np.testing.assert_allclose(path[:, :2], r.x, atol=F32_M)
+    np.testing.assert_allclose(path[:, 2], z_tool, atol=F32_M)
     assert "/arm/geometry/link3/link3" in rec.static
 
 
@@ -581,4 +586,4 @@ def test_a_mesh_geom_is_drawn_as_its_mesh(tmp_path: Path) -> None:
     in_body = verts @ rz.T + [0.05, 0.02, 0.0]
     expected = d.xpos[m.body("link2").id] + in_body @ d.xmat[m.body("link2").id].reshape(3, 3).T
     # the same four points (MuJoCo may store them in another order)
-    np.testing.assert_allclose(np.sort(world, axis=0), np.sort(expected, axis=0), atol=1e-5)
+    np.testing.assert_allclose(np.sort(world, axis=0), np.sort(expected, axis=0), atol=F32_M)

@@ -362,6 +362,25 @@ def event_handle(kind: str, *, line: bool = True, color: Any = None) -> Line2D:
     )
 
 
+def event_markers(
+    ax: Axes, kind: str, x: Any, y: Any, *, ms: float, zorder: float, color: Any = None
+) -> None:
+    """``kind``'s marker (as :func:`event_handle` draws it) at the points (x, y)."""
+    h = event_handle(kind, line=False, color=color)
+    ax.plot(
+        x,
+        y,
+        linestyle="none",
+        marker=h.get_marker(),
+        ms=ms,
+        color=h.get_color(),
+        mfc=h.get_markerfacecolor(),
+        mec=h.get_markeredgecolor(),
+        mew=h.get_markeredgewidth(),
+        zorder=zorder,
+    )
+
+
 def _event_entries(marks: Sequence[EventMark]) -> list[tuple[Line2D, str]]:
     return [(event_handle(k), EVENT_STYLES[k]["label"]) for k in _kinds(marks)]
 
@@ -708,19 +727,7 @@ def figure_cartesian(result: SimResult) -> Figure:
                 for m in marks
                 if m.kind == kind
             ]
-            h = event_handle(kind, line=False)
-            ax_path.plot(
-                x[idx, 0],
-                x[idx, 1],
-                linestyle="none",
-                marker=h.get_marker(),
-                ms=10,
-                color=h.get_color(),
-                mfc=h.get_markerfacecolor(),
-                mec=h.get_markeredgecolor(),
-                mew=h.get_markeredgewidth(),
-                zorder=5,
-            )
+            event_markers(ax_path, kind, x[idx, 0], x[idx, 1], ms=10, zorder=5)
     ax_path.set_aspect("equal", adjustable="datalim")
     ax_path.set_xlabel("x [m]")
     ax_path.set_ylabel("y [m]")
@@ -880,19 +887,7 @@ def figure_residuals(result: SimResult) -> Figure:
                 at = [m.t for m in mine if m.kind == kind]
                 k = np.clip(np.searchsorted(t, at), 0, len(t) - 1)
                 y = residual[k, i] if has_residual else np.zeros(len(at))
-                h = event_handle(kind, line=False)
-                ax.plot(
-                    at,
-                    y,
-                    linestyle="none",
-                    marker=h.get_marker(),
-                    ms=9,
-                    color=h.get_color(),
-                    mfc=h.get_markerfacecolor(),
-                    mec=h.get_markeredgecolor(),
-                    mew=h.get_markeredgewidth(),
-                    zorder=4,
-                )
+                event_markers(ax, kind, at, y, ms=9, zorder=4)
         found = [
             _diagnosis_text(d) + (" (FALSE ALARM)" if alarm else "")
             for d, alarm in _diagnoses_of(result, i)
