@@ -233,6 +233,10 @@ class Arm:
 _CACHE: dict[tuple[str, str, int, int, str], Arm] = {}
 
 
+#: The options of :func:`ftcontrol.equip.equip` that ``load_arm(..., equip=...)`` passes on.
+EQUIP_OPTIONS = ("tool", "drives", "default_torque_limit")
+
+
 def load_arm(name_or_path: str | Path, equip: Mapping[str, Any] | None = None) -> Arm:
     """Load a bundled model by name (see :func:`available_models`) or an MJCF file by path.
 
@@ -252,11 +256,26 @@ def load_arm(name_or_path: str | Path, equip: Mapping[str, Any] | None = None) -
     """
     import json
 
+    if equip is not None and not isinstance(equip, Mapping):
+        from ftcontrol.errors import ConfigError
+
+        raise ConfigError(
+            f"equip must be a table of options (tool, drives, default_torque_limit), e.g. "
+            f"equip={{'tool': 'end_effector'}}; got {type(equip).__name__} {equip!r}"
+        )
+    unknown = sorted(str(k) for k in (equip or {}) if k not in EQUIP_OPTIONS)
+    if unknown:
+        from ftcontrol.errors import ConfigError
+
+        raise ConfigError(
+            f"equip: unknown option{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}; "
+            f"the options are {', '.join(EQUIP_OPTIONS)}"
+        )
     path = resolve_model_path(name_or_path)
     text = str(name_or_path)
     # a scene includes its robot file: any MJCF of the folder changing invalidates the entry
     stamps = [p.stat() for p in path.parent.glob("*.xml")] or [path.stat()]
-    options = json.dumps(dict(equip), sort_keys=True) if equip is not None else ""
+    options = json.dumps(dict(equip), sort_keys=True, default=repr) if equip is not None else ""
     key = (
         text,
         str(path),

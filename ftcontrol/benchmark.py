@@ -9,7 +9,8 @@ bundled arm's nominal scenario (``scenarios/scara_nominal.toml`` for 80 % of the
   of the drive's limit of either sign, a bias of ±0.005–0.03 rad), followed in 15 % of the
   faulty SCARA runs by a lock of another joint 0.3–0.8 s later;
 * the trajectory: the scenario's quintic (40 %), a minimum-jerk move to a random goal
-  (30 %), or sinusoids of random amplitude and frequency (30 %);
+  (30 %), or sinusoids of random amplitude and frequency (30 %), drawn again while it is
+  beyond the drives' reach (:mod:`ftcontrol.demand`);
 * the initial mass estimates: 0.2–3× the nominal (log-uniform);
 * the plant: in half the runs an unmodelled payload of up to half the last link's mass;
 * the encoders: in half the runs white noise of up to 2e-5 rad;
@@ -106,6 +107,34 @@ def _trajectory(rng: np.random.Generator, base: Mapping[str, Any], n: int, T: fl
     }
 
 
+#: The finest control period a benchmark run draws [s]: a trajectory within the drives at
+#: its instants is within them at every coarser period's (a subset of them).
+FINEST_PERIOD = 0.0005
+#: Draws of a run's trajectory before giving up on one within the drives' reach.
+MAX_TRAJECTORY_DRAWS = 50
+
+
+def _reachable_trajectory(
+    rng: np.random.Generator, base: Mapping[str, Any], model: str, n: int, T: float
+) -> dict:
+    """:func:`_trajectory`, drawn again while it is beyond the drives' reach (the check a
+    scenario file gets: :func:`ftcontrol.scenario.drive_reach_excursions`), so that every
+    run is one the scenario check accepts."""
+    from ftcontrol.arm import load_arm
+    from ftcontrol.scenario import _Table, drive_reach_excursions
+    from ftcontrol.scenario import _trajectory as trajectory_config
+
+    arm = load_arm(model)
+    for _ in range(MAX_TRAJECTORY_DRAWS):
+        table = _trajectory(rng, base, n, T)
+        cfg = trajectory_config(_Table(copy.deepcopy(table), "trajectory"), n)
+        if not drive_reach_excursions(arm, cfg, T, FINEST_PERIOD):
+            return table
+    raise ConfigError(
+        f"benchmark: no trajectory within the drives of {model} in {MAX_TRAJECTORY_DRAWS} draws"
+    )
+
+
 def _fault(rng: np.random.Generator, kind: str, joint: int, time: float, limit: float) -> dict:
     f: dict[str, Any] = {"joint": joint, "type": kind, "time": round(time, 3)}
     if kind == "loss_of_effectiveness":
@@ -128,7 +157,7 @@ def draw_scenario(seed: int, index: int) -> tuple[dict[str, Any], dict[str, Any]
     data = copy.deepcopy(base)
     data["name"] = f"bench_{index:04d}"
     T = float(data["duration"])
-    data["trajectory"] = _trajectory(rng, base["trajectory"], n, T)
+    data["trajectory"] = _reachable_trajectory(rng, base["trajectory"], model, n, T)
     mass_factor = float(math.exp(rng.uniform(math.log(0.2), math.log(3.0))))
     ctl = data.setdefault("controller", {})
     ctl.pop("initial_masses", None)

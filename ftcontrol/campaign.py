@@ -34,9 +34,10 @@ import copy
 import hashlib
 import json
 import math
+import os
 import time
 import traceback
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -216,44 +217,75 @@ class RunSpec:
     scenario: dict[str, Any]
 
 
-def _draw(spec: Any, rng: np.random.Generator, axis: Axis, where: str) -> Any:
-    if not isinstance(spec, Mapping) or len(spec) != 1:
-        raise ConfigError(
-            f"{where} must be one of {{uniform = [a, b]}}, {{integers = [a, b]}}, "
-            f"{{choice = [...]}}, got {spec!r}"
-        )
-    ((kind, arg),) = spec.items()
+_DISTRIBUTIONS = "one of {uniform = [a, b]}, {integers = [a, b]}, {choice = [...]}"
 
-    def numbers(kinds: tuple[type, ...]) -> tuple[Any, Any]:
+
+def _distribution(spec: Any, where: str) -> tuple[str, Any]:
+    """A ``[random]`` entry's (distribution, argument), checked.
+
+    Raises:
+        ConfigError: Not a one-entry table of a known distribution, or a bad argument.
+    """
+    if not isinstance(spec, Mapping) or len(spec) != 1:
+        raise ConfigError(f"{where} must be {_DISTRIBUTIONS}, got {spec!r}")
+    ((kind, arg),) = spec.items()
+    if kind in ("uniform", "integers"):
+        kinds: tuple[type, ...] = (int,) if kind == "integers" else (int, float)
         ok = (
             isinstance(arg, list)
             and len(arg) == 2
             and all(isinstance(a, kinds) and not isinstance(a, bool) for a in arg)
             and all(math.isfinite(a) for a in arg)
         )
-        what = "two integers" if kinds == (int,) else "two finite numbers"
+        what = "two integers" if kind == "integers" else "two finite numbers"
         if not ok:
             raise ConfigError(f"{where}: {kind} takes [low, high], {what}; got {arg!r}")
         if arg[0] > arg[1]:
             raise ConfigError(
                 f"{where}: {kind} = {arg!r} has low > high; write [{arg[1]}, {arg[0]}]"
             )
-        return arg[0], arg[1]
-
-    if kind == "uniform":
-        lo, hi = numbers((int, float))
-        return float(rng.uniform(float(lo), float(hi)))
-    if kind == "integers":
-        lo, hi = numbers((int,))
-        return int(rng.integers(lo, hi + 1))
-    if kind == "choice":
+    elif kind == "choice":
         if not isinstance(arg, list) or not arg:
             raise ConfigError(f"{where}: choice takes a non-empty list of values, got {arg!r}")
-        return arg[int(rng.integers(len(arg)))]
-    raise ConfigError(
-        f"{where}: unknown distribution {kind!r}; one of uniform = [a, b], integers = [a, b], "
-        "choice = [...]"
-    )
+    else:
+        raise ConfigError(
+            f"{where}: unknown distribution {kind!r}; one of uniform = [a, b], "
+            "integers = [a, b], choice = [...]"
+        )
+    return kind, arg
+
+
+def _check_distribution(spec: Any, axis: Axis, where: str) -> None:
+    """Refuse a ``[random]`` entry whose draws the axis could not take (found before any
+    draw, not as a run's wrong value).
+
+    Raises:
+        ConfigError: A bad distribution (:func:`_distribution`), a distribution of the wrong
+            kind of values for the axis, or a choice the axis does not allow.
+    """
+    kind, arg = _distribution(spec, where)
+    takes = axis.kind.__name__
+    if kind == "uniform" and axis.kind is not float:
+        instead = "integers = [a, b]" if axis.kind is int else "choice = [...]"
+        raise ConfigError(
+            f"{where}: uniform draws real numbers, {axis.name} takes {takes}; use {instead}"
+        )
+    if kind == "integers" and axis.kind is str:
+        raise ConfigError(
+            f"{where}: integers draws whole numbers, {axis.name} takes {takes}; use choice = [...]"
+        )
+    if kind == "choice":
+        for value in arg:
+            _check_value(axis, value, f"{where}: choice value {axis.name}")
+
+
+def _draw(spec: Any, rng: np.random.Generator, axis: Axis, where: str) -> Any:
+    kind, arg = _distribution(spec, where)
+    if kind == "uniform":
+        return float(rng.uniform(float(arg[0]), float(arg[1])))
+    if kind == "integers":
+        return int(rng.integers(arg[0], arg[1] + 1))
+    return arg[int(rng.integers(len(arg)))]
 
 
 def _check_value(axis: Axis, value: Any, where: str) -> Any:
@@ -339,78 +371,137 @@ def _expand(c: Campaign) -> list[RunSpec]:
     return runs
 
 
+#: A value :func:`load_campaign` could not take (its error is in the list).
+_BAD: Any = object()
+
+
+def _read_base(campaign: Path, base: str) -> dict[str, Any]:
+    """The base scenario's data (``base`` relative to the campaign file).
+
+    Raises:
+        ConfigError: The base is the campaign file itself, or cannot be read as a scenario
+            file; the message names the file.
+    """
+    path = campaign.parent / base
+    if path.resolve() == campaign.resolve():
+        raise ConfigError(
+            f"base = {base!r} is this campaign file itself ({str(campaign)!r}); base names "
+            "the scenario file the campaign's runs vary"
+        )
+    try:
+        return read_scenario_data(path)
+    except ConfigError as exc:
+        raise ConfigError(f"base = {base!r}: {exc}") from None
+
+
 def load_campaign(path: str | Path, *, allow_large: bool = False) -> Campaign:
     """Read, validate and expand a campaign file; every run's scenario is validated too.
 
+    Every wrong key and value of the file is reported at once (one ConfigError listing them,
+    as for a scenario file); the runs' scenarios are validated after, when the file is right.
+
     Raises:
-        ConfigError: An unknown key or axis, a bad value or distribution, no runs, more runs
-            than ``max_runs`` without ``allow_large``, or a run whose scenario is invalid (the
-            error names the run and its values).
+        ConfigError: An unknown key or axis, a bad value or distribution, a grid axis that
+            repeats a value, no runs, more runs than ``max_runs`` without ``allow_large``, or
+            a run whose scenario is invalid (the error names the run, its values and the
+            base file).
     """
-    from ftcontrol.scenario import _Table, parse_scenario, read_toml
+    from ftcontrol.scenario import _Table, collected, parse_scenario, read_toml
 
     path = Path(path)
     raw = read_toml(path, "campaign file")
-    top = _Table(raw, "", doc="campaign")
+    errors: list[str] = []  # the file's problems, all reported together
+
+    def check(fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(*args)``, or :data:`_BAD` with its ConfigError recorded."""
+        try:
+            return fn(*args)
+        except ConfigError as exc:
+            errors.append(str(exc))
+            return _BAD
+
+    top = _Table(raw, "", errors, doc="campaign")
     name = top.string("name", path.stem)
     base_rel = top.string("base", required=True)
     seed = top.integer("seed", 0, minimum=0)
     max_runs = top.integer("max_runs", DEFAULT_MAX_RUNS, minimum=1)
-    base_data = read_scenario_data(path.parent / base_rel)
+    base_data = check(_read_base, path, base_rel) if isinstance(raw.get("base"), str) else _BAD
     blocks = top.table("blocks")
-    for key in list(blocks.data):
-        if not isinstance(blocks.data[key], Mapping):
-            raise ConfigError(f"blocks.{key} must be a table of that kind's parameters")
+    for key, value in blocks.data.items():
         blocks.used.add(key)
-    if blocks.data:
-        base_data[BLOCKS_KEY] = dict(blocks.data)
-    fixed = {}
+        if not isinstance(value, Mapping):
+            errors.append(f"blocks.{key} must be a table of that kind's parameters, got {value!r}")
+    fixed: dict[str, Any] = {}
     ft = top.table("fixed")
-    for key in list(ft.data):
-        fixed[key] = _check_value(_axis(key, "fixed"), ft.data[key], f"fixed.{key}")
+    for key, value in ft.data.items():
         ft.used.add(key)
+        axis = check(_axis, key, "fixed")
+        if axis is not _BAD and (v := check(_check_value, axis, value, f"fixed.{key}")) is not _BAD:
+            fixed[key] = v
     grid: dict[str, list[Any]] = {}
+    sizes: list[int] = []  # every axis' length, also of one in error: the campaign's size
     gt = top.table("grid")
-    for key in list(gt.data):
-        values = gt.data[key]
-        axis = _axis(key, "grid")
-        if not isinstance(values, list):
-            raise ConfigError(f"grid.{key} must be a list of values, got {values!r}")
-        if not values:
-            raise ConfigError(f"grid.{key} is empty: the campaign would expand to no runs")
-        grid[key] = [_check_value(axis, v, f"grid.{key}") for v in values]
+    for key, values in gt.data.items():
         gt.used.add(key)
+        axis = check(_axis, key, "grid")
+        if not isinstance(values, list):
+            errors.append(f"grid.{key} must be a list of values, got {values!r}")
+            continue
+        if not values:
+            errors.append(f"grid.{key} is empty: the campaign would expand to no runs")
+            continue
+        sizes.append(len(values))
+        if axis is _BAD:
+            continue
+        checked = [check(_check_value, axis, v, f"grid.{key}") for v in values]
+        if any(v is _BAD for v in checked):
+            continue
+        # a value twice is the same run twice (one row: the table keeps one per run id)
+        repeated = [v for i, v in enumerate(checked) if v in checked[:i]]
+        if repeated:
+            errors.append(
+                f"grid.{key} = {values!r} repeats {', '.join(map(repr, dict.fromkeys(repeated)))}"
+                ": give each value once"
+            )
+            continue
+        grid[key] = checked
     rt = top.table("random")
     samples = rt.integer("samples", 1)
+    if samples < 1:
+        errors.append(f"random.samples = {samples}: the campaign would expand to no runs")
+        samples = 1
     random: dict[str, Any] = {}
-    for key in list(rt.data):
+    for key, spec in rt.data.items():
         if key == "samples":
             continue
-        _axis(key, "random")
-        random[key] = rt.data[key]
         rt.used.add(key)
+        axis = check(_axis, key, "random")
+        if axis is not _BAD and check(_check_distribution, spec, axis, f"random.{key}") is None:
+            random[key] = spec
     top.finish()
-    both = (set(fixed) & set(grid)) | (set(fixed) & set(random)) | (set(grid) & set(random))
-    if both:
-        raise ConfigError(f"axis {sorted(both)[0]!r} is set in more than one of fixed/grid/random")
-    if samples < 1:
-        raise ConfigError(f"random.samples = {samples}: the campaign would expand to no runs")
-    size = samples * math.prod(len(v) for v in grid.values())
+    sections = {"fixed": ft.data, "grid": gt.data, "random": set(rt.data) - {"samples"}}
+    for axis_name in sorted({k for keys in sections.values() for k in keys}):
+        where = [s for s, keys in sections.items() if axis_name in keys]
+        if len(where) > 1:
+            errors.append(
+                f"axis {axis_name!r} is set in more than one of fixed/grid/random "
+                f"({', '.join(f'{s}.{axis_name}' for s in where)}): set it in one"
+            )
+    size = samples * math.prod(sizes)
     if size > max_runs and not allow_large:  # before expanding: a million runs cost 3 GB
-        raise ConfigError(
+        errors.append(
             f"campaign {name!r} expands to {size} runs, more than max_runs = {max_runs}; "
             "pass --yes (or raise max_runs in the file) to run them"
         )
+    if errors:
+        raise collected(str(path), errors)
+    if blocks.data:
+        base_data[BLOCKS_KEY] = dict(blocks.data)
     c = Campaign(name, str(path), base_data, seed, max_runs, fixed, grid, random, samples)
     runs = _expand(c)
     for r in runs:
         for name_, value in r.values.items():
             _check_value(AXES[name_], value, f"run {r.index}: {name_}")
-    if len(runs) > max_runs and not allow_large:
-        raise ConfigError(
-            f"campaign {name!r} expands to {len(runs)} runs, more than max_runs = {max_runs}; "
-            "pass --yes (or raise max_runs in the file) to run them"
-        )
     from ftcontrol.sim import check_run_cost
 
     for r in runs:
@@ -420,7 +511,7 @@ def load_campaign(path: str | Path, *, allow_large: bool = False) -> Campaign:
                 check_run_cost(sc)
         except FtcontrolError as exc:
             raise ConfigError(
-                f"run {r.index} ({r.values}) is not a valid scenario: {exc}"
+                f"run {r.index} ({r.values}) of base {base_rel!r} is not a valid scenario: {exc}"
             ) from None
     object.__setattr__(c, "runs", runs)
     return c
@@ -458,6 +549,11 @@ RESULT_COLUMNS: dict[str, tuple[str, str]] = {
     "outside_joint_range": (
         "",
         "the desired trajectory left a joint's range, run by simulation.outside_joint_range",
+    ),
+    "beyond_drive_limits": (
+        "",
+        "the desired trajectory was beyond the drives' reach, run by "
+        "simulation.beyond_drive_limits",
     ),
     "false_alarms": ("", "detections on a joint with no fault"),
     "n_faults": ("", "faults injected"),
@@ -513,6 +609,7 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
         row[key] = metrics["tracking"].get(key)
     row["final_cartesian_rms_error_mm"] = metrics["final_window"].get("cartesian_rms_error_mm")
     row["outside_joint_range"] = bool(metrics["run"].get("outside_joint_range", False))
+    row["beyond_drive_limits"] = bool(metrics["run"].get("beyond_drive_limits", False))
     _flatten("saturated_fraction", metrics["torques"]["saturated_fraction"], row, joints)
     _flatten(
         "mass_relative_error",
@@ -607,10 +704,44 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
 # -- the table ------------------------------------------------------------------------------
 
 
+#: The columns every campaign's table has (what :meth:`ResultTable.rows` and the analysis
+#: read first).
+TABLE_COLUMNS = ("run_id", "index", "status")
+
+
+def read_table(path: Path, columns: Sequence[str] = TABLE_COLUMNS) -> list[dict[str, Any]]:
+    """The rows of a campaign's ``results.parquet``.
+
+    Raises:
+        ConfigError: It cannot be read as Parquet, or lacks one of ``columns`` (no campaign's
+            table); the message names the file and the columns missing.
+    """
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+        raise ConfigError(
+            f"{str(path)!r} cannot be read as a campaign's table ({exc}); move it away, or "
+            "choose another directory"
+        ) from None
+    missing = [c for c in columns if c not in table.column_names]
+    if missing:
+        raise ConfigError(
+            f"{str(path)!r} is not a campaign's table: it has no column "
+            f"{', '.join(map(repr, missing))} (its columns: "
+            f"{', '.join(table.column_names[:8]) or 'none'}"
+            f"{', ...' if len(table.column_names) > 8 else ''})"
+        )
+    return table.to_pylist()
+
+
 class ResultTable:
     """The rows of one campaign in ``DIR``: appended to ``rows.jsonl`` as runs finish (one
     line each, cheap and append-only: an interruption keeps every finished row), gathered into
-    ``results.parquet`` by :meth:`compact`."""
+    ``results.parquet`` by :meth:`compact`. Both are recorded in ``DIR``'s manifest
+    (:mod:`ftcontrol.writers.manifest`): the journal by name (it grows), the table with its
+    hash."""
 
     def __init__(self, out: Path) -> None:
         self.out = out
@@ -618,20 +749,47 @@ class ResultTable:
         self.final = out / "results.parquet"
         self._fh: Any = None
 
-    def rows(self) -> list[dict[str, Any]]:
-        """Every row written so far (gathered and journal), one per run id, in run order."""
-        import pyarrow.parquet as pq
+    def _gathered(self) -> list[dict[str, Any]]:
+        """The rows of ``results.parquet`` (none without one); see :func:`read_table`."""
+        return read_table(self.final) if self.final.exists() else []
 
-        rows: list[dict[str, Any]] = []
-        if self.final.exists():
-            rows.extend(pq.read_table(self.final).to_pylist())
-        if self.journal.exists():
-            for line in self.journal.read_text().splitlines():
-                if line.strip():
-                    try:
-                        rows.append(json.loads(line))
-                    except json.JSONDecodeError:
-                        break  # a line cut short by a kill: the run is simply redone
+    def _journaled(self) -> list[dict[str, Any]]:
+        """The rows of ``rows.jsonl`` (none without one); a line cut short by a kill is
+        skipped (its run is simply done again).
+
+        Raises:
+            ConfigError: A whole line that is no campaign row.
+        """
+        if not self.journal.exists():
+            return []
+        try:
+            # a kill can cut a character short too: that line is skipped as any cut line
+            text = self.journal.read_text(encoding="utf-8", errors="replace")
+        except OSError as exc:
+            raise ConfigError(f"{str(self.journal)!r} cannot be read: {exc.strerror}") from None
+        rows = []
+        for k, line in enumerate(text.splitlines(), 1):
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # cut short by a kill (not only the last line: see append)
+            if not (isinstance(row, dict) and all(c in row for c in TABLE_COLUMNS)):
+                raise ConfigError(
+                    f"{str(self.journal)!r}, line {k}, is not a campaign's row (no "
+                    f"{'/'.join(TABLE_COLUMNS)}); move the file away, or choose another directory"
+                )
+            rows.append(row)
+        return rows
+
+    def rows(self) -> list[dict[str, Any]]:
+        """Every row written so far (gathered and journal), one per run id, in run order.
+
+        Raises:
+            ConfigError: ``results.parquet`` or ``rows.jsonl`` is not a campaign's (named).
+        """
+        rows = self._gathered() + self._journaled()
         seen: dict[str, dict[str, Any]] = {r["run_id"]: r for r in rows}
         return sorted(seen.values(), key=lambda r: r["index"])
 
@@ -642,8 +800,14 @@ class ResultTable:
     def append(self, row: dict[str, Any]) -> None:
         """Write one row now (one line, flushed)."""
         if self._fh is None:
+            from ftcontrol.writers import manifest
+
             self.out.mkdir(parents=True, exist_ok=True)
-            self._fh = self.journal.open("a")
+            cut = self.journal.is_file() and _ends_without_newline(self.journal)
+            self._fh = self.journal.open("a", encoding="utf-8")
+            if cut:  # a line cut short by a kill: the rows after it go on lines of their own
+                self._fh.write("\n")
+            manifest.record(self.out, [self.journal], hashed=False)
         self._fh.write(json.dumps(row, allow_nan=True) + "\n")
         self._fh.flush()
 
@@ -651,6 +815,8 @@ class ResultTable:
         """Gather every row into ``results.parquet`` and remove the journal."""
         import pyarrow as pa
         import pyarrow.parquet as pq
+
+        from ftcontrol.writers import manifest
 
         if self._fh is not None:
             self._fh.close()
@@ -666,11 +832,24 @@ class ResultTable:
                 unit, doc = column_doc(f.name)
                 fields.append(f.with_metadata({"unit": unit, "description": doc}))
             table = table.cast(pa.schema(fields, metadata=table.schema.metadata))
-            tmp = self.out / ".results.parquet.tmp"
-            pq.write_table(table, tmp)
-            tmp.rename(self.final)
-        self.journal.unlink(missing_ok=True)
+            # a ``.part`` is what the manifest takes for a half-written file of ftcontrol's
+            part = self.out / f"{self.final.name}.part"
+            pq.write_table(table, part)
+            os.replace(part, self.final)
+            manifest.record(self.out, [self.final])
+        if self.journal.exists():
+            self.journal.unlink()
+            manifest.forget(self.out, [self.journal.name])
         return self.final
+
+
+def _ends_without_newline(path: Path) -> bool:
+    with path.open("rb") as f:
+        f.seek(0, os.SEEK_END)
+        if f.tell() == 0:
+            return False
+        f.seek(-1, os.SEEK_END)
+        return f.read(1) != b"\n"
 
 
 def run_many(specs: list[RunSpec]) -> list[dict[str, Any]]:
@@ -684,13 +863,14 @@ def _chunks(todo: list[RunSpec], workers: int) -> list[list[RunSpec]]:
     return [todo[i : i + size] for i in range(0, len(todo), size)]
 
 
-#: What a campaign (and ``ftcontrol benchmark``) writes into its ``--out``: all that
-#: ``--overwrite`` removes, with the analysis's files in ``analysis/``.
+#: What a campaign (and ``ftcontrol benchmark``) writes into its ``--out``, each recorded in
+#: the folder's manifest (:mod:`ftcontrol.writers.manifest`) when written: ``--overwrite``
+#: removes what the manifest lists and refuses to run over a user's file of one of these
+#: names (the analysis' files in ``analysis/`` have a manifest of their own there).
 CAMPAIGN_FILES = (
     "campaign.json",
     "rows.jsonl",
     "results.parquet",
-    ".results.parquet.tmp",
     "score.json",
     "score.md",
 )
@@ -708,45 +888,104 @@ def _meta(c: Campaign) -> dict[str, Any]:
     }
 
 
-def check_output(c: Campaign, out: Path, overwrite: bool) -> None:
-    """Refuse an output directory that holds another campaign (unless ``overwrite``).
+def read_meta(path: Path) -> dict[str, Any]:
+    """A campaign's ``campaign.json``.
 
     Raises:
-        ConfigError: ``out`` is a file, or holds files but not this campaign's table.
+        ConfigError: It cannot be read, is not JSON, or is not a JSON object (a campaign's
+            ``name``, ``signature``, ``runs``...); the message names the file.
+    """
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{str(path)!r} cannot be read: {exc.strerror or exc}") from None
+    except ValueError as exc:  # not UTF-8, or not JSON
+        raise ConfigError(
+            f"{str(path)!r} is not a campaign's description (not JSON: {exc}); move it away, "
+            "or choose another directory"
+        ) from None
+    if not isinstance(data, dict):
+        raise ConfigError(
+            f"{str(path)!r} is not a campaign's description (a JSON object with the "
+            f"campaign's name, signature and runs; got a JSON {type(data).__name__}); move it "
+            "away, or choose another directory"
+        )
+    return data
+
+
+def _holds_nothing(out: Path) -> bool:
+    from ftcontrol.writers.manifest import MANIFEST
+
+    return not any(p.name not in (MANIFEST, f"{MANIFEST}.part") for p in out.iterdir())
+
+
+def check_output(c: Campaign, out: Path, overwrite: bool) -> None:
+    """Refuse, before anything runs or is written, an output directory the campaign cannot
+    write to: ``out`` is a file, a name the campaign writes is a folder, or ``out`` holds
+    files but not this campaign's table (unless ``overwrite``: then :func:`clear_output`
+    decides). To resume, the table there must be readable (checked now).
+
+    Raises:
+        ConfigError: Any of these, naming the file or folder.
     """
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {str(out)!r} exists and is not a directory")
-    meta = out / "campaign.json"
-    if not out.is_dir() or not any(out.iterdir()):
+    if not out.is_dir():
         return
-    if meta.is_file():
-        other = json.loads(meta.read_text())
-        same = other.get("signature") == c.signature
-        if same and other.get("code") == code_fingerprint() and not overwrite:
-            return  # the same campaign by the same code: resume
-        if not overwrite:
-            if same:
-                raise ConfigError(
-                    f"--out {str(out)!r} holds this campaign's rows, written by other ftcontrol "
-                    "code (or models) than this: they would be stale; pass --overwrite to run "
-                    "it again, or choose another directory"
-                )
+    for name in CAMPAIGN_FILES:
+        if (out / name).is_dir():
             raise ConfigError(
-                f"--out {str(out)!r} holds campaign {other.get('name')!r} ({other.get('runs')} "
-                f"runs), not this one ({c.name!r}, {len(c.runs)} runs); choose another directory "
-                "or pass --overwrite"
+                f"--out: {str(out / name)!r} is a folder; a campaign writes a file there"
             )
-    elif not overwrite:
+    if _holds_nothing(out) or overwrite:
+        return
+    meta = out / "campaign.json"
+    if not meta.is_file():
         raise ConfigError(
             f"--out {str(out)!r} is not empty and holds no campaign; choose another directory "
-            "or pass --overwrite"
+            "or pass --overwrite (it removes only what ftcontrol wrote there)"
         )
+    other = read_meta(meta)
+    same = other.get("signature") == c.signature
+    if same and other.get("code") == code_fingerprint():
+        ResultTable(out).rows()  # resume: a table that cannot be read is refused now
+        return
+    if same:
+        raise ConfigError(
+            f"--out {str(out)!r} holds this campaign's rows, written by other ftcontrol "
+            "code (or models) than this: they would be stale; pass --overwrite to run "
+            "it again, or choose another directory"
+        )
+    raise ConfigError(
+        f"--out {str(out)!r} holds campaign {other.get('name', '?')!r} "
+        f"({other.get('runs', '?')} runs), not this one ({c.name!r}, {len(c.runs)} runs); "
+        "choose another directory or pass --overwrite"
+    )
+
+
+def clear_output(out: Path) -> list[str]:
+    """For ``--overwrite``: remove what ftcontrol wrote in ``out`` and in ``out/analysis/``
+    (as their manifests list it, unchanged since), nothing else.
+
+    Returns:
+        The paths removed, relative to ``out``.
+
+    Raises:
+        ConfigError: A file of one of the names a campaign writes (:data:`CAMPAIGN_FILES`)
+            is there and is not ftcontrol's (or was changed since); nothing is removed then.
+    """
+    from ftcontrol.writers import manifest
     from ftcontrol.writers.formats import ANALYSIS_FILES, FORMATS, with_format
 
-    for name in CAMPAIGN_FILES:  # only what a campaign writes: anything else stays
-        (out / name).unlink(missing_ok=True)
-    for name in {n for fmt in FORMATS for n in with_format(ANALYSIS_FILES, fmt)}:
-        (out / "analysis" / name).unlink(missing_ok=True)
+    if not out.is_dir():
+        return []
+    removed = manifest.clear(out, CAMPAIGN_FILES, option="--out")
+    analysis = out / "analysis"
+    if analysis.is_dir():  # the last campaign's analysis is stale; a file of that name is a user's
+        every = {n for fmt in FORMATS for n in with_format(ANALYSIS_FILES, fmt)}
+        gone = manifest.clear(analysis, (), removable=sorted(every), option="--out")
+        removed += [f"analysis/{n}" for n in gone]
+    return removed
 
 
 @dataclass
@@ -804,6 +1043,7 @@ def run_campaign(
     overwrite: bool = False,
     progress: Callable[[int, int], None] | None = None,
     connect_timeout: float = 10.0,
+    say: Callable[[str], None] | None = None,
 ) -> CampaignReport:
     """Run every run of a campaign not yet in ``out``'s table; rows are written as runs end.
 
@@ -815,28 +1055,49 @@ def run_campaign(
         out: Output directory (``campaign.json``, ``results.parquet``).
         jobs: Local processes (default: every core); ignored with ``scheduler``.
         scheduler: Address of a Dask distributed scheduler to run on instead.
-        overwrite: Replace another campaign's table in ``out``.
+        overwrite: Run afresh: remove what ftcontrol wrote in ``out`` (its manifest says
+            which files; a user's file stays, and one of a name the campaign writes is
+            refused), after the checks and the scheduler's connection.
         progress: Called with (runs done, runs failed) after each run.
-        connect_timeout: Bounded wait for the scheduler [s].
+        connect_timeout: How long the scheduler may take to answer, handshake included [s]
+            (:func:`connect_scheduler`).
+        say: Where to say what ``overwrite`` removed (default: stderr).
 
     Raises:
-        ConfigError: ``out`` holds another campaign; the scheduler cannot be reached (nothing
-            is started then).
+        ConfigError: ``out`` holds another campaign or a user's file in the way, or its table
+            cannot be read; the scheduler cannot be reached (nothing is started, removed or
+            written then).
         KeyboardInterrupt: Interrupted; every finished row is kept.
     """
-    import os
+    from ftcontrol.writers import manifest
 
     check_output(c, out, overwrite)
     client = None
-    if scheduler is not None:
+    if scheduler is not None:  # before anything is removed or written
         client = connect_scheduler(scheduler, connect_timeout)
+    try:
+        removed = clear_output(out) if overwrite else []
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
+    if removed:
+        (say or _to_stderr)(
+            f"--overwrite removed {len(removed)} file{'s' if len(removed) != 1 else ''} "
+            f"ftcontrol wrote in {out}: {', '.join(removed)}"
+        )
     out.mkdir(parents=True, exist_ok=True)
-    (out / "campaign.json").write_text(json.dumps(_meta(c), indent=2) + "\n")
+    meta = out / "campaign.json"
+    part = out / "campaign.json.part"  # whole or not at all: a kill leaves the old one
+    part.write_text(json.dumps(_meta(c), indent=2) + "\n", encoding="utf-8")
+    os.replace(part, meta)
+    manifest.record(out, [meta])
     table = ResultTable(out)
-    have = table.done()
+    rows = table.rows()
+    have = {r["run_id"] for r in rows}
     todo = [r for r in c.runs if r.run_id not in have]
     done = len(c.runs) - len(todo)
-    failed = sum(1 for r in table.rows() if r["status"] != "ok")
+    failed = sum(1 for r in rows if r.get("status") != "ok")
     start = time.perf_counter()
 
     def finish(row: dict[str, Any]) -> None:
@@ -891,12 +1152,76 @@ def run_campaign(
     return report
 
 
+def _to_stderr(line: str) -> None:
+    import sys
+
+    print(f"  {line}", file=sys.stderr, flush=True)
+
+
+def _bounded(fn: Callable[[], Any], seconds: float) -> Any:
+    """``fn()`` in a thread of its own, given up after ``seconds`` (TimeoutError; the thread,
+    a daemon, is left to its wait)."""
+    import threading
+
+    result: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            result["value"] = fn()
+        except BaseException as exc:  # handed to the caller
+            result["error"] = exc
+
+    thread = threading.Thread(target=target, name="ftcontrol-connect", daemon=True)
+    thread.start()
+    thread.join(seconds)
+    if thread.is_alive():
+        raise TimeoutError(f"no answer within {seconds:g} s")
+    if "error" in result:
+        raise result["error"]
+    return result["value"]
+
+
+#: Time [s] the scheduler's handshake may take beyond the connection's own timeout: so that
+#: a refused connection fails with distributed's own reason, not as a silent peer.
+HANDSHAKE_GRACE = 0.25
+
+
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """Open one connection to ``address``, take Dask's handshake and close it, all bounded.
+
+    ``distributed.Client(address, timeout=...)`` does not bound this: its
+    ``distributed.comm.core.connect`` retries the TCP connection until the timeout, then
+    writes its handshake and awaits the peer's with no timeout, so a peer that accepts the
+    connection and never answers (not a Dask scheduler, or one that is stuck) makes the
+    client wait forever.
+
+    Raises:
+        OSError: The connection failed (nobody listens there, an unknown host...).
+        TimeoutError: The peer accepted the connection but sent no handshake in time.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def probe() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout + HANDSHAKE_GRACE)
+        await comm.close()
+
+    # a loop of its own, in a thread of its own (the caller may be running a loop)
+    _bounded(lambda: asyncio.run(probe()), timeout + 2 * HANDSHAKE_GRACE)
+
+
 def connect_scheduler(address: str, timeout: float) -> Any:
     """A Dask client of the scheduler at ``address``, or ConfigError after ``timeout`` s.
 
+    The scheduler must first answer Dask's handshake within ``timeout`` (+
+    :data:`HANDSHAKE_GRACE`; :func:`_probe_scheduler`: distributed's own timeout does not
+    cover it); the client then connects, given ``timeout`` again, in a thread given up after
+    that time: no step of the connection waits longer.
+
     Raises:
         ConfigError: Dask distributed is not installed (the ``cluster`` extra), or the
-            scheduler does not answer in time.
+            scheduler does not answer in time (the message names the address).
     """
     try:
         from distributed import Client
@@ -904,10 +1229,23 @@ def connect_scheduler(address: str, timeout: float) -> Any:
         raise ConfigError(
             "--scheduler needs Dask distributed: pip install 'ftcontrol[cluster]'"
         ) from None
-    try:
-        return Client(address, timeout=timeout)
-    except (OSError, TimeoutError) as exc:
-        raise ConfigError(
-            f"cannot reach the Dask scheduler at {address!r} within {timeout:g} s ({exc}); "
+
+    def refuse(why: str) -> ConfigError:
+        return ConfigError(
+            f"cannot reach the Dask scheduler at {address!r} within {timeout:g} s ({why}); "
             "nothing was started"
+        )
+
+    try:
+        _probe_scheduler(address, timeout)
+    except TimeoutError:  # before OSError: TimeoutError is one
+        raise refuse(
+            "it accepted the connection but did not answer Dask's handshake: is it a Dask "
+            "scheduler?"
         ) from None
+    except (OSError, ValueError, TypeError) as exc:  # no connection; an address distributed refuses
+        raise refuse(str(exc) or type(exc).__name__) from None
+    try:
+        return _bounded(lambda: Client(address, timeout=timeout), timeout + HANDSHAKE_GRACE)
+    except (OSError, TimeoutError) as exc:
+        raise refuse(str(exc) or type(exc).__name__) from None

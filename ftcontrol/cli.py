@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -15,7 +16,9 @@ from pathlib import Path
 
 from ftcontrol.errors import ConfigError, FtcontrolError, OutputError, SimulationDiverged
 from ftcontrol.result import SimResult
+from ftcontrol.writers.manifest import check_writable_dir
 from ftcontrol.writers.run_folder import RUN_FILES, OutputWorkers, write_run
+from ftcontrol.writers.viewer import VIEWER_TIMEOUT_S
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
@@ -74,70 +77,55 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def check_writable_dir(out: Path, option: str = "--out") -> None:
-    """Refuse, before anything runs, an output directory that cannot be made or written:
-    a file there or above it, a name the system refuses, or a nearest existing folder where
-    a file cannot be made (tried: a temporary file, removed at once; ``os.access`` says yes
-    to root everywhere, ``/proc`` included)."""
-    import tempfile
-
-    try:
-        if out.exists() and not out.is_dir():
-            raise ConfigError(f"{option} {str(out)!r} exists and is not a directory")
-        above = out.absolute()
-        while not above.exists():
-            above = above.parent
-        if not above.is_dir():
-            raise ConfigError(
-                f"{option} {str(out)!r} is below {str(above)!r}, a file, not a folder"
-            )
-        with tempfile.TemporaryFile(dir=above):
-            pass
-    except OSError as exc:
-        raise ConfigError(
-            f"{option} {str(out)!r} cannot be written: {exc.strerror or exc}"
-        ) from None
-
-
-def _check_out_dir(out: Path, overwrite: bool) -> None:
+def _check_out_dir(
+    out: Path, overwrite: bool, writes: Sequence[str], removable: Sequence[str] = ()
+) -> list[str]:
+    """Refuse ``out`` unless it is writable and empty, or ``overwrite``, and return what
+    ``--overwrite`` removes there (:func:`_clear` does): only what ftcontrol wrote
+    (:mod:`ftcontrol.writers.manifest`) among ``writes`` (this command's files) and
+    ``removable`` (its files in other variants); refused when one of ``writes`` is a file of
+    the user's. Nothing is removed here: the caller finishes its own checks first."""
     check_writable_dir(out)
-    if out.is_dir() and any(out.iterdir()):
-        if not overwrite:
-            raise ConfigError(
-                f"--out {str(out)!r} is not empty (another run's outputs?); choose an empty "
-                "directory or pass --overwrite"
-            )
-        from ftcontrol.writers.formats import FORMATS, RUN_FIGURES
+    if not (out.is_dir() and any(out.iterdir())):
+        return []
+    if not overwrite:
+        raise ConfigError(
+            f"--out {str(out)!r} is not empty (another run's outputs?); choose an empty "
+            "directory or pass --overwrite"
+        )
+    from ftcontrol.writers import manifest
 
-        # only what ftcontrol writes (its figures in any format): a file of the user's stays,
-        # in figures/ too
-        ours = {
-            *RUN_FILES,
-            *(f"{n}.part" for n in RUN_FILES),  # what a killed run left half-written
-            *(f"figures/{n}.{fmt}" for fmt in FORMATS for n in RUN_FIGURES),
-        }
-        for name in ("figures", *RUN_FILES):  # what a run writes must be writable as such
-            path = out / name
-            if name == "figures" and path.exists() and not path.is_dir():
-                raise ConfigError(f"--out: {str(path)!r} is a file; a run writes a folder there")
-            if name != "figures" and path.is_dir():
-                raise ConfigError(f"--out: {str(path)!r} is a folder; a run writes a file there")
-        removed = []
-        for name in sorted(ours):
-            path = out / name
-            try:
-                if path.is_file():
-                    path.unlink()
-                    removed.append(name)
-            except OSError as exc:
-                raise ConfigError(
-                    f"--overwrite: cannot remove {str(path)!r}: {exc.strerror}"
-                ) from None
-        if removed:
-            print(
-                f"  --overwrite removed {len(removed)} files of the last run: {', '.join(removed)}",
-                file=sys.stderr,
-            )
+    for name in writes:  # what a command writes must be writable as such
+        path, parent = out / name, (out / name).parent
+        if parent != out and parent.exists() and not parent.is_dir():
+            raise ConfigError(f"--out: {str(parent)!r} is a file; ftcontrol writes a folder there")
+        if path.is_dir():
+            raise ConfigError(f"--out: {str(path)!r} is a folder; ftcontrol writes a file there")
+    return manifest.plan_clear(out, writes, removable)
+
+
+def _clear(out: Path, names: list[str]) -> None:
+    """Remove ``names`` (from :func:`_check_out_dir`) and say so."""
+    from ftcontrol.writers import manifest
+
+    removed = manifest.remove(out, names)
+    if removed:
+        print(
+            f"  --overwrite removed {len(removed)} files ftcontrol wrote: {', '.join(removed)}",
+            file=sys.stderr,
+        )
+
+
+def _run_files(args: argparse.Namespace) -> tuple[list[str], list[str]]:
+    """What this ``run`` writes into ``--out``, and a run's files in any variant."""
+    from ftcontrol.writers.formats import FORMATS, RUN_FIGURES
+
+    writes = ["scenario.toml", "result.npz", "metrics.json", "timeseries.parquet"]
+    writes += ["timeseries.csv"] * args.csv + ["recording.rrd"] * (not args.no_rerun)
+    if not args.no_figures:
+        writes += [f"figures/{n}.{args.fig_format}" for n in RUN_FIGURES]
+    removable = [*RUN_FILES, *(f"figures/{n}.{fmt}" for fmt in FORMATS for n in RUN_FIGURES)]
+    return writes, removable
 
 
 def _summary(result: SimResult, metrics: dict) -> str:
@@ -201,12 +189,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from ftcontrol.metrics import compute_metrics
     from ftcontrol.scenario import load_scenario
     from ftcontrol.sim import check_run_cost, simulate
-    from ftcontrol.writers.viewer import viewer_url
+    from ftcontrol.writers.viewer import ViewerUnreachable, check_viewer, viewer_url
 
     if args.seed is not None and args.seed < 0:
         raise ConfigError(f"--seed {args.seed}: a seed is an integer ≥ 0")
     if args.output_jobs not in (1, 2):
         raise ConfigError(f"--output-jobs {args.output_jobs}: give 1 or 2")
+    if not 0 < args.viewer_timeout < math.inf:  # NaN too; inf would wait forever
+        raise ConfigError(
+            f"--viewer-timeout {args.viewer_timeout:g}: give a positive number of seconds"
+        )
     if args.connect is not None:
         try:
             viewer_url(args.connect)
@@ -219,7 +211,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not args.yes:
         check_run_cost(scenario)
     out = Path(args.out)
-    _check_out_dir(out, args.overwrite)  # before anything runs or is written
+    stale = _check_out_dir(out, args.overwrite, *_run_files(args))  # before anything runs
+    if args.connect is not None:  # a viewer that does not answer: found before the run
+        try:
+            check_viewer(args.connect, args.viewer_timeout)
+        except ViewerUnreachable as exc:
+            raise ConfigError(
+                f"--connect {args.connect}: {exc}; or run without --connect (recording.rrd "
+                "opens in a viewer later: rerun recording.rrd)"
+            ) from None
+    _clear(out, stale)  # every check passed
     progress = _Progress(scenario.duration)
     status = 0
     # the figures' and the recording's workers import matplotlib and rerun meanwhile
@@ -251,6 +252,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             figures=not args.no_figures,
             report=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
             workers=workers,
+            viewer_timeout=args.viewer_timeout,
         )
     print(_summary(result, compute_metrics(result)))
     print(
@@ -314,7 +316,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
     _check_figure_options(args)
-    _check_out_dir(out, args.overwrite)  # before anything is written
+    from ftcontrol.writers.formats import COMPARE_FILES, FORMATS, with_format
+
+    removable = [n for fmt in FORMATS for n in with_format(COMPARE_FILES, fmt)]
+    writes = with_format(COMPARE_FILES, args.fig_format)
+    _clear(out, _check_out_dir(out, args.overwrite, writes, removable))  # before writing
     written = write_comparison(
         results, labels, out, error_scale=args.error_scale, fmt=args.fig_format, dpi=args.dpi
     )
@@ -393,10 +399,10 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
 
 def _cmd_benchmark(args: argparse.Namespace) -> int:
     import json
-    import tomllib
 
     from ftcontrol.benchmark import benchmark_runs, score, score_table
     from ftcontrol.campaign import CampaignProgress, ResultTable, run_campaign
+    from ftcontrol.writers import manifest
 
     _check_pool_options(args)
     if args.seed < 0:
@@ -406,13 +412,13 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     check_writable_dir(Path(args.out))
     blocks = {}
     if args.params is not None:
+        from ftcontrol.scenario import read_toml
+
         path = Path(args.params)
-        if not path.is_file():
-            raise ConfigError(f"--params {str(path)!r} does not exist")
-        try:
-            data = tomllib.loads(path.read_text())
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"--params {path} is not valid TOML: {exc}") from None
+        try:  # a folder, a missing file, not UTF-8, not TOML: named
+            data = read_toml(path, "file")
+        except ConfigError as exc:
+            raise ConfigError(f"--params: {exc}") from None
         blocks = data.get("blocks", {})
         if not isinstance(blocks, dict) or set(data) - {"blocks"}:
             raise ConfigError(f'--params {path}: only [blocks."<kind>"] tables are allowed')
@@ -445,8 +451,9 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
         )
     )
     table = score_table(s, label)
-    (out / "score.json").write_text(json.dumps(s, indent=2) + "\n")
-    (out / "score.md").write_text(table)
+    (out / "score.json").write_text(json.dumps(s, indent=2) + "\n", encoding="utf-8")
+    (out / "score.md").write_text(table, encoding="utf-8")
+    manifest.record(out, [out / "score.json", out / "score.md"])  # --overwrite removes them
     print(table, end="")
     print(f"  {report.total} runs in {report.wall_time_s:.1f} s; {out / 'score.md'}")
     return 0
@@ -457,9 +464,16 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
     directory = Path(args.dir)
     _check_figure_options(args)
-    cr = load_results(directory)  # ConfigError (exit 2) naming the directory
+    out = Path(args.out) if args.out else None
+    if out is not None:  # before anything is read or drawn
+        check_writable_dir(out)
+    cr = load_results(directory)  # ConfigError (exit 2) naming the directory or the file
     written = write_analysis(
-        directory, Path(args.out) if args.out else None, args.fig_format, args.dpi
+        directory,
+        out,
+        args.fig_format,
+        args.dpi,
+        say=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
     )
     print(f"{cr.name}: {len(cr.rows)} runs, signature {cr.meta.get('signature', '?')}")
     print(summary_table(cr), end="")
@@ -559,7 +573,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("scenario", help="scenario file (TOML), e.g. scenarios/scara_nominal.toml")
     p.add_argument("--out", required=True, help="output directory (must be empty)")
-    p.add_argument("--overwrite", action="store_true", help="replace a previous run's outputs")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a previous run's outputs (only files ftcontrol wrote there: "
+        ".ftcontrol-written.json lists them)",
+    )
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.add_argument("--no-rerun", action="store_true", help="do not write recording.rrd")
     p.add_argument(
@@ -583,13 +602,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--spawn",
         action="store_true",
-        help="also stream to a spawned rerun viewer (needs a display; gives up after about 15 s)",
+        help="also stream to a spawned rerun viewer (needs a display; given up after "
+        "--viewer-timeout)",
     )
     p.add_argument(
         "--connect",
         metavar="ADDR",
         help="also stream to a running rerun viewer, HOST:PORT or rerun+http://HOST:PORT/proxy "
-        "(gives up after about 15 s when it does not take the data; the file is kept)",
+        "(checked before the run: it must answer within --viewer-timeout)",
+    )
+    p.add_argument(
+        "--viewer-timeout",
+        metavar="S",
+        type=float,
+        default=VIEWER_TIMEOUT_S,
+        help="timeout [s] for a viewer (--spawn, --connect) to answer, and again to take the "
+        f"whole recording ({VIEWER_TIMEOUT_S:g}); when it does not, the run ends with exit "
+        "status 1 and recording.rrd is kept",
     )
     p.set_defaults(func=_cmd_run)
 
@@ -606,11 +635,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, help="local processes (default: every core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler instead")
     p.add_argument(
-        "--connect-timeout", type=float, default=10.0, help="seconds to wait for the scheduler (10)"
+        "--connect-timeout",
+        type=float,
+        default=10.0,
+        metavar="SECONDS",
+        help="with --scheduler: give up on a scheduler that does not answer within this time, "
+        "Dask's handshake included (a port that accepts and never answers too); nothing is "
+        "started then (10)",
     )
     p.add_argument("--yes", action="store_true", help="run more runs than the file's max_runs")
     p.add_argument(
-        "--overwrite", action="store_true", help="replace another campaign's table in --out"
+        "--overwrite",
+        action="store_true",
+        help="run afresh: remove what ftcontrol wrote in --out (its .ftcontrol-written.json "
+        "lists it) and the analysis' files, nothing else; a file of yours of a name it writes "
+        "is refused",
     )
     p.set_defaults(func=_cmd_campaign)
 
@@ -632,7 +671,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", metavar="FILE", help='TOML with [blocks."<kind>"] parameter tables')
     p.add_argument("--jobs", type=int, help="local processes (default: every core)")
     p.add_argument(
-        "--overwrite", action="store_true", help="replace another campaign's table in --out"
+        "--overwrite",
+        action="store_true",
+        help="run afresh: remove what ftcontrol wrote in --out (its .ftcontrol-written.json "
+        "lists it) and the analysis' files, nothing else; a file of yours of a name it writes "
+        "is refused",
     )
     p.set_defaults(func=_cmd_benchmark)
 

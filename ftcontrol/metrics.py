@@ -249,6 +249,7 @@ def compute_metrics(r: SimResult) -> dict[str, Any]:
             "seed": r.seed,
             # a trajectory run although it leaves a joint's range (an explicit override)
             "outside_joint_range": bool(r.events_of("outside_range")),
+            "beyond_drive_limits": bool(r.events_of("beyond_drives")),
         },
         "tracking": tracking_metrics(r),
         "torques": torque_metrics(r),
@@ -289,6 +290,9 @@ def joints_from_one(value: Any) -> Any:
 def write_metrics(r: SimResult, path: str | Path) -> Path:
     """Write :func:`compute_metrics` as JSON, joints counted from 1 (:func:`joints_from_one`);
     returns the path."""
+    from ftcontrol.result import check_result
+
+    check_result(r, "write_metrics")
     path = Path(path)
     data = joints_from_one(compute_metrics(r))
     path.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")

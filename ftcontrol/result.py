@@ -152,6 +152,49 @@ class SimResult:
         """The events of one kind."""
         return [e for e in self.events if e.kind == kind]
 
+    def check(self) -> None:
+        """Check that the arrays agree with each other and with the names: ``t`` (N,),
+        the joint series (N, n), ``x``/``x_des`` (N, 2 or 3), ``phi_hat`` (N, p),
+        ``tau_limit`` and ``link_lengths`` (n,), ``phi_true`` (p,); the optional ``q_ref``,
+        ``residual``, ``mode`` (N, n), ``reachable`` (N,) and ``thresholds`` (n,) may be
+        empty. n joints, p parameters, N rows.
+
+        Raises:
+            ConfigError: One disagrees; the message names every array that does.
+        """
+        from ftcontrol.errors import ConfigError
+
+        n, p = len(self.joint_names), len(self.param_names)
+        t = np.asarray(self.t)
+        rows = t.shape[0] if t.ndim == 1 else -1
+        want: dict[str, tuple[tuple[int, ...], ...]] = {"t": ((rows,),)}
+        for k in ("q", "qd", "q_meas", "qd_est", "q_des", "qd_des", "qdd_des"):
+            want[k] = ((rows, n),)
+        for k in ("tau_cmd", "tau_applied", "saturated"):
+            want[k] = ((rows, n),)
+        want["x"] = want["x_des"] = ((rows, 2), (rows, 3))
+        want["phi_hat"] = ((rows, p),)
+        for k in ("q_ref", "residual", "mode"):
+            want[k] = ((rows, n), (0, 0))
+        want["reachable"] = ((rows,), (0,))
+        want["link_lengths"] = want["tau_limit"] = ((n,),)
+        want["phi_true"] = ((p,),)
+        want["thresholds"] = ((n,), (0,))
+        bad = []
+        for k, shapes in want.items():
+            got = np.shape(getattr(self, k))
+            if got not in shapes:
+                bad.append(f"{k} {got} (expected {' or '.join(map(str, shapes))})")
+        if rows < 0:
+            bad.insert(0, f"t has shape {t.shape}, not (N,)")
+        elif np.shape(self.x) != np.shape(self.x_des):
+            bad.append(f"x {np.shape(self.x)} and x_des {np.shape(self.x_des)} differ")
+        if bad:
+            raise ConfigError(
+                f"the result's arrays disagree ({n} joints, {p} parameters, {rows} rows): "
+                + "; ".join(bad)
+            )
+
     def save(self, path: str | Path) -> None:
         """Write the result to one ``.npz`` file (arrays, and the rest as JSON inside)."""
         meta = {
@@ -187,7 +230,7 @@ class SimResult:
             with np.load(path, allow_pickle=False) as z:
                 meta = json.loads(str(z["meta"]))
                 arrays = {k: z[k] for k in ARRAY_FIELDS if k in z}
-            return cls(
+            result = cls(
                 scenario=meta["scenario"],
                 arm_name=meta["arm_name"],
                 joint_names=tuple(meta["joint_names"]),
@@ -201,6 +244,10 @@ class SimResult:
                 seed=meta["seed"],
                 **arrays,
             )
+            result.check()
+            return result
+        except ConfigError as exc:
+            raise ConfigError(f"{str(path)!r} is not a whole result (result.npz): {exc}") from None
         except (OSError, ValueError, KeyError, EOFError, TypeError, zipfile.BadZipFile) as exc:
             why = str(exc)
             if "allow_pickle" in why:  # numpy's advice to unpickle an unknown file: not ours
@@ -220,6 +267,7 @@ def check_result(value: object, who: str) -> SimResult:
             f"{who} takes a SimResult (from simulate(...) or SimResult.load(path)), got "
             f"{type(value).__name__} {str(value)[:60]!r}"
         )
+    value.check()  # a hand-made result whose arrays disagree: named here, not deep in a plot
     return value
 
 

@@ -46,6 +46,20 @@ SENSOR_KINDS = ("encoder", "ideal")
 #: range (the model's ``range`` of a limited joint), or run it (marked in the events and
 #: the metrics).
 OUTSIDE_RANGE = ("refuse", "allow")
+#: ``simulation.beyond_drive_limits``: refuse a desired trajectory beyond the drives' reach
+#: (:mod:`ftcontrol.demand`: faster than a drive's no-load speed, or asking more than
+#: :data:`~ftcontrol.demand.DEMAND_LIMIT` times its torque-speed envelope), or run it (marked).
+BEYOND_DRIVES = ("refuse", "allow")
+#: The coarsest physics step, as a multiple of the fastest drive's electrical time constant
+#: L/R, with the electrical dynamics on. MuJoCo integrates the current exactly over a step,
+#: but with the speed (the back-EMF) of the step's start: a longer step leaves the drive's lag
+#: unresolved and changes the answer (the planar arm's nominal RMS path error, measured: 1.30
+#: mm at 0.5 ms, 1.29 at 1 ms = 1.25 L/R, 1.25 at 2 ms, 1.08 at 4 ms, 0.82 at 8 ms). The
+#: bundled arms run at 1.25 L/R or less.
+MAX_STEP_PER_TIME_CONSTANT = 2.0
+#: The most instants of a trajectory the drive-reach check evaluates (inverse dynamics at
+#: each: about 5 µs an instant).
+MAX_DEMAND_SAMPLES = 20_000
 #: The most instants of a trajectory the joint-range check evaluates.
 MAX_RANGE_SAMPLES = 200_000
 
@@ -249,12 +263,15 @@ class SimulationConfig:
         max_speed: A joint faster than this [rad/s] means the simulation diverged.
         outside_joint_range: ``refuse`` (default) a desired trajectory that leaves a limited
             joint's range, or ``allow`` it (the run then has an ``outside_range`` event).
+        beyond_drive_limits: ``refuse`` (default) a desired trajectory beyond the drives'
+            reach (:mod:`ftcontrol.demand`), or ``allow`` it (a ``beyond_drives`` event).
     """
 
     timestep: float
     control_period: float
     max_speed: float = 50.0
     outside_joint_range: str = "refuse"
+    beyond_drive_limits: str = "refuse"
 
     @property
     def decimation(self) -> int:
@@ -617,6 +634,74 @@ def _check_joint_ranges(arm: Arm, trajectory: TrajectoryConfig, duration: float,
     )
 
 
+def _check_timestep(arm: Arm, dt: float) -> None:
+    from ftcontrol.drives import DriveParams
+
+    tau = DriveParams.from_model(arm).time_constant
+    if not np.any(tau > 0):
+        return
+    j = int(np.argmin(np.where(tau > 0, tau, np.inf)))
+    bound = MAX_STEP_PER_TIME_CONSTANT * tau[j]
+    if dt > bound * (1 + 1e-9):
+        raise ConfigError(
+            f"simulation.timestep = {dt:g} s is {dt / tau[j]:.3g} times the electrical time "
+            f"constant L/R of {arm.joint_names[j]}'s drive ({1e3 * tau[j]:g} ms, the model's "
+            f"dynprm): a step that long does not resolve the drive's current lag. Give "
+            f"timestep ≤ {bound:.3g} s ({MAX_STEP_PER_TIME_CONSTANT:g} L/R), or set [drives] "
+            "electrical = false (no electrical dynamics)"
+        )
+
+
+def drive_reach_excursions(
+    arm: Arm, trajectory: TrajectoryConfig, duration: float, period: float
+) -> list[Any]:
+    """Where the desired trajectory is beyond the drives' reach
+    (:func:`ftcontrol.demand.beyond_drives`, at the control period's instants, at most
+    :data:`MAX_DEMAND_SAMPLES` evenly spaced); a lock-tolerant (searched) trajectory is not
+    checked. The same trajectory of the same model is evaluated once (a campaign's runs
+    mostly differ in their faults)."""
+    if trajectory.kind == "fault_tolerant_redundancy":
+        return []
+    import json
+
+    count = min(round(duration / period) + 1, MAX_DEMAND_SAMPLES)
+    key = (
+        id(arm.model),
+        json.dumps(trajectory.spec, sort_keys=True, default=str),
+        trajectory.kind,
+        duration,
+        count,
+    )
+    hit = _REACH_CACHE.get(key)
+    if hit is not None and hit[0] is arm.model:
+        return hit[1]
+    from ftcontrol.blocks.reference import build_trajectory
+    from ftcontrol.demand import beyond_drives
+
+    t = np.linspace(0.0, duration, count)
+    q, qd, qdd = build_trajectory(trajectory.kind, trajectory.spec, arm).evaluate(t)[:3]
+    found = beyond_drives(arm, t, q, qd, qdd)
+    if len(_REACH_CACHE) > 64:
+        _REACH_CACHE.clear()
+    _REACH_CACHE[key] = (arm.model, found)
+    return found
+
+
+_REACH_CACHE: dict[tuple[Any, ...], tuple[Any, list[Any]]] = {}
+
+
+def _check_drive_reach(arm: Arm, trajectory: TrajectoryConfig, duration: float, tc: float) -> None:
+    found = drive_reach_excursions(arm, trajectory, duration, tc)
+    if not found:
+        return
+    lines = [e.text(arm.joint_names[e.joint]) for e in found]
+    raise ConfigError(
+        f"trajectory is beyond the drives of {arm.name}: {'; '.join(lines)}. Slow the "
+        'trajectory down, or set [simulation] beyond_drive_limits = "allow" to run it '
+        "anyway (marked in the run's events and metrics)"
+    )
+
+
 def _block(t: _Table, role: str, default: str | None, ctx: Any) -> tuple[str, dict[str, Any]]:
     """The kind of a block's table and its parameters, validated by the block's declaration
     and its own :meth:`~ftcontrol.blocks.Block.check` (``ctx``: a CheckContext)."""
@@ -690,8 +775,9 @@ def _parse(data: Mapping[str, Any], source: str, errors: list[str]) -> Scenario:
         raise ConfigError(f"duration = {duration} s is shorter than one control period ({tc} s)")
     max_speed = st.number("max_speed", 50.0, positive=True)
     outside = st.string("outside_joint_range", "refuse", choices=OUTSIDE_RANGE)
+    beyond = st.string("beyond_drive_limits", "refuse", choices=BEYOND_DRIVES)
     st.finish()
-    simulation = SimulationConfig(dt, tc, max_speed, outside)
+    simulation = SimulationConfig(dt, tc, max_speed, outside, beyond)
 
     trajectory = _trajectory(top.table("trajectory"), n)
     if outside == "refuse" and not errors:
@@ -712,6 +798,10 @@ def _parse(data: Mapping[str, Any], source: str, errors: list[str]) -> Scenario:
         dr.number("brake_delay", 0.01, minimum=0.0),
     )
     dr.finish()
+    if drives.electrical and not errors:
+        _check_timestep(arm, dt)
+    if drives.saturation and beyond == "refuse" and not errors:
+        _check_drive_reach(arm, trajectory, duration, tc)
 
     se = top.table("sensors")
     skind = se.string("kind", "encoder", choices=SENSOR_KINDS)

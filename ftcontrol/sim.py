@@ -803,6 +803,19 @@ def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
                     j,
                 )
             )
+    if loop.scenario.simulation.beyond_drive_limits == "allow" and loop.scenario.drives.saturation:
+        from ftcontrol.demand import beyond_drives
+
+        for e in beyond_drives(loop.arm, r.t, r.q_des, r.qd_des, r.qdd_des):
+            text = e.text(r.joint_names[e.joint])
+            events.append(
+                Event(
+                    e.t,
+                    "beyond_drives",
+                    f"{text} (allowed by simulation.beyond_drive_limits)",
+                    e.joint,
+                )
+            )
     for diag in r.diagnoses:
         events.extend(_diagnosis_events(r, diag))
     events.extend(_mode_events(r, loop))

@@ -160,10 +160,18 @@ def test_failed_rows_are_counted_and_skipped(locks: Path, tmp_path: Path) -> Non
     assert "1 run(s) failed (no metrics)" in summary and "the solver gave up" in summary
 
 
-def test_a_campaign_without_faults_skips_the_maps(tmp_path: Path) -> None:
+def test_a_campaign_without_faults_skips_the_maps(locks: Path, tmp_path: Path) -> None:
     out = _campaign(tmp_path, NO_FAULT, "tiny_nominal")
-    written = write_analysis(out, tmp_path / "a")
+    write_analysis(locks, tmp_path / "a")  # a lock campaign's analysis there before: its maps
+    said: list[str] = []
+    written = write_analysis(out, tmp_path / "a", say=said.append)
     assert [p.name for p in written] == ["distributions.png", "summary.md"]
+    # the last analysis' maps would be read as this campaign's: removed, and said
+    assert not (tmp_path / "a" / "fault_tolerance_map.png").exists()
+    assert said == [
+        "removed the last analysis' fault_tolerance_map.png, lock_angle_map.png "
+        "(not written this time)"
+    ]
     assert written[0].read_bytes()[:8] == PNG_SIGNATURE
     summary = written[1].read_text()
     assert "Maps (fault_tolerance_map.png, lock_angle_map.png) skipped: no fault axis" in summary
@@ -234,6 +242,98 @@ def test_cli_analyze_without_a_campaign_exits_2(locks: Path, tmp_path: Path, mis
     assert what in res.stderr
     assert res.stdout == ""
     assert not (camp / "analysis").exists()
+
+
+def _camp_copy(locks: Path, tmp_path: Path) -> Path:
+    camp = tmp_path / "camp"
+    shutil.copytree(locks, camp, ignore=shutil.ignore_patterns("analysis"))
+    return camp
+
+
+def _tree(folder: Path) -> dict[str, bytes | None]:
+    return {
+        str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None)
+        for p in sorted(folder.rglob("*"))
+    }
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "says"),
+    [
+        ("campaign.json", b"{garbage", "not JSON"),
+        ("campaign.json", b"[1]", "got a JSON list"),
+        ("results.parquet", b"PAR1" + bytes(64), "cannot be read as a campaign's table"),
+        ("results.parquet", None, "no column 'index', 'status' (its columns: x)"),
+    ],
+)
+def test_a_campaign_file_that_is_no_campaigns_is_named(
+    locks: Path, tmp_path: Path, name: str, content: bytes | None, says: str
+) -> None:
+    """Which file, and what is wrong with it: a campaign.json that is not JSON or not an
+    object, a table that is not Parquet or not a campaign's (its missing columns); refused
+    before anything is written (by the API and the CLI, exit status 2)."""
+    camp = _camp_copy(locks, tmp_path)
+    if content is None:
+        pq.write_table(pa.table({"x": [1.0, 2.0]}), camp / name)
+    else:
+        (camp / name).write_bytes(content)
+    before = _tree(camp)
+    with pytest.raises(ftcontrol.ConfigError, match=re.escape(str(camp / name))) as err:
+        write_analysis(camp)
+    assert says in str(err.value)
+    res = _analyze(str(camp))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert name in res.stderr and says in res.stderr
+    assert _tree(camp) == before
+
+
+def test_an_out_below_a_file_is_refused_before_any_work(locks: Path, tmp_path: Path) -> None:
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(ftcontrol.ConfigError, match=r"notes\.txt'?, a file, not a folder"):
+        write_analysis(locks, tmp_path / "notes.txt" / "a")
+    res = _analyze(str(locks), "--out", str(tmp_path / "notes.txt" / "a"))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "notes.txt" in res.stderr and res.stdout == ""
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_a_users_file_named_analysis_is_kept(locks: Path, tmp_path: Path) -> None:
+    camp = _camp_copy(locks, tmp_path)
+    (camp / "analysis").write_text("my notes")
+    with pytest.raises(ftcontrol.ConfigError, match=r"analysis' is a file, not a folder.*--out"):
+        write_analysis(camp)
+    res = _analyze(str(camp))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert (camp / "analysis").read_text() == "my notes"
+
+
+def test_the_analysis_records_what_it_writes_and_never_writes_over_a_users_file(
+    locks: Path, tmp_path: Path
+) -> None:
+    """Its files go in the folder's manifest: a second analysis replaces them; a user's own
+    file of one of its names (or one of its files the user changed) is refused, before any
+    figure is drawn, and kept; a user's other files stay."""
+    from ftcontrol.writers import manifest
+
+    out = tmp_path / "a"
+    written = write_analysis(locks, out)
+    assert set(manifest.read(out)) == {p.name for p in written} == set(ANALYSIS_FILES)
+    (out / "mine.txt").write_text("mine")
+    write_analysis(locks, out)  # its own files: replaced
+    (out / "summary.md").write_text("my own summary")  # changed since ftcontrol wrote it
+    before = _tree(out)
+    with pytest.raises(ftcontrol.ConfigError, match=r"summary\.md' is not ftcontrol's"):
+        write_analysis(locks, out)
+    assert _tree(out) == before
+    other = tmp_path / "b"
+    other.mkdir()
+    (other / "distributions.svg").write_text("<svg>mine</svg>")  # never recorded
+    with pytest.raises(ftcontrol.ConfigError, match=r"distributions\.svg' is not ftcontrol's"):
+        write_analysis(locks, other, fmt="svg")
+    assert (other / "distributions.svg").read_text() == "<svg>mine</svg>"
+    assert sorted(p.name for p in other.iterdir()) == ["distributions.svg"]  # nothing drawn
+    write_analysis(locks, other)  # png: no name of the user's in the way
+    assert (other / "distributions.svg").read_text() == "<svg>mine</svg>"
 
 
 def test_a_spatial_arms_lock_campaign_gets_a_lock_time_map(tmp_path: Path) -> None:

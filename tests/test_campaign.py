@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import re
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -103,11 +105,92 @@ def test_every_grid_point_gets_the_same_draws(tmp_path: Path) -> None:
             TINY.replace("fault_time = 0.5", "fault_time = 9.0"),
             r"run 0 .* is not a valid scenario: faults\[0\].time = 9.0 s is outside the run",
         ),
+        (
+            "[random]\nfault_joint = {uniform = [1, 3]}\n",
+            r"random.fault_joint: uniform draws real numbers, fault_joint takes int; "
+            r"use integers",
+        ),
+        (
+            "[random]\ncontroller = {choice = ['classic', 'smart']}\n",
+            r"random.controller: choice value controller = 'smart' is not one of: classic",
+        ),
+        ("[blocks]\nadaptive = 3\n" + TINY, r"blocks.adaptive must be a table"),
     ],
 )
 def test_bad_campaigns_are_named(tmp_path: Path, body: str, message: str) -> None:
     with pytest.raises(ftcontrol.ConfigError, match=message):
         load_campaign(_files(tmp_path, body))
+
+
+@pytest.mark.parametrize(
+    ("axis", "values"),
+    [
+        ("fault_joint", "[1, 2, 1]"),
+        ("fault_time", "[0.5, 0.5]"),
+        ("mass_factor", "[1, 1.0]"),  # the same number, once an integer
+        ("controller", '["classic", "classic"]'),
+        ("controller_kind", '["adaptive", "adaptive"]'),
+    ],
+)
+def test_a_grid_axis_that_repeats_a_value_is_refused(
+    tmp_path: Path, axis: str, values: str
+) -> None:
+    """A value twice on an axis is the same run twice (one row in the table, since rows are
+    one per run id): refused, naming the axis and the value, whichever axis."""
+    fixed = "[fixed]\nfault_type = 'lock'\n" + (
+        "fault_time = 0.5\n" if axis != "fault_time" else ""
+    )
+    body = fixed + f"[grid]\n{axis} = {values}\n"
+    with pytest.raises(
+        ftcontrol.ConfigError, match=rf"^grid\.{axis} = .* repeats .*each value once"
+    ):
+        load_campaign(_files(tmp_path, body))
+
+
+def test_every_error_of_a_campaign_file_is_in_one_message(tmp_path: Path) -> None:
+    """Not the first error, then the next once it is fixed: every wrong key and value of the
+    file at once, named as the file writes them, labelled as the campaign's."""
+    path = _files(tmp_path, "")
+    path.write_text(
+        'name = "tiny"\nseed = -1\ncolour = "blue"\n'  # no base
+        '[fixed]\nfault_type = "jam"\n'
+        '[grid]\nfault_joint = [1, 1]\ncontroller = ["classic", "smart"]\n'
+        '[random]\nsamples = 0\nmass_factor = {uniform = ["a", 1]}\n'
+        "payload = {normal = [0, 1]}\n"
+    )
+    with pytest.raises(ftcontrol.ConfigError) as err:
+        load_campaign(path)
+    msg = str(err.value)
+    assert msg.startswith(f"{path}: 9 problems:\n"), msg
+    for named in (
+        "campaign: missing required key 'base'",
+        "seed must be ≥ 0, got -1",
+        "campaign: unknown key 'colour'",
+        "fixed.fault_type = 'jam' is not one of",
+        "grid.fault_joint = [1, 1] repeats 1",
+        "grid.controller = 'smart' is not one of: classic, fault_tolerant",
+        "random.samples = 0",
+        "random.mass_factor: uniform takes [low, high]",
+        "random.payload: unknown distribution 'normal'",
+    ):
+        assert named in msg, named
+    assert "scenario:" not in msg
+
+
+def test_a_base_that_is_the_campaign_itself_is_named(tmp_path: Path) -> None:
+    path = _files(tmp_path, TINY)
+    path.write_text(path.read_text().replace('base = "base.toml"', 'base = "camp.toml"'))
+    with pytest.raises(ftcontrol.ConfigError, match=r"^base = 'camp.toml' is this campaign file"):
+        load_campaign(path)
+
+
+def test_a_run_invalid_against_its_base_names_the_base(tmp_path: Path) -> None:
+    """A base that is no scenario (here another campaign file): the runs' error names it."""
+    path = _files(tmp_path, TINY)
+    (tmp_path / "other.toml").write_text(path.read_text())
+    path.write_text(path.read_text().replace('base = "base.toml"', 'base = "other.toml"'))
+    with pytest.raises(ftcontrol.ConfigError, match=r"^run 0 .* of base 'other.toml' is not a"):
+        load_campaign(path)
 
 
 def test_a_negative_campaign_seed_is_named(tmp_path: Path) -> None:
@@ -299,6 +382,77 @@ def test_an_unreachable_scheduler_is_a_clear_error_and_nothing_starts(tmp_path: 
     assert not out.exists()
 
 
+@pytest.fixture
+def silent_port() -> Iterator[int]:
+    """A port that accepts connections and never answers (not a Dask scheduler)."""
+    import socket
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(16)
+    srv.settimeout(0.2)
+    stop = threading.Event()
+    held: list[socket.socket] = []
+
+    def serve() -> None:
+        while not stop.is_set():
+            try:
+                held.append(srv.accept()[0])
+            except OSError:
+                pass
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    yield srv.getsockname()[1]
+    stop.set()
+    thread.join()
+    for c in [*held, srv]:
+        c.close()
+
+
+def test_a_scheduler_that_accepts_and_never_answers_is_given_up_in_time(
+    silent_port: int,
+) -> None:
+    """distributed's own timeout bounds the TCP connection, not the handshake after it: a
+    peer that accepts and stays silent made Client() wait forever."""
+    import time
+
+    import distributed  # noqa: F401  (in the test extra)
+
+    from ftcontrol.campaign import HANDSHAKE_GRACE, connect_scheduler
+
+    address = f"tcp://127.0.0.1:{silent_port}"
+    start = time.monotonic()
+    with pytest.raises(ftcontrol.ConfigError, match=rf"'{address}' within 1 s .*handshake"):
+        connect_scheduler(address, 1.0)
+    assert time.monotonic() - start < 1.0 + 3 * HANDSHAKE_GRACE + 1.0
+
+
+def test_overwrite_removes_nothing_when_the_scheduler_does_not_answer(
+    pool_rows, tmp_path: Path, silent_port: int
+) -> None:
+    """The scheduler is reached before --overwrite removes anything: a refusal then leaves
+    the folder as it was."""
+    import shutil
+
+    import distributed  # noqa: F401
+
+    tmp, _ = pool_rows
+    out = tmp_path / "out"
+    shutil.copytree(tmp / "out", out)
+    before = _snapshot(out)
+    with pytest.raises(ftcontrol.ConfigError, match=r"127\.0\.0\.1"):
+        run_campaign(
+            load_campaign(tmp / "camp.toml"),
+            out,
+            scheduler=f"tcp://127.0.0.1:{silent_port}",
+            connect_timeout=0.5,
+            overwrite=True,
+        )
+    assert _snapshot(out) == before
+
+
 def test_another_campaigns_table_is_refused(pool_rows, tmp_path: Path) -> None:
     tmp, _ = pool_rows
     other = load_campaign(_files(tmp_path, TINY.replace("[1, 2, 3]", "[1, 2]")))
@@ -312,30 +466,141 @@ def test_another_campaigns_table_is_refused(pool_rows, tmp_path: Path) -> None:
 
 
 def test_rows_from_other_code_are_not_resumed_and_overwrite_removes_only_its_files(
-    tmp_path: Path,
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import json
+    """--overwrite removes what ftcontrol wrote (its manifest lists it: the campaign's files,
+    the last analysis' in any format) and nothing else: a user's files stay, in analysis/
+    too, even one named as an analysis' figure; and it says what it removed."""
+    import ftcontrol.campaign as campaign
+    from ftcontrol.writers import manifest
+    from ftcontrol.writers.analysis import write_analysis
 
     c = load_campaign(_files(tmp_path, TINY))
     out = tmp_path / "out"
-    run_campaign(c, out, jobs=2)
+    with monkeypatch.context() as m:  # as if an older ftcontrol had written the rows
+        m.setattr(campaign, "code_fingerprint", lambda: "0123456789abcdef")
+        run_campaign(c, out, jobs=2)
+    assert set(manifest.read(out)) == {"campaign.json", "results.parquet"}  # the journal: gone
+    write_analysis(out, fmt="pdf")
     (out / "notes.txt").write_text("mine")
-    (out / "analysis").mkdir()
-    (out / "analysis" / "distributions.pdf").write_text("an analysis in pdf")
     (out / "analysis" / "mine.pdf").write_text("mine")
-    meta = json.loads((out / "campaign.json").read_text())
-    meta["code"] = "0123456789abcdef"  # as if an older ftcontrol had written the rows
-    (out / "campaign.json").write_text(json.dumps(meta))
+    (out / "analysis" / "lock_angle_map.svg").write_text("my own figure, an analysis' name")
     with pytest.raises(ftcontrol.ConfigError, match=r"other ftcontrol code.*stale.*--overwrite"):
         run_campaign(c, out, jobs=1)
-    report = run_campaign(c, out, jobs=2, overwrite=True)
+    said: list[str] = []
+    report = run_campaign(c, out, jobs=2, overwrite=True, say=said.append)
     assert report.skipped == 0 and report.done == 6  # run again, not resumed
     assert (out / "notes.txt").read_text() == "mine"  # not the campaign's: kept
     assert (out / "analysis" / "mine.pdf").is_file()
+    assert (out / "analysis" / "lock_angle_map.svg").is_file()
     assert not (out / "analysis" / "distributions.pdf").exists()  # its analysis, any format
+    assert not (out / "analysis" / "summary.md").exists()
+    (line,) = said
+    assert "--overwrite removed" in line
+    assert {"campaign.json", "results.parquet", "analysis/distributions.pdf"} <= {
+        n.strip() for n in line.split(": ", 1)[1].split(",")
+    }
+    assert "notes.txt" not in line and "mine.pdf" not in line
     # the same code again: resumed (nothing to do), and --overwrite runs it afresh
     assert run_campaign(c, out, jobs=1).skipped == 6
-    assert run_campaign(c, out, jobs=2, overwrite=True).skipped == 0
+    assert run_campaign(c, out, jobs=2, overwrite=True, say=said.append).skipped == 0
+
+
+def _snapshot(folder: Path) -> dict[str, bytes | None]:
+    """Every file (its bytes) and folder (None) below ``folder``."""
+    return {
+        str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None)
+        for p in sorted(folder.rglob("*"))
+    }
+
+
+def _parquet_of(path: Path, columns: dict) -> None:
+    import pyarrow as pa
+
+    pq.write_table(pa.table(columns), path)
+
+
+#: Ways a campaign's folder is not what it says: each refused on resume, naming the file.
+_NOT_A_CAMPAIGNS = {
+    "corrupt-campaign-json": ("campaign.json", lambda p: p.write_text("{garbage")),
+    "campaign-json-a-list": ("campaign.json", lambda p: p.write_text("[]")),
+    "campaign-json-utf16": ("campaign.json", lambda p: p.write_text("{}", encoding="utf-16")),
+    "corrupt-results-parquet": ("results.parquet", lambda p: p.write_bytes(b"PAR1" + bytes(99))),
+    "a-parquet-of-something-else": ("results.parquet", lambda p: _parquet_of(p, {"x": [1.0]})),
+    "a-journal-line-not-a-row": ("rows.jsonl", lambda p: p.write_text('{"x": 1}\n')),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_NOT_A_CAMPAIGNS))
+def test_a_resume_of_a_folder_whose_files_are_no_campaigns_is_refused_untouched(
+    pool_rows, tmp_path: Path, case: str
+) -> None:
+    """Resuming (same campaign, no --overwrite) reads campaign.json and the table first: one
+    that is not a campaign's is refused with its name, before anything is written."""
+    import shutil
+
+    tmp, _ = pool_rows
+    out = tmp_path / "out"
+    shutil.copytree(tmp / "out", out)
+    name, spoil = _NOT_A_CAMPAIGNS[case]
+    spoil(out / name)
+    before = _snapshot(out)
+    with pytest.raises(ftcontrol.ConfigError, match=re.escape(str(out / name))) as err:
+        run_campaign(load_campaign(tmp / "camp.toml"), out, jobs=1)
+    assert "Traceback" not in str(err.value)
+    assert _snapshot(out) == before
+    if case == "a-parquet-of-something-else":  # which columns a campaign's table has
+        assert "no column 'run_id', 'index', 'status'" in str(err.value)
+
+
+def test_overwrite_refuses_a_users_file_of_a_name_it_writes_and_removes_nothing(
+    pool_rows, tmp_path: Path
+) -> None:
+    """A file of the user's named as one a campaign writes (not in the manifest) is not
+    written over: --overwrite refuses before it removes anything (the campaign's own files,
+    which it would remove, stay too); a user's file named analysis is kept (a campaign does
+    not write there)."""
+    import shutil
+
+    tmp, _ = pool_rows
+    out = tmp_path / "out"
+    shutil.copytree(tmp / "out", out, ignore=shutil.ignore_patterns("analysis"))
+    (out / "score.md").write_text("my notes on the score")
+    (out / "analysis").write_text("my analysis notes")
+    before = _snapshot(out)
+    other = load_campaign(_files(tmp_path, TINY.replace("[1, 2, 3]", "[1, 2]")))
+    with pytest.raises(ftcontrol.ConfigError, match=r"score\.md' is not ftcontrol's"):
+        run_campaign(other, out, jobs=1, overwrite=True)
+    assert _snapshot(out) == before
+    (out / "score.md").unlink()
+    said: list[str] = []
+    run_campaign(other, out, jobs=2, overwrite=True, say=said.append)
+    assert (out / "analysis").read_text() == "my analysis notes"
+    assert len(pq.read_table(out / "results.parquet")) == 4
+    assert said and "results.parquet" in said[0]
+
+
+def test_a_journal_line_cut_by_a_kill_keeps_the_rows_run_after_it(
+    pool_rows, tmp_path: Path
+) -> None:
+    """A kill can cut the journal's last line short; the rows the resume appends go on lines
+    of their own (not glued to the cut one, then skipped with it), and every one is in the
+    table."""
+    import json
+    import shutil
+
+    tmp, whole = pool_rows
+    out = tmp_path / "out"
+    shutil.copytree(tmp / "out", out)
+    kept = [r for r in whole if r["index"] in (0, 3)]
+    (out / "results.parquet").unlink()
+    journal = "".join(json.dumps(r) + "\n" for r in kept) + '{"run_id": "abc", "ind'
+    (out / "rows.jsonl").write_text(journal)
+    report = run_campaign(load_campaign(tmp / "camp.toml"), out, jobs=2)
+    assert report.skipped == 2 and report.done == 6
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert sorted(r["index"] for r in rows) == list(range(6))
+    assert not (out / "rows.jsonl").exists()
 
 
 CAMPAIGNS = sorted((Path(__file__).parents[1] / "campaigns").glob("*.toml"))
@@ -478,3 +743,31 @@ def test_the_progress_prints_a_line_every_tenth_off_a_terminal(monkeypatch) -> N
         f"{k}/20" for k in range(2, 21, 2)
     ]
     assert lines[-1].endswith("0 failed, 0 s left")
+
+
+def test_benchmark_params_that_is_a_folder_says_so(tmp_path: Path) -> None:
+    from tests.conftest import cli
+
+    (tmp_path / "p").mkdir()
+    r = cli("benchmark", "--out", str(tmp_path / "b"), "--params", str(tmp_path / "p"))
+    assert r.returncode == 2, r.stderr
+    assert "is a folder, not a file" in r.stderr and "does not exist" not in r.stderr
+    assert not (tmp_path / "b").exists()
+
+
+def test_a_benchmark_records_its_score_and_overwrite_removes_it(tmp_path: Path) -> None:
+    """score.json and score.md are recorded in the manifest with the table: --overwrite
+    removes them (and says so), a user's file beside them stays."""
+    from ftcontrol.writers import manifest
+    from tests.conftest import cli
+
+    out = tmp_path / "b"
+    first = cli("benchmark", "--out", str(out), "--runs", "1", "--jobs", "1")
+    assert first.returncode == 0, first.stderr
+    assert set(manifest.read(out)) == {"campaign.json", "results.parquet", "score.json", "score.md"}
+    (out / "notes.txt").write_text("mine")
+    again = cli("benchmark", "--out", str(out), "--runs", "1", "--jobs", "1", "--overwrite")
+    assert again.returncode == 0, again.stderr
+    assert "--overwrite removed 4 files" in again.stderr and "score.md" in again.stderr
+    assert (out / "notes.txt").read_text() == "mine"
+    assert (out / "score.md").is_file()

@@ -321,10 +321,19 @@ def test_cli_compare_labels_and_overwrite(runs: dict[str, Path], tmp_path: Path)
     res = cli(*args, "--labels", "fault-tolerant, classic")
     assert res.returncode == 2 and "is not empty" in res.stderr and "--overwrite" in res.stderr
     assert (out / "comparison.md").read_text() == "old"
+    # the user's comparison.md is not ftcontrol's: --overwrite keeps it and refuses
     res = cli(*args, "--labels", "fault-tolerant, classic", "--overwrite")
+    assert res.returncode == 2 and "comparison.md" in res.stderr and "not ftcontrol" in res.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["comparison.md", "notes.txt"]
+    (out / "comparison.md").unlink()
+    assert cli(*args, "--overwrite").returncode == 0  # nothing of ftcontrol's yet: none removed
+    assert len(list(out.glob("compare_*.png"))) == 4
+    res = cli(*args, "--labels", "fault-tolerant, classic", "--overwrite", "--format", "svg")
     assert res.returncode == 0, res.stderr
     assert "| metric | fault-tolerant | classic |" in (out / "comparison.md").read_text()
     assert (out / "notes.txt").read_text() == "mine"  # not one of the outputs: kept
+    # the first comparison's figures went (ftcontrol's, another format), the new ones came
+    assert not list(out.glob("*.png")) and len(list(out.glob("compare_*.svg"))) == 4
 
 
 def test_cli_compare_bad_input_exits_2(

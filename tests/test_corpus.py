@@ -837,7 +837,7 @@ def test_cli(case: Cli, cli_outcomes: dict[str, tuple[Outcome, Path]]) -> None:
             case.check(d)
     for rel, text in case.foreign.items():
         path = d / rel
-        assert path.is_file() and path.read_text() == text, (
+        assert path.is_file() and path.read_text() == _subst(text), (
             f"the user's {rel} was removed or changed"
         )
 
@@ -990,7 +990,8 @@ def _numpy_values() -> dict[str, Any]:
     data = _tiny_data(duration=np.float64(0.2), initial_offset=np.array([0.01, 0.0]))
     data["controller"] = data["controller"] | {"kv": np.array([25.0, 5.0])}
     data["trajectory"] = data["trajectory"] | {"times": (0.0, 0.1, 0.2)}
-    data["trajectory"]["waypoints"] = ((0.0, 1.2), (0.2, 1.0), (0.1, 1.2))
+    # small moves: 0.2 rad in 0.1 s would ask joint 1 for twice its drive's peak torque
+    data["trajectory"]["waypoints"] = ((0.0, 1.2), (0.05, 1.15), (0.03, 1.2))
     return data
 
 
@@ -1204,7 +1205,13 @@ API_MODELS = [
         lambda d: ftcontrol.load_arm(d / "a.xml", equip="end_effector"),
         files={"a.xml": PLAIN_XML},
         names=("equip",),
-        x="ValueError from dict(): the string is not a table of options",
+    ),
+    api(
+        "api-load-arm-equip-an-unknown-option",
+        "tb",
+        lambda d: ftcontrol.load_arm(d / "a.xml", equip={"tol": "end_effector"}),
+        files={"a.xml": PLAIN_XML},
+        names=("tol", "tool"),
     ),
     api(
         "api-free-joint-chain",
@@ -1537,9 +1544,8 @@ API_FILES = [
         "late",
         lambda d: _recording(_synthetic(), d / "n.txt/r.rrd"),
         files={"n.txt": "mine"},
-        raises=(FtcontrolError, OSError),
+        raises=(FtcontrolError,),
         names=("n.txt",),
-        x="rerun's RuntimeError ('Failed to create file'), not an OSError",
     ),
     api(
         "api-recording-of-a-path",

@@ -66,22 +66,34 @@ def test_run_writes_every_output(tmp_path: Path) -> None:
 def test_a_non_empty_out_dir_is_refused_unless_overwrite(tmp_path: Path) -> None:
     out = tmp_path / "run"
     out.mkdir()
-    (out / "metrics.json").write_text("{}")
+    (out / "metrics.json").write_text("{}")  # the user's, not ftcontrol's
     res = _run(str(SCENARIO), "--out", str(out), "--no-rerun")
     assert res.returncode == 2 and "is not empty" in res.stderr and "--overwrite" in res.stderr
-    assert (out / "metrics.json").read_text() == "{}"  # untouched
+    # --overwrite deletes only what ftcontrol wrote (the folder's manifest lists it)
     res = _run(str(SCENARIO), "--out", str(out), "--no-rerun", "--overwrite")
+    assert res.returncode == 2 and "metrics.json" in res.stderr and "not ftcontrol's" in res.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]  # nothing written
+    assert (out / "metrics.json").read_text() == "{}"
+    (out / "metrics.json").unlink()
+    res = _run(str(SCENARIO), "--out", str(out), "--no-rerun", "--csv")
     assert res.returncode == 0, res.stderr
-    assert json.loads((out / "metrics.json").read_text())["run"]["complete"] is True
-    assert not (out / "recording.rrd").exists()
-    # --overwrite removes only what ftcontrol writes: a user's file stays, in figures/ too
+    # a user's files stay, in figures/ too; a file of the earlier --csv run goes
     (out / "figures" / "my_notes.txt").write_text("mine")
     (out / "mine.csv").write_text("a,b")
     res = _run(str(SCENARIO), "--out", str(out), "--no-rerun", "--overwrite")
     assert res.returncode == 0, res.stderr
+    assert "removed 10 files ftcontrol wrote" in res.stderr and "timeseries.csv" in res.stderr
     assert (out / "figures" / "my_notes.txt").read_text() == "mine"
     assert (out / "mine.csv").read_text() == "a,b"
+    assert not (out / "timeseries.csv").exists()
     assert (out / "figures" / "torques.png").is_file()
+    assert json.loads((out / "metrics.json").read_text())["run"]["complete"] is True
+    # a file of ftcontrol's that the user changed since is theirs now: kept, and refused
+    (out / "scenario.toml").write_text((out / "scenario.toml").read_text() + "# my note\n")
+    res = _run(str(SCENARIO), "--out", str(out), "--no-rerun", "--overwrite")
+    assert res.returncode == 2 and "scenario.toml" in res.stderr and "changed" in res.stderr
+    assert (out / "scenario.toml").read_text().endswith("# my note\n")
+    assert (out / "figures" / "torques.png").is_file()  # nothing removed on refusal
 
 
 def test_bad_scenario_writes_nothing(tmp_path: Path) -> None:

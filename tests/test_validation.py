@@ -202,7 +202,7 @@ def test_a_scenario_saved_with_a_bom_reads() -> None:
 
 
 def test_output_folders_that_cannot_work_are_refused(tmp_path: Path) -> None:
-    from ftcontrol.cli import check_writable_dir
+    from ftcontrol.writers.manifest import check_writable_dir
 
     (tmp_path / "file").write_text("x")
     with pytest.raises(ftcontrol.ConfigError, match="exists and is not a directory"):
@@ -293,3 +293,40 @@ def test_a_result_file_that_is_not_one_is_named(tmp_path: Path, content: bytes |
     r = synthetic_result(duration=0.05)
     r.save(path)
     assert SimResult.load(path).n == r.n
+
+
+@pytest.mark.parametrize(
+    ("change", "named"),
+    [
+        ({"q": lambda r: r.q[:5]}, r"q \(5, 3\)"),  # fewer rows than t
+        ({"phi_hat": lambda r: r.phi_hat[:, :2]}, r"phi_hat \(51, 2\)"),  # a parameter short
+        ({"x": lambda r: np.zeros((len(r.t), 3))}, "x .* and x_des .* differ"),
+        ({"tau_limit": lambda r: r.tau_limit[:2]}, r"tau_limit \(2,\)"),
+        ({"t": lambda r: r.t[:, None]}, r"t has shape \(51, 1\)"),
+        ({"mode": lambda r: r.mode[:10]}, r"mode \(10, 3\) \(expected \(51, 3\) or \(0, 0\)\)"),
+    ],
+    ids=["rows", "params", "x-dims", "limits", "t-2d", "mode"],
+)
+def test_a_result_whose_arrays_disagree_is_refused_naming_them(
+    tmp_path: Path, change: dict, named: str
+) -> None:
+    """SimResult.check (called by SimResult.load and by every writer): not a traceback from
+    deep inside a figure or a table."""
+    import dataclasses
+
+    from ftcontrol.result import SimResult, synthetic_result
+    from ftcontrol.writers.timeseries import write_timeseries_parquet
+
+    r = synthetic_result(duration=0.05)
+    r.check()  # a whole result passes; so do its optional arrays left empty
+    dataclasses.replace(r, q_ref=np.zeros((0, 0)), reachable=np.zeros(0, bool)).check()
+    bad = dataclasses.replace(r, **{k: f(r) for k, f in change.items()})
+    with pytest.raises(ftcontrol.ConfigError, match=named):
+        bad.check()
+    path = tmp_path / "result.npz"
+    bad.save(path)
+    with pytest.raises(ftcontrol.ConfigError, match=rf"result\.npz.*{named}"):
+        SimResult.load(path)
+    with pytest.raises(ftcontrol.ConfigError, match=named):
+        write_timeseries_parquet(bad, tmp_path / "t.parquet")
+    assert not (tmp_path / "t.parquet").exists()

@@ -32,7 +32,6 @@ panels lettered, log axes labelled in plain numbers.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -201,14 +200,20 @@ class CampaignResults:
         return "redundancy" in self.axes
 
 
+#: The columns the analysis reads of every row (a table without them is no campaign's).
+ANALYSIS_COLUMNS = ("index", "status")
+
+
 def load_results(campaign_dir: Path) -> CampaignResults:
     """Read a campaign's output directory.
 
     Raises:
         ConfigError: ``campaign_dir`` is not a directory, or has no ``results.parquet`` or
-            no ``campaign.json``, or one of them cannot be read.
+            no ``campaign.json``, or one of them cannot be read or is no campaign's (the
+            message names the file: a table without the columns every campaign's has, a
+            ``campaign.json`` that is not a JSON object).
     """
-    import pyarrow.parquet as pq
+    from ftcontrol.campaign import read_meta, read_table
 
     d = Path(campaign_dir)
     if not d.is_dir():
@@ -222,11 +227,8 @@ def load_results(campaign_dir: Path) -> CampaignResults:
                 f"{str(d)!r} has no {name}: not the --out directory of `ftcontrol campaign`, or "
                 "the campaign has not finished a run yet"
             )
-    try:
-        meta = json.loads((d / "campaign.json").read_text())
-        rows = pq.read_table(d / "results.parquet").to_pylist()
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"{str(d)!r}: cannot read the campaign's files: {exc}") from exc
+    meta = read_meta(d / "campaign.json")
+    rows = read_table(d / "results.parquet", ANALYSIS_COLUMNS)
     rows.sort(key=lambda r: r.get("index") or 0)
     return CampaignResults(d, meta, rows)
 
@@ -1173,27 +1175,74 @@ def plot_distributions(cr: CampaignResults, path: Path, dpi: float = DPI) -> Pat
 # --- everything -------------------------------------------------------------------------------
 
 
+def _check_out(out: Path, default: bool, files: Sequence[str]) -> tuple[str, ...]:
+    """Refuse, before anything is drawn, an output folder the analysis cannot write: a file
+    there or above it, one that cannot be written, or a file of a name the analysis writes
+    that is not ftcontrol's (not in the folder's manifest, or changed since).
+
+    Returns:
+        Those of ``files`` there that ftcontrol wrote (the last analysis: replaced).
+    """
+    from ftcontrol.writers import manifest
+    from ftcontrol.writers.manifest import check_writable_dir
+
+    if default and out.exists() and not out.is_dir():
+        raise ConfigError(
+            f"{str(out)!r} is a file, not a folder: `ftcontrol analyze` writes its figures "
+            "there; move it away, or write elsewhere with --out"
+        )
+    check_writable_dir(out, "--out")
+    if not out.is_dir():
+        return ()
+    s = manifest.survey(out, files)
+    clash = sorted({*s.foreign, *(n for n in s.changed if n in files)})
+    if clash:
+        raise ConfigError(
+            f"--out: {', '.join(repr(str(out / n)) for n in clash)} "
+            f"{'is' if len(clash) == 1 else 'are'} not ftcontrol's (not in "
+            f"{manifest.MANIFEST}, or changed since ftcontrol wrote it), and the analysis "
+            "writes that name: move it away, or write elsewhere with --out"
+        )
+    return tuple(n for n in s.ours if n in files)
+
+
 def write_analysis(
-    campaign_dir: Path, out: Path | None = None, fmt: str = "png", dpi: float = DPI
+    campaign_dir: Path,
+    out: Path | None = None,
+    fmt: str = "png",
+    dpi: float = DPI,
+    say: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Write the figures and the summary of a campaign's results (module docstring).
+
+    What it writes is recorded in ``out``'s manifest (:mod:`ftcontrol.writers.manifest`): the
+    next analysis there replaces it, a campaign's ``--overwrite`` removes it; a file of the
+    user's is never written over (refused, before anything is drawn).
 
     Args:
         campaign_dir: The ``--out`` directory of ``ftcontrol campaign``.
         out: Where to write (default ``campaign_dir / "analysis"``), created if missing.
         fmt, dpi: The figures' format (``png``, ``pdf``, ``svg``) and PNG resolution.
+        say: Where to say which files of the last analysis it removed, that this one does not
+            write again (a map this campaign no longer gets); default: not said.
 
     Returns:
         The paths written, in the order of :data:`ANALYSIS_FILES` (without the maps when the
         campaign has no lock runs of a planar 2R/3R arm; ``summary.md`` says so then).
 
     Raises:
-        ConfigError: ``campaign_dir`` has no ``results.parquet`` or ``campaign.json``.
+        ConfigError: ``campaign_dir`` has no ``results.parquet`` or ``campaign.json``, or one
+            is no campaign's; ``out`` is a file, below one or cannot be written, or holds a
+            user's file of a name the analysis writes.
     """
+    from ftcontrol.writers import manifest
+
     check_format(fmt, dpi)
     cr = load_results(Path(campaign_dir))
+    default = out is None
     out = Path(campaign_dir) / "analysis" if out is None else Path(out)
     files = with_format(ANALYSIS_FILES, fmt)
+    last = _check_out(out, default, files)
     out.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     written: list[Path] = []
@@ -1233,4 +1282,12 @@ def write_analysis(
     summary = out / ANALYSIS_FILES[3]
     summary.write_text(summary_markdown(cr, notes, [p.name for p in written]))
     written.append(summary)
+    manifest.record(out, written)
+    # the last analysis' files this one does not write again would be read as this one's
+    stale = [n for n in last if n not in {p.name for p in written}]
+    for name in stale:
+        (out / name).unlink(missing_ok=True)
+    manifest.forget(out, stale)
+    if stale and say is not None:
+        say(f"removed the last analysis' {', '.join(stale)} (not written this time)")
     return written

@@ -42,7 +42,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
-from ftcontrol.result import Event, SimResult
+from ftcontrol.result import Event, SimResult, check_result
+from ftcontrol.writers import manifest
 from ftcontrol.writers.formats import COMPARE_FILES, DPI, check_format, with_format
 from ftcontrol.writers.plots import (
     _DES_STYLE,
@@ -155,6 +156,8 @@ def check_comparable(results: Sequence[SimResult], labels: Sequence[str]) -> Non
         raise ValueError(f"labels must not be empty: {list(labels)}")
     if len(set(labels)) != len(labels):
         raise ValueError(f"labels must be distinct: {list(labels)} (the same run given twice?)")
+    for r in results:
+        check_result(r, "compare")
     first = results[0]
     for lab, r in zip(labels, results, strict=True):
         if tuple(r.joint_names) != tuple(first.joint_names):
@@ -1134,12 +1137,16 @@ def write_comparison(
             strict=True,
         )
     )
-    written = [
-        plot_compare_cartesian(results, labels, out / names["cartesian"], dpi),
-        plot_compare_error(results, labels, out / names["error"], dpi, error_scale=error_scale),
-        plot_compare_joints(results, labels, out / names["joints"], dpi),
-        plot_compare_torques(results, labels, out / names["torques"], dpi),
-    ]
+    written: list[Path] = []
+
+    def keep(path: Path) -> None:  # recorded as each is whole: --overwrite may remove it
+        written.append(path)
+        manifest.record(out, [path])
+
+    keep(plot_compare_cartesian(results, labels, out / names["cartesian"], dpi))
+    keep(plot_compare_error(results, labels, out / names["error"], dpi, error_scale=error_scale))
+    keep(plot_compare_joints(results, labels, out / names["joints"], dpi))
+    keep(plot_compare_torques(results, labels, out / names["torques"], dpi))
     table = out / names["table"]
     table.write_text(
         "# Comparison\n\n"
@@ -1148,5 +1155,5 @@ def write_comparison(
         "to the detector's detection and diagnosis of the same joint; a false alarm is a "
         "detection on a joint with no fault on it.\n"
     )
-    written.append(table)
+    keep(table)
     return written

@@ -653,6 +653,7 @@ def write_recording(
     spawn: bool = False,
     connect: str | None = None,
     decimate_3d: int = 10,
+    flush_timeout: float = FLUSH_TIMEOUT_S,
 ) -> Path | None:
     """Write ``result`` as a rerun recording: to a file, a viewer, or both.
 
@@ -670,6 +671,9 @@ def write_recording(
             receive the data (once if they are the same address).
         decimate_3d: Draw the arm at every ``decimate_3d``-th row (and the last); the time
             series always keep every row.
+        flush_timeout: The longest the data may take to reach a viewer [s]. Rerun may wait
+            longer on a peer that accepted the connection and stopped answering; ``ftcontrol
+            run`` therefore streams from a child process it ends at ``--viewer-timeout``.
 
     Returns:
         The file written, or None when ``path`` is None.
@@ -677,9 +681,10 @@ def write_recording(
     Raises:
         ValueError: No sink (``path`` None, ``spawn`` False, ``connect`` None),
             ``decimate_3d`` < 1, or ``connect`` is not an address.
+        OutputError: ``path``'s folder cannot be made (a file in the way, no permission).
         RuntimeError: rerun logging is disabled (``RERUN=off`` in the environment), or a
             viewer (``spawn``, ``connect``) could not be reached or did not take the data
-            within :data:`FLUSH_TIMEOUT_S` (about 15 s in all, measured: rerun also waits
+            within ``flush_timeout`` (about 10 s more in all, measured: rerun also waits
             on disconnecting). The file, if asked for, is written completely all the same.
     """
     check_result(result, "write_recording")
@@ -688,6 +693,15 @@ def write_recording(
     decimated_rows(0, decimate_3d)  # validate before opening anything
     if connect is not None:
         _grpc_url(connect)
+    if path is not None:  # rerun's own error would not say which folder is wrong
+        try:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            from ftcontrol.errors import OutputError
+
+            raise OutputError(
+                f"cannot write the recording {str(path)!r}: {exc.strerror} ({str(exc.filename)!r})"
+            ) from None
     name = result.scenario.get("name")
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(result))
     if not rec.is_enabled():
@@ -716,7 +730,7 @@ def write_recording(
             _send_scene(rec, result, rows, scene)
             _send_events(rec, result.events)
             try:
-                rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
+                rec.flush(timeout_sec=flush_timeout)
             except RuntimeError as exc:  # a viewer that did not take it: the file is whole
                 late = exc
             sent = True

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import time
 import warnings
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ftcontrol.result import SimResult
+from ftcontrol.writers.viewer import VIEWER_TIMEOUT_S
 
 #: Files of a run folder besides the figures (which go in ``figures/``).
 RUN_FILES = (
@@ -84,6 +86,76 @@ def _record(result: SimResult, path: Path) -> Path | None:
     from ftcontrol.writers.rerun_writer import write_recording
 
     return write_recording(result, path)
+
+
+def _stream(conn: Any, result: SimResult, spawn: bool, connect: str | None, timeout: float):
+    """In a child: stream ``result`` to the viewer(s), then send back None or the error."""
+    try:
+        _stream_here(result, spawn, connect, timeout)
+    except BaseException as exc:
+        conn.send(f"{type(exc).__name__}: {exc}")
+    else:
+        conn.send(None)
+    finally:
+        conn.close()
+
+
+class ViewerStream:
+    """The stream of a run to a rerun viewer (``spawn``, ``connect``), from a child process
+    that is ended at a deadline: rerun waits without end on a peer that accepted the
+    connection and stopped answering, and a thread stuck there could not be stopped.
+
+    Where the platform has no ``fork``, the stream runs in this process, bounded only by
+    rerun's own flush timeout.
+    """
+
+    def __init__(
+        self, result: SimResult, *, spawn: bool, connect: str | None, timeout: float
+    ) -> None:
+        self.timeout = timeout
+        self.deadline = time.monotonic() + timeout
+        self.error: str | None = None
+        self.proc: Any = None
+        if "fork" not in multiprocessing.get_all_start_methods():
+            try:
+                _stream_here(result, spawn, connect, timeout)
+            except RuntimeError as exc:
+                self.error = str(exc)
+            return
+        ctx = multiprocessing.get_context("fork")
+        self.conn, child = ctx.Pipe(duplex=False)
+        with warnings.catch_warnings():  # see OutputWorkers: the child only sends
+            warnings.simplefilter("ignore", DeprecationWarning)
+            self.proc = ctx.Process(
+                target=_stream, args=(child, result, spawn, connect, timeout), daemon=True
+            )
+            self.proc.start()
+        child.close()
+
+    def wait(self) -> str | None:
+        """Wait for the stream until the deadline (``timeout`` after it began, and a few
+        seconds for rerun to disconnect); None when the viewer took it, else why not."""
+        if self.proc is None:
+            return self.error
+        grace = 5.0  # rerun's disconnect after a flush that timed out
+        left = max(self.deadline + grace - time.monotonic(), 0.0)
+        try:
+            answered = self.conn.poll(left)
+            error = self.conn.recv() if answered else None
+        except EOFError:  # the child died without a word
+            answered, error = True, f"the streaming process ended (exit {self.proc.exitcode})"
+        if not answered:
+            error = f"the viewer did not take the data within {self.timeout:g} s"
+            self.proc.kill()
+        self.proc.join(1.0)
+        self.conn.close()
+        return error
+
+
+def _stream_here(result: SimResult, spawn: bool, connect: str | None, timeout: float) -> None:
+    from ftcontrol.writers.rerun_writer import write_recording
+
+    write_recording(result, None, spawn=spawn, connect=connect, flush_timeout=timeout)
 
 
 class OutputWorkers:
@@ -151,6 +223,7 @@ def write_run(
     figures: bool = True,
     report: Callable[[str], None] | None = None,
     workers: OutputWorkers | None = None,
+    viewer_timeout: float = VIEWER_TIMEOUT_S,
 ) -> list[Path]:
     """Every output of a run: the resolved scenario (every key with its value, defaults
     included: :meth:`Scenario.to_data`; the folder runs again on its own), result, metrics,
@@ -158,8 +231,10 @@ def write_run(
     false), rerun recording (``rerun``; ``spawn``/``connect`` also stream it to a viewer).
 
     ``report`` gets a line as each output starts (progress). With ``workers`` (enabled), the
-    figures and the file recording are written by them, concurrently with the data files;
-    streaming to a viewer stays in this process.
+    figures and the file recording are written by them, concurrently with the data files.
+    The stream to a viewer (``spawn``, ``connect``) goes from a child process of its own,
+    ended after ``viewer_timeout`` seconds [s] (:class:`ViewerStream`); the file is written
+    apart from it, whole whatever the viewer does.
 
     Returns:
         The files written, in the order above.
@@ -173,16 +248,27 @@ def write_run(
         if report is not None:
             report(f"writing {what}")
 
+    from ftcontrol.writers import manifest
+
     dpi = dpi or DPI
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
+
+    def keep(*paths: Path) -> None:  # recorded as each is whole: --overwrite may remove it
+        written.extend(paths)
+        manifest.record(out, paths)
+
     if scenario_data is not None:
         text = dump_toml(scenario_data)
-        written.append(atomically(out / "scenario.toml", lambda p: p.write_text(text)))
+        keep(atomically(out / "scenario.toml", lambda p: p.write_text(text)))
     step("result.npz")  # the whole result first: what was computed is kept
-    written.append(atomically(out / "result.npz", lambda p: _save_npz(result, p)))
+    keep(atomically(out / "result.npz", lambda p: _save_npz(result, p)))
     pool = workers if workers is not None and workers.enabled else None
-    record_here = spawn or connect is not None or (rerun and pool is None)
+    record_here = rerun and pool is None
+    stream = None
+    if spawn or connect is not None:  # first: its child forks before this process uses rerun
+        step(f"the stream to the rerun viewer (in a child process, at most {viewer_timeout:g} s)")
+        stream = ViewerStream(result, spawn=spawn, connect=connect, timeout=viewer_timeout)
     # tasks for the workers, each figure one, handed out as workers come free (their costs
     # differ by 4x); the one that imported rerun starts with the recording
     queue: list[tuple[str, Callable[..., Any], tuple[Any, ...]]] = []
@@ -193,7 +279,7 @@ def write_run(
         for name in RUN_FIGURES:
             args = (result, out / "figures", (name,), fig_format, dpi)
             queue.append((f"figures/{name}.{fig_format}", _draw, args))
-    if pool is not None and rerun and not record_here:
+    if pool is not None and rerun:
         step("recording.rrd (in a worker process)")
         queue.insert(
             min(1, len(queue)), ("recording.rrd", _record, (result, out / "recording.rrd"))
@@ -209,36 +295,28 @@ def write_run(
     for k in range(2 if pool is not None else 0):
         hand_out(k)
     step("metrics.json")
-    written.append(atomically(out / "metrics.json", lambda p: write_metrics(result, p)))
+    keep(atomically(out / "metrics.json", lambda p: write_metrics(result, p)))
     step("timeseries.parquet")
     parquet = out / "timeseries.parquet"
-    written.append(atomically(parquet, lambda p: write_timeseries_parquet(result, p)))
+    keep(atomically(parquet, lambda p: write_timeseries_parquet(result, p)))
     if csv:
         step("timeseries.csv")
         csv_path = out / "timeseries.csv"
-        written.append(atomically(csv_path, lambda p: write_timeseries_csv(result, p)))
+        keep(atomically(csv_path, lambda p: write_timeseries_csv(result, p)))
     if figures and pool is None:
         from ftcontrol.writers.plots import write_figures
 
         step(f"figures/*.{fig_format}")
-        written.extend(write_figures(result, out / "figures", fig_format, dpi))
+        keep(*write_figures(result, out / "figures", fig_format, dpi))
     failures: list[tuple[str, BaseException]] = []
     if record_here:
         from ftcontrol.writers.rerun_writer import write_recording
 
-        step("recording.rrd" if rerun else "to the rerun viewer")
-        path = out / "recording.rrd" if rerun else None
+        step("recording.rrd")
         try:
-            rec = write_recording(result, path, spawn=spawn, connect=connect)
-        except RuntimeError as exc:  # a viewer not reached, or not taking the data in time
-            if path is not None and path.is_file():  # the file is whole all the same
-                written.append(path)
-                failures.append(("the stream to the rerun viewer", exc))
-            else:
-                failures.append(("recording.rrd" if rerun else "the stream to the viewer", exc))
-        else:
-            if rec is not None:
-                written.append(rec)
+            keep(write_recording(result, out / "recording.rrd"))
+        except RuntimeError as exc:  # rerun disabled (RERUN=off)
+            failures.append(("recording.rrd", exc))
     done: dict[str, list[Path]] = {}
     while running:
         finished, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -250,9 +328,14 @@ def write_run(
                 failures.append((what, exc))
             else:
                 done[what] = [p for p in (paths if isinstance(paths, list) else [paths]) if p]
+                manifest.record(out, done[what])  # now: a run killed later leaves it ours
             hand_out(k)
     for what in order:  # in a fixed order, whichever worker finished first
         written.extend(done.get(what, []))
+    if stream is not None:
+        error = stream.wait()
+        if error is not None:
+            failures.append(("the stream to the rerun viewer", RuntimeError(error)))
     if failures:
         from ftcontrol.errors import OutputError
 

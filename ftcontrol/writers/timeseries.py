@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ftcontrol.result import SimResult
+from ftcontrol.result import SimResult, check_result
 
 __all__ = [
     "read_timeseries_csv",
@@ -178,6 +178,7 @@ def write_timeseries_parquet(result: SimResult, path: Path) -> Path:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    check_result(result, "write_timeseries_parquet")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fields, arrays = [], []
@@ -224,6 +225,7 @@ def write_timeseries_csv(result: SimResult, path: Path, digits: int = 10) -> Pat
     Returns:
         ``path``.
     """
+    check_result(result, "write_timeseries_csv")
     if not 1 <= digits <= 17:
         raise ValueError(f"digits = {digits}: give 1 to 17 significant digits")
     path = Path(path)
