@@ -171,6 +171,20 @@ def nominal_table(timings: bool) -> str:
     return "\n".join(lines)
 
 
+def timestep_table(timings: bool) -> str:
+    """``bench/timestep_resolution.py::table``: the planar arm's nominal run at five steps."""
+    import timestep_resolution
+
+    return timestep_resolution.table()
+
+
+def drive_demand_table(timings: bool) -> str:
+    """``bench/drive_demand.py::table``: what the bundled trajectories ask of the drives."""
+    import drive_demand
+
+    return drive_demand.table()
+
+
 def perf_closed_loop_table(timings: bool) -> str:
     """``bench/bench_closed_loop.py`` (median of 7 paired repeats) on both planar nominal
     scenarios: costs per step [µs], the paired ratio, the real-time factor."""
@@ -408,6 +422,8 @@ def campaign_throughput_table(timings: bool) -> str:
 #: Every measured table of the README, in the README's order.
 TABLES: tuple[Table, ...] = (
     Table("nominal", "readme_tables.py::nominal_table (ftcontrol.metrics)", nominal_table),
+    Table("drive_demand", "drive_demand.py::table", drive_demand_table),
+    Table("timestep", "timestep_resolution.py::table", timestep_table),
     Table("perf_closed_loop", "bench_closed_loop.py::measure", perf_closed_loop_table, timing=True),
     Table("perf_plugin", "bench_plugin.py::measure", perf_plugin_table, timing=True),
     Table("lock_scenarios", "report_faults.py::lock_table", lock_scenarios_table),

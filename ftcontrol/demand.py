@@ -14,7 +14,8 @@ compiled model's (:class:`ftcontrol.drives.DriveParams`).
 A trajectory is **beyond the drives** when, at some instant, a joint's desired speed exceeds
 its no-load speed, or its torque exceeds :data:`DEMAND_LIMIT` times what the drive gives at
 that speed. Below that, the drives saturate now and then: the paper's SCARA path asks joint 1
-for up to 1.07 times its envelope, 3 % of the time, on purpose (the saturation it studies).
+for a little more than its envelope on purpose (the saturation it studies; the bundled
+trajectories' ratios: ``bench/drive_demand.py``).
 """
 
 from __future__ import annotations

@@ -53,9 +53,9 @@ BEYOND_DRIVES = ("refuse", "allow")
 #: The coarsest physics step, as a multiple of the fastest drive's electrical time constant
 #: L/R, with the electrical dynamics on. MuJoCo integrates the current exactly over a step,
 #: but with the speed (the back-EMF) of the step's start: a longer step leaves the drive's lag
-#: unresolved and changes the answer (the planar arm's nominal RMS path error, measured: 1.30
-#: mm at 0.5 ms, 1.29 at 1 ms = 1.25 L/R, 1.25 at 2 ms, 1.08 at 4 ms, 0.82 at 8 ms). The
-#: bundled arms run at 1.25 L/R or less.
+#: unresolved and changes the answer (``bench/timestep_resolution.py``: the planar arm's
+#: nominal RMS path error moves by 4 % at 2.5 L/R, 37 % at 10 L/R). The bundled arms run at
+#: 1.25 L/R or less.
 MAX_STEP_PER_TIME_CONSTANT = 2.0
 #: The most instants of a trajectory the drive-reach check evaluates (inverse dynamics at
 #: each: about 5 µs an instant).

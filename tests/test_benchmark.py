@@ -120,3 +120,28 @@ def test_the_command_scores_its_runs(tmp_path) -> None:
     # a fault that comes while the arm is being stopped is not scored
     assert s["overall"]["faults"] == sum(1 for f in faults if not f.get("after_safe_stop"))
     assert (out / "score.md").read_text().startswith("| fault |")
+
+
+def test_a_drawn_trajectory_beyond_the_drives_is_drawn_again() -> None:
+    """Run 32 of seed 0: its first draw (the same generator, the same order of draws) asks the
+    SCARA's joint 1 for twice its drive's envelope; the run has another draw, one the scenario
+    check accepts at every control period the benchmark draws."""
+    import numpy as np
+
+    from ftcontrol import benchmark
+    from ftcontrol.arm import load_arm
+    from ftcontrol.scenario import _Table, _trajectory, drive_reach_excursions, parse_scenario
+
+    rng = np.random.default_rng([0, 32])
+    model = "scara_3dof" if rng.uniform() < benchmark.BASES["scara_3dof"][1] else "planar_2dof"
+    base = benchmark.read_scenario_data(benchmark.scenarios_dir() / benchmark.BASES[model][0])
+    arm = load_arm(model)
+    first = benchmark._trajectory(rng, base["trajectory"], arm.n, float(base["duration"]))
+    cfg = _trajectory(_Table(first, "trajectory"), arm.n)
+    beyond = drive_reach_excursions(arm, cfg, float(base["duration"]), 0.0005)
+    assert [e.joint for e in beyond][:1] == [0] and beyond[0].kind == "torque"
+    data, _ = draw_scenario(0, 32)
+    assert data["trajectory"] != first
+    for tc in (0.0005, 0.001, 0.002):
+        data["simulation"] = {"timestep": min(tc, 0.001), "control_period": tc}
+        parse_scenario(data)  # within the drives' reach: no ConfigError

@@ -1194,16 +1194,7 @@ def _check_out(out: Path, default: bool, files: Sequence[str]) -> tuple[str, ...
     check_writable_dir(out, "--out")
     if not out.is_dir():
         return ()
-    s = manifest.survey(out, files)
-    clash = sorted({*s.foreign, *(n for n in s.changed if n in files)})
-    if clash:
-        raise ConfigError(
-            f"--out: {', '.join(repr(str(out / n)) for n in clash)} "
-            f"{'is' if len(clash) == 1 else 'are'} not ftcontrol's (not in "
-            f"{manifest.MANIFEST}, or changed since ftcontrol wrote it), and the analysis "
-            "writes that name: move it away, or write elsewhere with --out"
-        )
-    return tuple(n for n in s.ours if n in files)
+    return tuple(n for n in manifest.plan_clear(out, files) if n in files)
 
 
 def write_analysis(
