@@ -177,6 +177,7 @@ def test_a_viewer_that_stops_answering_is_given_up_at_the_timeout(
     assert res.returncode == 1, res.stderr
     assert "Traceback" not in res.stderr
     assert "could not write the stream to the rerun viewer" in res.stderr
+    assert "waiting for the rerun viewer to take the data (at most" in res.stderr  # progress
     # the run, then at most 2 s + 5 s of rerun's disconnect (and 5 s for the file and the
     # machine's noise), not a hang
     assert elapsed - plain < 12, (elapsed, plain)

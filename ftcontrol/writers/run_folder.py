@@ -109,6 +109,9 @@ class ViewerStream:
     rerun's own flush timeout.
     """
 
+    #: What rerun's disconnect may take after a flush that timed out [s].
+    _GRACE = 5.0
+
     def __init__(
         self, result: SimResult, *, spawn: bool, connect: str | None, timeout: float
     ) -> None:
@@ -132,15 +135,21 @@ class ViewerStream:
             self.proc.start()
         child.close()
 
+    def pending(self) -> bool:
+        """Whether the child has not answered yet."""
+        return self.proc is not None and not self.conn.poll(0)
+
+    def left(self) -> float:
+        """Seconds [s] :meth:`wait` may still take."""
+        return max(self.deadline + self._GRACE - time.monotonic(), 0.0)
+
     def wait(self) -> str | None:
         """Wait for the stream until the deadline (``timeout`` after it began, and a few
         seconds for rerun to disconnect); None when the viewer took it, else why not."""
         if self.proc is None:
             return self.error
-        grace = 5.0  # rerun's disconnect after a flush that timed out
-        left = max(self.deadline + grace - time.monotonic(), 0.0)
         try:
-            answered = self.conn.poll(left)
+            answered = self.conn.poll(self.left())
             error = self.conn.recv() if answered else None
         except EOFError:  # the child died without a word
             answered, error = True, f"the streaming process ended (exit {self.proc.exitcode})"
@@ -333,6 +342,8 @@ def write_run(
     for what in order:  # in a fixed order, whichever worker finished first
         written.extend(done.get(what, []))
     if stream is not None:
+        if stream.pending():
+            step(f"waiting for the rerun viewer to take the data (at most {stream.left():.0f} s)")
         error = stream.wait()
         if error is not None:
             failures.append(("the stream to the rerun viewer", RuntimeError(error)))
