@@ -48,6 +48,7 @@ from ftcontrol.errors import (
     UnknownModelError,
 )
 from ftcontrol.params import PlanarChainParams, planar_chain_params
+from ftcontrol.result import SimResult
 from ftcontrol.verify import CheckResult, VerifyReport, verify, verify_arm
 
 try:  # one source of truth: pyproject.toml's version, as installed
@@ -75,6 +76,7 @@ __all__ = [
     "SerialChain",
     "SerialDynamics",
     "ShapeError",
+    "SimResult",
     "SimulationDiverged",
     "UnknownModelError",
     "VerifyReport",

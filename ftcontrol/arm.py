@@ -263,14 +263,10 @@ def load_arm(name_or_path: str | Path, equip: Mapping[str, Any] | None = None) -
             f"equip must be a table of options (tool, drives, default_torque_limit), e.g. "
             f"equip={{'tool': 'end_effector'}}; got {type(equip).__name__} {equip!r}"
         )
-    unknown = sorted(str(k) for k in (equip or {}) if k not in EQUIP_OPTIONS)
-    if unknown:
-        from ftcontrol.errors import ConfigError
+    if equip is not None:  # the scenario file's [equip] rules: one validation of them
+        from ftcontrol.scenario import _equip, _Table
 
-        raise ConfigError(
-            f"equip: unknown option{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}; "
-            f"the options are {', '.join(EQUIP_OPTIONS)}"
-        )
+        equip = _equip(_Table({"equip": dict(equip)}, ""))
     path = resolve_model_path(name_or_path)
     text = str(name_or_path)
     # a scene includes its robot file: any MJCF of the folder changing invalidates the entry

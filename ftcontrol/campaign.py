@@ -832,11 +832,7 @@ class ResultTable:
                 unit, doc = column_doc(f.name)
                 fields.append(f.with_metadata({"unit": unit, "description": doc}))
             table = table.cast(pa.schema(fields, metadata=table.schema.metadata))
-            # a ``.part`` is what the manifest takes for a half-written file of ftcontrol's
-            part = self.out / f"{self.final.name}.part"
-            pq.write_table(table, part)
-            os.replace(part, self.final)
-            manifest.record(self.out, [self.final])
+            manifest.write_atomically(self.out, self.final, lambda p: pq.write_table(table, p))
         if self.journal.exists():
             self.journal.unlink()
             manifest.forget(self.out, [self.journal.name])
@@ -888,8 +884,9 @@ def _meta(c: Campaign) -> dict[str, Any]:
     }
 
 
-def read_meta(path: Path) -> dict[str, Any]:
-    """A campaign's ``campaign.json``.
+def read_meta(path: Path, whole: bool = False) -> dict[str, Any]:
+    """A campaign's ``campaign.json`` (with ``whole``: its name, signature and run count
+    checked too, as a resume or ``--overwrite`` reads them).
 
     Raises:
         ConfigError: It cannot be read, is not JSON, or is not a JSON object (a campaign's
@@ -909,6 +906,18 @@ def read_meta(path: Path) -> dict[str, Any]:
             f"{str(path)!r} is not a campaign's description (a JSON object with the "
             f"campaign's name, signature and runs; got a JSON {type(data).__name__}); move it "
             "away, or choose another directory"
+        )
+    wrong = [
+        key
+        for key, kind in (("name", str), ("signature", str), ("runs", int))
+        if whole and (not isinstance(data.get(key), kind) or isinstance(data.get(key), bool))
+    ]
+    if wrong:
+        raise ConfigError(
+            f"{str(path)!r} is not a campaign's description: "
+            + ", ".join(f"{k} = {data.get(k)!r}" for k in wrong)
+            + " (a campaign's has its name and signature as text, its runs as a count); move "
+            "it away, or choose another directory"
         )
     return data
 
@@ -945,7 +954,7 @@ def check_output(c: Campaign, out: Path, overwrite: bool) -> None:
             f"--out {str(out)!r} is not empty and holds no campaign; choose another directory "
             "or pass --overwrite (it removes only what ftcontrol wrote there)"
         )
-    other = read_meta(meta)
+    other = read_meta(meta, whole=True)
     same = other.get("signature") == c.signature
     if same and other.get("code") == code_fingerprint():
         ResultTable(out).rows()  # resume: a table that cannot be read is refused now
@@ -1088,10 +1097,8 @@ def run_campaign(
         )
     out.mkdir(parents=True, exist_ok=True)
     meta = out / "campaign.json"
-    part = out / "campaign.json.part"  # whole or not at all: a kill leaves the old one
-    part.write_text(json.dumps(_meta(c), indent=2) + "\n", encoding="utf-8")
-    os.replace(part, meta)
-    manifest.record(out, [meta])
+    text = json.dumps(_meta(c), indent=2) + "\n"  # whole or not at all: a kill leaves the old
+    manifest.write_atomically(out, meta, lambda p: p.write_text(text, encoding="utf-8"))
     table = ResultTable(out)
     rows = table.rows()
     have = {r["run_id"] for r in rows}

@@ -20,6 +20,10 @@ from ftcontrol.writers.manifest import check_writable_dir
 from ftcontrol.writers.run_folder import RUN_FILES, OutputWorkers, write_run
 from ftcontrol.writers.viewer import VIEWER_TIMEOUT_S
 
+#: The longest --viewer-timeout and --connect-timeout [s]: an hour (beyond, a wait is a hang;
+#: and the system's timers overflow near 2^31 ms).
+MAX_TIMEOUT_S = 3600.0
+
 
 def _cmd_verify(args: argparse.Namespace) -> int:
     from ftcontrol.arm import available_models
@@ -172,7 +176,10 @@ def _summary(result: SimResult, metrics: dict) -> str:
     lines.append(
         f"  false alarms: {faults.get('false_alarms', 0)}; diagnoses withdrawn: {withdrawn}"
     )
-    if faults.get("after"):
+    after = faults.get("after") or {}
+    if after and "cartesian_rms_error_mm" not in after:  # e.g. diverged before the fault
+        lines.append("  after the fault: no rows (the run ended before its first fault)")
+    elif after:
         rec = faults["recovery_time_s"]
         lines.append(
             f"  after the fault: RMS {faults['after']['cartesian_rms_error_mm']:.3f} mm, max "
@@ -195,9 +202,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--seed {args.seed}: a seed is an integer ≥ 0")
     if args.output_jobs not in (1, 2):
         raise ConfigError(f"--output-jobs {args.output_jobs}: give 1 or 2")
-    if not 0 < args.viewer_timeout < math.inf:  # NaN too; inf would wait forever
+    if not 0 < args.viewer_timeout <= MAX_TIMEOUT_S:  # NaN too; inf would wait forever
         raise ConfigError(
-            f"--viewer-timeout {args.viewer_timeout:g}: give a positive number of seconds"
+            f"--viewer-timeout {args.viewer_timeout:g}: give a positive number of seconds up "
+            f"to {MAX_TIMEOUT_S:g}"
         )
     if args.connect is not None:
         try:
@@ -337,13 +345,15 @@ MAX_BENCHMARK_RUNS = 100_000
 
 def _check_pool_options(args: argparse.Namespace) -> None:
     """--jobs, --scheduler and --connect-timeout of ``campaign`` and ``benchmark``."""
-    import math
 
     if args.jobs is not None and args.jobs < 1:
         raise ConfigError(f"--jobs must be ≥ 1, got {args.jobs} (leave it out: every core)")
     timeout = getattr(args, "connect_timeout", 1.0)
-    if not (math.isfinite(timeout) and timeout > 0):
-        raise ConfigError(f"--connect-timeout must be a positive number of seconds, got {timeout}")
+    if not 0 < timeout <= MAX_TIMEOUT_S:  # NaN and inf too
+        raise ConfigError(
+            f"--connect-timeout must be a positive number of seconds up to {MAX_TIMEOUT_S:g}, "
+            f"got {timeout}"
+        )
     scheduler = getattr(args, "scheduler", None)
     if scheduler is not None:
         from urllib.parse import urlsplit
@@ -741,8 +751,10 @@ def _cmd_equip(args: argparse.Namespace) -> int:
     from ftcontrol.arm import resolve_model_path
     from ftcontrol.equip import equip
 
-    if args.torque_limit is not None and not args.torque_limit > 0:
-        raise ConfigError(f"--torque-limit must be > 0 [N·m], got {args.torque_limit}")
+    if args.torque_limit is not None and not 0 < args.torque_limit < math.inf:
+        raise ConfigError(
+            f"--torque-limit must be a positive, finite torque [N·m], got {args.torque_limit}"
+        )
     done = equip(
         resolve_model_path(args.model), tool=args.tool, default_torque_limit=args.torque_limit
     )

@@ -105,7 +105,7 @@ class Excess:
         return (
             f"{joint_name} needs {abs(self.needed):.4g} N·m at t = {self.t:.4f} s, where its "
             f"drive gives at most {self.available:.4g} N·m at that speed "
-            f"(×{abs(self.needed) / max(self.available, 1e-300):.3g}; the limit is "
+            f"(×{abs(self.needed) / max(self.available, 1e-300):.4g}; the limit is "
             f"×{DEMAND_LIMIT:g})"
         )
 

@@ -25,6 +25,7 @@ reads such a file (never writing to it) and returns a compiled model that has:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -122,8 +123,8 @@ def _drive_table(drives: Mapping[str, Any] | None, chain: list[str]) -> dict[str
                 f"drives.{name}: unknown key(s) {', '.join(bad)}; valid: {', '.join(_DRIVE_KEYS)}"
             )
         for k, v in table.items():
-            if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
-                raise ConfigError(f"drives.{name}.{k} must be a positive number, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < math.inf:
+                raise ConfigError(f"drives.{name}.{k} must be a positive, finite number, got {v!r}")
     base = replace(DEFAULT_DRIVE, **drives.get("default", {}))
     return {j: replace(base, **drives.get(j, {})) for j in chain}
 

@@ -152,12 +152,14 @@ class SimResult:
         """The events of one kind."""
         return [e for e in self.events if e.kind == kind]
 
-    def check(self) -> None:
+    def check(self, min_rows: int = 0) -> None:
         """Check that the arrays agree with each other and with the names: ``t`` (N,),
         the joint series (N, n), ``x``/``x_des`` (N, 2 or 3), ``phi_hat`` (N, p),
         ``tau_limit`` and ``link_lengths`` (n,), ``phi_true`` (p,); the optional ``q_ref``,
         ``residual``, ``mode`` (N, n), ``reachable`` (N,) and ``thresholds`` (n,) may be
-        empty. n joints, p parameters, N rows.
+        empty. n joints, p parameters, N ≥ ``min_rows`` rows (a figure needs one); every
+        array numbers; every event's, fault's and diagnosis' joint one of the n (0-based) or
+        none.
 
         Raises:
             ConfigError: One disagrees; the message names every array that does.
@@ -182,12 +184,25 @@ class SimResult:
         want["thresholds"] = ((n,), (0,))
         bad = []
         for k, shapes in want.items():
-            got = np.shape(getattr(self, k))
-            if got not in shapes:
+            value = getattr(self, k)
+            got = np.shape(value)
+            kind = np.asarray(value).dtype.kind
+            if kind not in "biuf":  # text or objects: no figure or table can take them
+                bad.append(f"{k} holds {np.asarray(value).dtype} values, not numbers")
+            elif got not in shapes:
                 bad.append(f"{k} {got} (expected {' or '.join(map(str, shapes))})")
         if rows < 0:
             bad.insert(0, f"t has shape {t.shape}, not (N,)")
-        elif np.shape(self.x) != np.shape(self.x_des):
+        elif rows < min_rows:
+            bad.insert(0, f"{rows} rows, and {min_rows} at least are needed here")
+        joints = [("events", e.joint) for e in self.events]
+        joints += [(what, d.get("joint")) for what in ("faults", "diagnoses")
+                   for d in getattr(self, what)]  # fmt: skip
+        for what, j in joints:
+            if j is not None and not (isinstance(j, int | np.integer) and 0 <= j < n):
+                bad.append(f"{what} name joint {j!r}, not one of the {n} joints (0-based)")
+                break
+        if np.shape(self.x) != np.shape(self.x_des):
             bad.append(f"x {np.shape(self.x)} and x_des {np.shape(self.x_des)} differ")
         if bad:
             raise ConfigError(
@@ -257,7 +272,7 @@ class SimResult:
             ) from None
 
 
-def check_result(value: object, who: str) -> SimResult:
+def check_result(value: object, who: str, min_rows: int = 0) -> SimResult:
     """``value`` itself if it is a :class:`SimResult`, else a ConfigError saying what
     ``who`` (a writer's name) takes."""
     if not isinstance(value, SimResult):
@@ -267,7 +282,7 @@ def check_result(value: object, who: str) -> SimResult:
             f"{who} takes a SimResult (from simulate(...) or SimResult.load(path)), got "
             f"{type(value).__name__} {str(value)[:60]!r}"
         )
-    value.check()  # a hand-made result whose arrays disagree: named here, not deep in a plot
+    value.check(min_rows)  # a hand-made result whose arrays disagree: named here, not in a plot
     return value
 
 

@@ -329,7 +329,7 @@ class SensorConfig:
         noise_std: Standard deviation of white encoder noise at the joint [rad], (n,).
         quantize: Round to whole encoder counts.
         velocity_cutoff: −3 dB frequency of the first-order filter on the difference quotient
-            [Hz].
+            [Hz] (default 200 Hz, or 0.4 / control period if lower).
     """
 
     kind: str = "encoder"
@@ -809,8 +809,9 @@ def _parse(data: Mapping[str, Any], source: str, errors: list[str]) -> Scenario:
     if np.any(noise < 0):
         raise ConfigError(f"sensors.noise_std must be ≥ 0, got {noise.tolist()}")
     quantize = se.boolean("quantize", True)
-    cutoff = se.number("velocity_cutoff", 200.0, positive=True)
-    if cutoff >= 0.5 / tc:
+    # the default: 200 Hz, or 0.4 of the control rate when that is below its Nyquist frequency
+    cutoff = se.number("velocity_cutoff", min(200.0, 0.4 / tc), positive=True)
+    if cutoff >= 0.5 / tc and skind == "encoder":  # the ideal sensor does not filter
         raise ConfigError(
             f"sensors.velocity_cutoff = {cutoff} Hz must be below the Nyquist frequency of the "
             f"control rate, {0.5 / tc:g} Hz"

@@ -334,6 +334,11 @@ def test_the_analysis_records_what_it_writes_and_never_writes_over_a_users_file(
     assert sorted(p.name for p in other.iterdir()) == ["distributions.svg"]  # nothing drawn
     write_analysis(locks, other)  # png: no name of the user's in the way
     assert (other / "distributions.svg").read_text() == "<svg>mine</svg>"
+    # another format replaces the last analysis' figures (its own: recorded), not the user's
+    (out / "summary.md").unlink()  # the user's edit, moved away
+    write_analysis(locks, out, fmt="pdf")
+    assert not list(out.glob("*.png")) and len(list(out.glob("*.pdf"))) == 3
+    assert (out / "mine.txt").read_text() == "mine"
 
 
 def test_a_spatial_arms_lock_campaign_gets_a_lock_time_map(tmp_path: Path) -> None:

@@ -524,6 +524,11 @@ def _parquet_of(path: Path, columns: dict) -> None:
 _NOT_A_CAMPAIGNS = {
     "corrupt-campaign-json": ("campaign.json", lambda p: p.write_text("{garbage")),
     "campaign-json-a-list": ("campaign.json", lambda p: p.write_text("[]")),
+    "campaign-json-of-wrong-fields": (
+        "campaign.json",
+        lambda p: p.write_text('{"name": 5, "runs": "x", "signature": "s"}'),
+    ),
+    "campaign-json-without-fields": ("campaign.json", lambda p: p.write_text('{"a": 1}')),
     "campaign-json-utf16": ("campaign.json", lambda p: p.write_text("{}", encoding="utf-16")),
     "corrupt-results-parquet": ("results.parquet", lambda p: p.write_bytes(b"PAR1" + bytes(99))),
     "a-parquet-of-something-else": ("results.parquet", lambda p: _parquet_of(p, {"x": [1.0]})),

@@ -181,7 +181,7 @@ def test_bad_equip_input_is_refused_by_name(plain: Path) -> None:
     with pytest.raises(ftcontrol.ConfigError, match=r"unknown key\(s\) ratio; valid: gear"):
         equip(plain, tool="grip", drives={"default": {"ratio": 10.0}})
     with pytest.raises(
-        ftcontrol.ConfigError, match=r"drives\.elbow\.gear must be a positive number"
+        ftcontrol.ConfigError, match=r"drives\.elbow\.gear must be a positive, finite number"
     ):
         equip(plain, tool="grip", drives={"elbow": {"gear": -1.0}})
     no_limits = plain.with_name("free.xml")

@@ -64,10 +64,21 @@ def test_clear_refuses_a_users_file_it_would_write_over_and_removes_nothing(
     assert (out / "a.json").is_file()
 
 
-def test_a_half_written_file_is_ours_and_a_broken_record_lists_nothing(tmp_path: Path) -> None:
+def test_a_half_written_file_is_ours_only_when_recorded(tmp_path: Path) -> None:
+    """write_atomically records the .part before writing it: a kill leaves it ours. A .part
+    the record does not list is a user's file like any other."""
     out = _folder(tmp_path)
     (out / "c.npz.part").write_bytes(b"half")
+    with pytest.raises(ConfigError, match=r"c\.npz\.part.* is not ftcontrol's"):
+        manifest.clear(out, ["c.npz"])  # it writes c.npz through c.npz.part
+    assert manifest.clear(out, ["d.npz"], ["c.npz"]) == []  # not written over: kept
+    assert (out / "c.npz.part").read_bytes() == b"half"
+    manifest.record(out, ["c.npz.part"], hashed=False)  # as write_atomically does first
     assert manifest.clear(out, ["c.npz"]) == ["c.npz.part"]
+
+
+def test_a_broken_record_lists_nothing(tmp_path: Path) -> None:
+    out = _folder(tmp_path)
     (out / manifest.MANIFEST).write_text("{not json")
     assert manifest.read(out) == {}
     with pytest.raises(ConfigError, match=r"a\.json"):  # nothing counts as ftcontrol's then

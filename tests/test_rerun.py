@@ -15,6 +15,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from ftcontrol.result import SimResult, synthetic_result
+from ftcontrol.writers import rerun_writer
 from ftcontrol.writers.rerun_writer import (
     APPLICATION_ID,
     EVENT_LEVELS,
@@ -368,9 +369,15 @@ def test_the_paths_are_the_real_and_the_desired_one(case) -> None:
         assert len(strips) == len(rows)
         np.testing.assert_allclose(rec.times(entity), r.t[rows], atol=1e-9)
         for k, strip in zip(rows, strips, strict=True):  # the path up to its time: growing
-            pts = np.array(strip[0])
-            assert len(pts) == k + 1
-            np.testing.assert_allclose(pts[:, :2], xy[: k + 1], atol=1e-6)
+            pts = np.array(strip[0])[:, :2]
+            # from the start to row k, in order, every point one of the path's rows (at most
+            # MAX_PATH_POINTS of them), the whole path at the last row
+            np.testing.assert_allclose(pts[[0, -1]], xy[[0, k]], atol=1e-6)
+            assert len(pts) <= rerun_writer.MAX_PATH_POINTS + 1 or k == rows[-1]
+            dist = np.linalg.norm(pts[:, None, :] - xy[None, : k + 1], axis=2)
+            idx = dist.argmin(axis=1)
+            assert np.all(dist[np.arange(len(pts)), idx] < 1e-6) and np.all(np.diff(idx) > 0)
+        assert len(np.array(strips[-1][0])) == len(xy)
 
 
 def test_a_spatial_arm_is_drawn_in_3d(tmp_path: Path) -> None:
@@ -587,3 +594,20 @@ def test_a_mesh_geom_is_drawn_as_its_mesh(tmp_path: Path) -> None:
     expected = d.xpos[m.body("link2").id] + in_body @ d.xmat[m.body("link2").id].reshape(3, 3).T
     # the same four points (MuJoCo may store them in another order)
     np.testing.assert_allclose(np.sort(world, axis=0), np.sort(expected, axis=0), atol=F32_M)
+
+
+def test_a_long_run_s_paths_grow_with_its_length_not_its_square(tmp_path: Path) -> None:
+    """The growing paths are drawn at most MAX_PATH_FRAMES times with at most MAX_PATH_POINTS
+    points (the whole path at the last row): a 30 s result's recording holds a bounded number
+    of path points, where one strip per drawn row of the whole path so far held 45 million
+    (a 727 MB file)."""
+    r = synthetic_result(n=3, duration=30.0)
+    path = write_recording(r, tmp_path / "long.rrd")
+    rec = Recording(path)
+    for entity in ("/arm/path_real", "/arm/path_desired"):
+        strips = rec.column(entity, "LineStrips3D:strips")
+        assert len(strips) == rerun_writer.MAX_PATH_FRAMES
+        total = sum(len(s[0]) for s in strips)
+        assert total <= rerun_writer.MAX_PATH_FRAMES * (rerun_writer.MAX_PATH_POINTS + 1) + len(r.t)
+        np.testing.assert_allclose(rec.times(entity)[-1], r.t[-1], atol=1e-9)  # ends at the end
+    assert path.stat().st_size < 60e6, path.stat().st_size

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from ftcontrol.errors import OutputError
+from ftcontrol.errors import ConfigError, OutputError
 from ftcontrol.result import synthetic_result
+from ftcontrol.writers import manifest
 from ftcontrol.writers.plots import FIGURES, write_figures
 from ftcontrol.writers.run_folder import OutputWorkers, write_run
 from tests.conftest import with_lock
@@ -102,14 +103,26 @@ def test_a_write_that_fails_leaves_the_old_file_and_no_part(tmp_path: Path) -> N
         part.write_text("half")
         raise KeyboardInterrupt  # as a Ctrl-C in the middle of the write
 
+    def files() -> list[str]:
+        return sorted(p.name for p in tmp_path.iterdir() if p.name != manifest.MANIFEST)
+
     with pytest.raises(KeyboardInterrupt):
-        atomically(path, half)
+        atomically(tmp_path, path, half)
     assert path.read_text() == "old"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json"]
-    atomically(path, lambda part: part.write_text("new"))
-    assert path.read_text() == "new" and sorted(p.name for p in tmp_path.iterdir()) == [
-        "metrics.json"
-    ]
+    assert files() == ["metrics.json"] and manifest.read(tmp_path) == {}
+
+    def whole(part: Path) -> None:  # while it is written, the .part is recorded as ours
+        assert manifest.read(tmp_path) == {"metrics.json.part": None}
+        part.write_text("new")
+
+    atomically(tmp_path, path, whole)
+    assert path.read_text() == "new" and files() == ["metrics.json"]
+    assert set(manifest.read(tmp_path)) == {"metrics.json"}
+    # a user's file of the .part's name is refused, and kept
+    (tmp_path / "metrics.json.part").write_text("mine")
+    with pytest.raises(ConfigError, match=r"metrics\.json\.part' is not ftcontrol's"):
+        atomically(tmp_path, path, whole)
+    assert (tmp_path / "metrics.json.part").read_text() == "mine"
 
 
 def test_a_recording_that_fails_leaves_no_file(tmp_path: Path, monkeypatch) -> None:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import ftcontrol
+from ftcontrol.result import TIME_SERIES_FIELDS, Event
 from ftcontrol.scenario import load_scenario, parse_scenario
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
@@ -304,8 +305,10 @@ def test_a_result_file_that_is_not_one_is_named(tmp_path: Path, content: bytes |
         ({"tau_limit": lambda r: r.tau_limit[:2]}, r"tau_limit \(2,\)"),
         ({"t": lambda r: r.t[:, None]}, r"t has shape \(51, 1\)"),
         ({"mode": lambda r: r.mode[:10]}, r"mode \(10, 3\) \(expected \(51, 3\) or \(0, 0\)\)"),
+        ({"t": lambda r: r.t.astype(str)}, r"t holds <U\d+ values, not numbers"),
+        ({"events": lambda r: [*r.events, Event(0.1, "fault", "x", 99)]}, "joint 99, not one"),
     ],
-    ids=["rows", "params", "x-dims", "limits", "t-2d", "mode"],
+    ids=["rows", "params", "x-dims", "limits", "t-2d", "mode", "text", "joint"],
 )
 def test_a_result_whose_arrays_disagree_is_refused_naming_them(
     tmp_path: Path, change: dict, named: str
@@ -330,3 +333,24 @@ def test_a_result_whose_arrays_disagree_is_refused_naming_them(
     with pytest.raises(ftcontrol.ConfigError, match=named):
         write_timeseries_parquet(bad, tmp_path / "t.parquet")
     assert not (tmp_path / "t.parquet").exists()
+
+
+def test_a_result_without_rows_makes_tables_but_no_figures(tmp_path: Path) -> None:
+    """Zero rows: the tables have their columns and nothing else; a figure or a comparison
+    is refused naming why (it was an IndexError from inside matplotlib)."""
+    import dataclasses
+
+    from ftcontrol.result import synthetic_result
+    from ftcontrol.writers.compare import write_comparison
+    from ftcontrol.writers.plots import write_figures
+    from ftcontrol.writers.timeseries import write_timeseries_parquet
+
+    r = synthetic_result(duration=0.05)
+    empty = dataclasses.replace(r, **{k: getattr(r, k)[:0] for k in TIME_SERIES_FIELDS})
+    empty.check()
+    write_timeseries_parquet(empty, tmp_path / "t.parquet")
+    with pytest.raises(ftcontrol.ConfigError, match="0 rows, and 1 at least are needed"):
+        write_figures(empty, tmp_path / "figures")
+    with pytest.raises(ftcontrol.ConfigError, match="0 rows"):
+        write_comparison([r, empty], ["a", "b"], tmp_path / "cmp")
+    assert not (tmp_path / "figures").exists() and not (tmp_path / "cmp").exists()

@@ -51,7 +51,7 @@ from matplotlib.transforms import blended_transform_factory
 from ftcontrol.blocks.reference import build_trajectory
 from ftcontrol.errors import ConfigError, FtcontrolError
 from ftcontrol.reach import REACHABLE_MARGIN, reach_margins
-from ftcontrol.writers.formats import ANALYSIS_FILES, DPI, check_format, with_format
+from ftcontrol.writers.formats import ANALYSIS_FILES, DPI, FORMATS, check_format, with_format
 from ftcontrol.writers.plots import _save as plots_save
 from ftcontrol.writers.plots import panel_letters, plain_log_colorbar, plain_log_ticks
 
@@ -1181,7 +1181,8 @@ def _check_out(out: Path, default: bool, files: Sequence[str]) -> tuple[str, ...
     that is not ftcontrol's (not in the folder's manifest, or changed since).
 
     Returns:
-        Those of ``files`` there that ftcontrol wrote (the last analysis: replaced).
+        The last analysis' files there, in any format, that ftcontrol wrote and nobody
+        changed: replaced, or removed when this analysis does not write them again.
     """
     from ftcontrol.writers import manifest
     from ftcontrol.writers.manifest import check_writable_dir
@@ -1194,7 +1195,8 @@ def _check_out(out: Path, default: bool, files: Sequence[str]) -> tuple[str, ...
     check_writable_dir(out, "--out")
     if not out.is_dir():
         return ()
-    return tuple(n for n in manifest.plan_clear(out, files) if n in files)
+    every = sorted({n for fmt in FORMATS for n in with_format(ANALYSIS_FILES, fmt)})
+    return tuple(manifest.plan_clear(out, files, every))  # the last analysis', any format
 
 
 def write_analysis(

@@ -157,7 +157,7 @@ def check_comparable(results: Sequence[SimResult], labels: Sequence[str]) -> Non
     if len(set(labels)) != len(labels):
         raise ValueError(f"labels must be distinct: {list(labels)} (the same run given twice?)")
     for r in results:
-        check_result(r, "compare")
+        check_result(r, "compare", min_rows=1)
     first = results[0]
     for lab, r in zip(labels, results, strict=True):
         if tuple(r.joint_names) != tuple(first.joint_names):

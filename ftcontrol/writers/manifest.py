@@ -14,9 +14,10 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ftcontrol.errors import ConfigError
 
@@ -96,7 +97,16 @@ def record(out: Path, paths: Iterable[Path | str], *, hashed: bool = True) -> No
     _write(out, files)
 
 
+def _check_record(out: Path) -> None:
+    if (out / MANIFEST).is_dir():  # os.replace could not put the record there
+        raise ConfigError(
+            f"{str(out / MANIFEST)!r} is a folder; ftcontrol keeps its record of the files it "
+            "wrote there as a file: move it away, or choose another directory"
+        )
+
+
 def _write(out: Path, files: dict[str, str | None]) -> None:
+    _check_record(out)
     part = out / (MANIFEST + ".part")
     part.write_text(
         json.dumps({"format": _FORMAT, "files": dict(sorted(files.items()))}, indent=1),
@@ -114,6 +124,36 @@ def forget(out: Path, names: Iterable[str]) -> None:
     for n in gone:
         del files[n]
     _write(out, files)
+
+
+def write_atomically(
+    out: Path, path: Path, write: Callable[[Path], Any], hashed: bool = True
+) -> Path:
+    """``write(part)`` to ``<path>.part``, then rename it to ``path`` (in ``out``) and record
+    it: a command killed meanwhile leaves the previous file or none, never a truncated one,
+    and the ``.part`` it leaves is recorded as ftcontrol's (``--overwrite`` removes it).
+
+    Raises:
+        ConfigError: ``<path>.part`` is there and is not ftcontrol's (a user's file).
+    """
+    part = path.with_name(path.name + ".part")
+    key = _key(out, part)
+    if part.exists() and key not in read(out):
+        raise ConfigError(
+            f"{str(part)!r} is not ftcontrol's (not listed in {MANIFEST}), and ftcontrol writes "
+            f"{path.name} through it: move it away, or choose another directory"
+        )
+    record(out, [part], hashed=False)  # before it exists: a kill leaves it ours
+    try:
+        write(part)
+    except BaseException:
+        part.unlink(missing_ok=True)
+        forget(out, [key])
+        raise
+    os.replace(part, path)
+    forget(out, [key])
+    record(out, [path], hashed=hashed)
+    return path
 
 
 @dataclass(frozen=True)
@@ -143,11 +183,6 @@ def survey(out: Path, names: Iterable[str] = ()) -> Survey:
         else:
             changed.append(key)
     foreign = [n for n in names if n not in files and (out / n).exists()]
-    # a half-written file of ours (``.part``, ftcontrol's temporary name) is ours
-    for name in names:
-        part = f"{name}.part"
-        if (out / part).is_file() and part not in files:
-            ours.append(part)
     return Survey(tuple(sorted(ours)), tuple(sorted(changed)), tuple(sorted(set(foreign))))
 
 
@@ -165,8 +200,10 @@ def plan_clear(
         ConfigError: One of ``writes`` exists and the record does not list it (a user's own
             file), or was changed since ftcontrol wrote it.
     """
+    _check_record(out)
     writes = list(writes)
-    wanted = {*writes, *removable}
+    writes += [f"{n}.part" for n in writes]  # written first, then renamed (write_atomically)
+    wanted = {*writes, *removable, *(f"{n}.part" for n in removable)}
     s = survey(out, sorted(wanted))
     clash = sorted({*(n for n in s.foreign if n in writes), *(n for n in s.changed if n in writes)})
     if clash:
@@ -180,7 +217,6 @@ def plan_clear(
             f"{'it' if one else 'them'}; --overwrite deletes only what ftcontrol wrote: move "
             f"{'it' if one else 'them'} away, or choose another directory"
         )
-    wanted |= {f"{n}.part" for n in wanted}
     return [name for name in s.ours if name in wanted]
 
 

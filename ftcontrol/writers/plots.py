@@ -948,7 +948,7 @@ def write_figures(
         ValueError: An unknown format, a resolution outside 10–1200 dpi, or an unknown
             figure name in ``only``.
     """
-    check_result(result, "write_figures")
+    check_result(result, "write_figures", min_rows=1)
     check_format(fmt, dpi)
     unknown = sorted(set(only or ()) - set(FIGURES))
     if unknown:

@@ -32,8 +32,9 @@ Entities (``<joint>`` runs over ``result.joint_names``, ``<param>`` over ``resul
   with a ``fault`` event is drawn red from the fault time on. Without a model: the planar
   chain from the link lengths, in z = 0;
 - ``arm/path_desired``, ``arm/path_real``: line strips of x_des and x [m] up to the time of
-  each drawn row (the paths grow with time), the whole path at the last; a planar arm's at
-  the height of its tool site;
+  each drawn row (the paths grow with time; at most :data:`MAX_PATH_FRAMES` rows of at most
+  :data:`MAX_PATH_POINTS` points, so that the file grows with the run's length, not its
+  square), the whole path at the last; a planar arm's at the height of its tool site;
 - ``events``: one text-log row per :class:`~ftcontrol.result.Event`, at its time (no entity
   when there are no events).
 
@@ -46,6 +47,7 @@ and radii are static rows of the same entities.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import sys
@@ -483,6 +485,26 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out / norm[:, None]
 
 
+#: The most points of a growing path drawn at one row (the last row draws it whole).
+MAX_PATH_POINTS = 1000
+#: The most rows at which the growing paths are drawn (of the arm's drawn rows).
+MAX_PATH_FRAMES = 500
+
+
+def path_rows(rows: np.ndarray) -> np.ndarray:
+    """The drawn rows at which the paths grow: all of ``rows`` up to :data:`MAX_PATH_FRAMES`,
+    else that many of them evenly spread, the last included."""
+    if len(rows) <= MAX_PATH_FRAMES:
+        return rows
+    return rows[np.unique(np.linspace(0, len(rows) - 1, MAX_PATH_FRAMES).round().astype(int))]
+
+
+def _prefix(strip: np.ndarray, k: int, stride: int) -> np.ndarray:
+    """The path up to row ``k``: every ``stride``-th point and row ``k`` itself."""
+    part = strip[: k + 1 : stride]
+    return part if k % stride == 0 else np.concatenate([part, strip[k : k + 1]])
+
+
 def _send_scene(rec: rr.RecordingStream, result: SimResult, rows: np.ndarray, scene: Scene) -> None:
     """The arm (its geoms, and a skeleton of links and joints) and the Cartesian paths so far,
     at the drawn rows."""
@@ -518,11 +540,15 @@ def _send_scene(rec: rr.RecordingStream, result: SimResult, rows: np.ndarray, sc
             entity, rr.LineStrips3D.from_fields(colors=[color], radii=[0.15 * joint_radius]),
             static=True,
         )  # fmt: skip
-        # at each drawn row, the path so far (the viewer shows it growing)
-        parts = [strip[: k + 1] for k in rows]
+        # at each drawn row, the path so far (the viewer shows it growing); bounded, so that
+        # the file grows with the run's length, not its square: at most MAX_PATH_FRAMES
+        # updates of at most MAX_PATH_POINTS points each, and the whole path at the last
+        at = path_rows(rows)
+        stride = max(1, math.ceil(len(strip) / MAX_PATH_POINTS))
+        parts = [_prefix(strip, k, stride) for k in at[:-1]] + [strip]
         rec.send_columns(
             entity,
-            indexes=[time],
+            indexes=[_time_column(result.t[at])],
             columns=rr.LineStrips3D.columns(strips=parts),
         )
     pts = scene.points.astype(np.float32)  # (R, n+1, 3)
@@ -729,8 +755,8 @@ def write_recording(
             _send_series(rec, result, time)
             _send_scene(rec, result, rows, scene)
             _send_events(rec, result.events)
-            try:
-                rec.flush(timeout_sec=flush_timeout)
+            try:  # a file alone is bounded by the disk: no time limit on it
+                rec.flush(timeout_sec=flush_timeout if urls else 1e38)
             except RuntimeError as exc:  # a viewer that did not take it: the file is whole
                 late = exc
             sent = True

@@ -12,7 +12,6 @@ the same figures, in less wall time.
 from __future__ import annotations
 
 import multiprocessing
-import os
 import time
 import warnings
 from collections.abc import Callable
@@ -34,18 +33,13 @@ RUN_FILES = (
 )
 
 
-def atomically(path: Path, write: Callable[[Path], Any]) -> Path:
-    """``write(part)`` to ``<path>.part`` beside ``path``, then rename it to ``path``: a run
-    killed meanwhile leaves the previous file or none, never a truncated one (and the
-    ``.part`` file, which ``--overwrite`` removes)."""
-    part = path.with_name(path.name + ".part")
-    try:
-        write(part)
-    except BaseException:
-        part.unlink(missing_ok=True)
-        raise
-    os.replace(part, path)
-    return path
+def atomically(out: Path, path: Path, write: Callable[[Path], Any]) -> Path:
+    """``write(part)`` to ``<path>.part``, then renamed and recorded in ``out``'s manifest
+    (:func:`ftcontrol.writers.manifest.write_atomically`): a run killed meanwhile leaves the
+    previous file or none, never a truncated one."""
+    from ftcontrol.writers import manifest
+
+    return manifest.write_atomically(out, path, write)
 
 
 def _save_npz(result: SimResult, part: Path) -> None:
@@ -267,11 +261,14 @@ def write_run(
         written.extend(paths)
         manifest.record(out, paths)
 
+    def part(name: str) -> None:  # a .part written outside atomically: recorded first
+        manifest.record(out, [out / f"{name}.part"], hashed=False)
+
     if scenario_data is not None:
         text = dump_toml(scenario_data)
-        keep(atomically(out / "scenario.toml", lambda p: p.write_text(text)))
+        written.append(atomically(out, out / "scenario.toml", lambda p: p.write_text(text)))
     step("result.npz")  # the whole result first: what was computed is kept
-    keep(atomically(out / "result.npz", lambda p: _save_npz(result, p)))
+    written.append(atomically(out, out / "result.npz", lambda p: _save_npz(result, p)))
     pool = workers if workers is not None and workers.enabled else None
     record_here = rerun and pool is None
     stream = None
@@ -288,6 +285,8 @@ def write_run(
         for name in RUN_FIGURES:
             args = (result, out / "figures", (name,), fig_format, dpi)
             queue.append((f"figures/{name}.{fig_format}", _draw, args))
+    if rerun:
+        part("recording.rrd")  # rerun writes recording.rrd.part, then renames it
     if pool is not None and rerun:
         step("recording.rrd (in a worker process)")
         queue.insert(
@@ -304,14 +303,14 @@ def write_run(
     for k in range(2 if pool is not None else 0):
         hand_out(k)
     step("metrics.json")
-    keep(atomically(out / "metrics.json", lambda p: write_metrics(result, p)))
+    written.append(atomically(out, out / "metrics.json", lambda p: write_metrics(result, p)))
     step("timeseries.parquet")
     parquet = out / "timeseries.parquet"
-    keep(atomically(parquet, lambda p: write_timeseries_parquet(result, p)))
+    written.append(atomically(out, parquet, lambda p: write_timeseries_parquet(result, p)))
     if csv:
         step("timeseries.csv")
         csv_path = out / "timeseries.csv"
-        keep(atomically(csv_path, lambda p: write_timeseries_csv(result, p)))
+        written.append(atomically(out, csv_path, lambda p: write_timeseries_csv(result, p)))
     if figures and pool is None:
         from ftcontrol.writers.plots import write_figures
 
@@ -341,6 +340,8 @@ def write_run(
             hand_out(k)
     for what in order:  # in a fixed order, whichever worker finished first
         written.extend(done.get(what, []))
+    if rerun:
+        manifest.forget(out, ["recording.rrd.part"])  # renamed, or removed on failure
     if stream is not None:
         if stream.pending():
             step(f"waiting for the rerun viewer to take the data (at most {stream.left():.0f} s)")
