@@ -65,7 +65,8 @@ def _key(out: Path, path: Path | str) -> str:
     p = Path(path)
     if not p.is_absolute() and p.parts[: len(out.parts)] != out.parts:
         p = out / p
-    return p.resolve().relative_to(out.resolve()).as_posix()
+    # lexically, not through symbolic links: a linked figures/ is still out/figures
+    return Path(os.path.abspath(p)).relative_to(os.path.abspath(out)).as_posix()
 
 
 def read(out: Path) -> dict[str, str | None]:
