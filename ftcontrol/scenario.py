@@ -702,16 +702,20 @@ def _check_drive_reach(arm: Arm, trajectory: TrajectoryConfig, duration: float, 
     )
 
 
-def _block(t: _Table, role: str, default: str | None, ctx: Any) -> tuple[str, dict[str, Any]]:
+def _block(
+    t: _Table, role: str, default: str | None, ctx: Any, used: bool = True
+) -> tuple[str, dict[str, Any]]:
     """The kind of a block's table and its parameters, validated by the block's declaration
-    and its own :meth:`~ftcontrol.blocks.Block.check` (``ctx``: a CheckContext)."""
+    and, when the block is ``used`` (a detector with ``[fdi] enabled = false`` is not), its
+    own :meth:`~ftcontrol.blocks.Block.check` (``ctx``: a CheckContext)."""
     from ftcontrol.blocks import registry
     from ftcontrol.blocks.protocol import validate_params
 
     kind = t.string("kind", default, required=default is None)
     cls = registry(role).resolve(kind, f"{t.where}.kind")
     params = validate_params(cls.params, t, ctx.n)
-    cls.check(params, ctx, t.where)
+    if used:
+        cls.check(params, ctx, t.where)
     return kind, params
 
 
@@ -820,7 +824,8 @@ def _parse(data: Mapping[str, Any], source: str, errors: list[str]) -> Scenario:
     sensors = SensorConfig(skind, noise, quantize, cutoff)
 
     ft = top.table("fdi")
-    fdi_cfg = FdiConfig(ft.boolean("enabled", True), *_block(ft, "detector", "momentum", ctx))
+    fdi_on = ft.boolean("enabled", True)
+    fdi_cfg = FdiConfig(fdi_on, *_block(ft, "detector", "momentum", ctx, used=fdi_on))
     ft.finish()
 
     rc = top.table("reconfiguration")
