@@ -260,7 +260,7 @@ def load_arm(name_or_path: str | Path, equip: Mapping[str, Any] | None = None) -
         from ftcontrol.errors import ConfigError
 
         raise ConfigError(
-            f"equip must be a table of options (tool, drives, default_torque_limit), e.g. "
+            f"equip must be a table of options ({', '.join(EQUIP_OPTIONS)}), e.g. "
             f"equip={{'tool': 'end_effector'}}; got {type(equip).__name__} {equip!r}"
         )
     if equip is not None:  # the scenario file's [equip] rules: one validation of them
