@@ -233,10 +233,6 @@ class Arm:
 _CACHE: dict[tuple[str, str, int, int, str], Arm] = {}
 
 
-#: The options of :func:`ftcontrol.equip.equip` that ``load_arm(..., equip=...)`` passes on.
-EQUIP_OPTIONS = ("tool", "drives", "default_torque_limit")
-
-
 def load_arm(name_or_path: str | Path, equip: Mapping[str, Any] | None = None) -> Arm:
     """Load a bundled model by name (see :func:`available_models`) or an MJCF file by path.
 
@@ -253,20 +249,15 @@ def load_arm(name_or_path: str | Path, equip: Mapping[str, Any] | None = None) -
     Raises:
         UnknownModelError: The name is not bundled and no such file exists.
         ModelCompileError: MuJoCo could not compile the file (its message, with the file).
+        ConfigError: ``equip`` is not a table of those options, or a value is wrong (the
+            scenario file's ``[equip]`` rules).
     """
     import json
 
-    if equip is not None and not isinstance(equip, Mapping):
-        from ftcontrol.errors import ConfigError
-
-        raise ConfigError(
-            f"equip must be a table of options ({', '.join(EQUIP_OPTIONS)}), e.g. "
-            f"equip={{'tool': 'end_effector'}}; got {type(equip).__name__} {equip!r}"
-        )
     if equip is not None:  # the scenario file's [equip] rules: one validation of them
         from ftcontrol.scenario import _equip, _Table
 
-        equip = _equip(_Table({"equip": dict(equip)}, ""))
+        equip = _equip(_Table({"equip": equip}, ""))
     path = resolve_model_path(name_or_path)
     text = str(name_or_path)
     # a scene includes its robot file: any MJCF of the folder changing invalidates the entry

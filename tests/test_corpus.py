@@ -1515,8 +1515,7 @@ API_FILES = [
         "api-figures-of-no-rows",
         "tb",
         lambda d: _figures(_empty_result(), d / "f"),
-        expect="ends",
-        raises=(FtcontrolError, ValueError),
+        names=("0 rows",),  # a figure needs a row: refused, naming why (SimResult.check)
     ),
     api(
         "api-figures-pdf",

@@ -41,6 +41,8 @@ def test_the_required_torque_gives_back_the_motion_in_forward_dynamics(any_arm) 
         d.qpos[:n], d.qvel[:n] = q[i], qd[i]
         d.qfrc_applied[:n] = tau[i]
         mujoco.mj_forward(m, d)
+        # round-off only (MuJoCo solves with its factorised M): measured 4e-14 relative on the
+        # bundled arms; 1e-8 is room for an ill-conditioned M, far below a wrong torque's error
         np.testing.assert_allclose(d.qacc[:n], qdd[i], rtol=1e-8, atol=1e-8)
     # and gravity is in it: at rest, a spatial arm needs torque to hold itself
     rest = required_torque(arm, q[:1], 0 * qd[:1], 0 * qdd[:1])

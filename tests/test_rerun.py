@@ -610,4 +610,5 @@ def test_a_long_run_s_paths_grow_with_its_length_not_its_square(tmp_path: Path) 
         total = sum(len(s[0]) for s in strips)
         assert total <= rerun_writer.MAX_PATH_FRAMES * (rerun_writer.MAX_PATH_POINTS + 1) + len(r.t)
         np.testing.assert_allclose(rec.times(entity)[-1], r.t[-1], atol=1e-9)  # ends at the end
+    # 21 MB measured (the scalars and the arm grow with the length); a tenth of the old file
     assert path.stat().st_size < 60e6, path.stat().st_size
