@@ -11,49 +11,39 @@ a deliberately small detector, to show the protocol (Numba, so that the loop sta
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numba import njit
 
-from ftcontrol.blocks import DG_DETECTED, DG_DIAGNOSED, DG_PARAM, DG_TYPE, Detector, Nominal, Param
-from ftcontrol.blocks.protocol import F_LOCK
+from ftcontrol.blocks import F_LOCK, Detector, Field, Nominal, Param, diagnose, diagnosed
 
 H = 64  # ring buffer length [ticks]: the longest window
-R_THETA, R_STOP, R_COUNT, R_HQ = 0, 1, 2, 3  # rows; then H rows of q, H rows of q_ref
-I_WINDOW, I_CONFIRM = 0, 1
 
 
 @njit(cache=True)
-def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
-    W, I = state
-    n = q.shape[0]
-    m = I[I_WINDOW]
-    for j in range(n):
-        W[R_HQ + tick % H, j] = q[j]
-        W[R_HQ + H + tick % H, j] = q_ref[j]
-    for j in range(n):
-        residual[j] = 0.0
-        if tick < m or diag[j, DG_DIAGNOSED] >= 0.0:
+def _update(clock, inp, state, params, out):
+    s, p, tick = state, params, clock.tick
+    for j in range(inp.q.shape[0]):
+        s.hq[tick % H, j] = inp.q[j]
+        s.href[tick % H, j] = inp.q_ref[j]
+        out.residual[j] = 0.0
+        if tick < p.ticks or diagnosed(out.diagnosis[:], j):
             continue
-        lo = hi = q[j]
-        for i in range(1, m + 1):
-            x = W[R_HQ + (tick - i) % H, j]
-            lo = min(lo, x)
-            hi = max(hi, x)
-        moved = q_ref[j] - W[R_HQ + H + (tick - m) % H, j]
+        lo = hi = inp.q[j]
+        for i in range(1, p.ticks + 1):
+            lo = min(lo, s.hq[(tick - i) % H, j])
+            hi = max(hi, s.hq[(tick - i) % H, j])
+        moved = inp.q_ref[j] - s.href[(tick - p.ticks) % H, j]
         # held still while the reference moves away and the drive pushes after it
-        if hi - lo < W[R_STOP, j] and abs(moved) > 5.0 * W[R_STOP, j] and moved * tau[j] > 0.0:
-            residual[j] = abs(tau[j])
-        if residual[j] > W[R_THETA, j]:
-            W[R_COUNT, j] += 1.0
-            if W[R_COUNT, j] >= I[I_CONFIRM]:
-                diag[j, DG_DETECTED] = k
-                diag[j, DG_DIAGNOSED] = k
-                diag[j, DG_TYPE] = F_LOCK
-                diag[j, DG_PARAM] = q[j]
+        if hi - lo < p.stop and abs(moved) > 5.0 * p.stop and moved * inp.tau_sent[j] > 0.0:
+            out.residual[j] = abs(inp.tau_sent[j])
+        if out.residual[j] > p.theta[j]:
+            s.count[j] += 1.0
+            if s.count[j] >= p.confirm:
+                diagnose(out, clock, j, F_LOCK, inp.q[j])
         else:
-            W[R_COUNT, j] = 0.0
+            s.count[j] = 0.0
 
 
 class StallDetector(Detector):
@@ -65,21 +55,27 @@ class StallDetector(Detector):
         "fraction": Param("number", 0.1, positive=True, doc="push, as a fraction of N τ_peak"),
         "confirm": Param("integer", 5, minimum=1, doc="ticks in a row"),
     }
+    constants: ClassVar[dict[str, Field]] = {
+        "theta": Field(unit="N·m", doc="the thresholds θ"),
+        "ticks": Field((), "tick", "the window in control ticks", "int64"),
+    }
+    state: ClassVar[dict[str, Field]] = {
+        "hq": Field((H, "n"), "rad", "the last H measured angles"),
+        "href": Field((H, "n"), "rad", "the last H references"),
+        "count": Field(unit="tick", doc="ticks in a row beyond θ"),
+    }
+    reads: ClassVar[dict[str, tuple[str, ...]]] = {"update": ("q", "q_ref", "tau_sent")}
+    residual_unit = "N·m"
     update = staticmethod(_update)
 
     def __init__(self, nominal: Nominal, params: dict) -> None:
         super().__init__(nominal, params)
-        n = nominal.n
-        ticks = math.ceil(params["window"] / nominal.control_period)
-        if ticks >= H:
+        self.ticks = math.ceil(params["window"] / nominal.control_period)
+        if self.ticks >= H:
             raise ValueError(f"window {params['window']} s is more than {H - 1} control periods")
         limit = np.where(np.isfinite(nominal.torque_limit), nominal.torque_limit, 1e3)
         self.thresholds = params["fraction"] * limit
-        W = np.zeros((R_HQ + 2 * H, n))
-        W[R_THETA] = self.thresholds
-        W[R_STOP] = params["stop"]
-        I = np.array([max(2, ticks), params["confirm"]], dtype=np.int64)
-        self._state = (W, I)
 
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._state
+    def setup(self, params: Any, state: Any) -> None:
+        params.theta = self.thresholds
+        params.ticks = max(2, self.ticks)

@@ -21,11 +21,9 @@ import numpy as np
 from ftcontrol.arm import Arm, load_arm, set_payload
 from ftcontrol.blocks import diagram as dg
 from ftcontrol.blocks import logger as lg
-from ftcontrol.blocks import registry
+from ftcontrol.blocks import native, registry
 from ftcontrol.blocks.plant import clear, inject, plant_state
 from ftcontrol.blocks.protocol import (
-    DG_COLS,
-    DG_TYPE,
     FAULT_NAMES,
     Block,
     Controller,
@@ -34,9 +32,10 @@ from ftcontrol.blocks.protocol import (
     PluginError,
     Supervisor,
     block_name,
+    check_thresholds,
 )
-from ftcontrol.blocks.reference import build_trajectory, reference_state
-from ftcontrol.blocks.sensors import encoder_state, estimator_state
+from ftcontrol.blocks.reference import TaskReference, build_trajectory, reference_state
+from ftcontrol.blocks.sensors import SpeedEstimator, encoder_state
 from ftcontrol.drives import DriveParams
 from ftcontrol.dynamics.serial import SerialChain, serial_chain, tool_path, tool_pose_path
 from ftcontrol.errors import ConfigError, SimulationDiverged
@@ -67,7 +66,10 @@ class ClosedLoop:
             the serial chain of a spatial arm (both have ``mass``).
         nominal: What the deciding blocks know (:class:`ftcontrol.blocks.Nominal`).
         controller, detector, supervisor: The deciding blocks.
-        arrays: The diagram's arguments after MuJoCo's four (``make_step``'s order).
+        diagram: The blocks wired by their signals, with their records
+            (:class:`ftcontrol.blocks.diagram.Diagram`).
+        arrays: The plant's and the recorder's arrays after MuJoCo's seven
+            (:data:`ftcontrol.blocks.diagram.ARRAYS`' order).
         steps: Physics steps of the run.
     """
 
@@ -81,41 +83,17 @@ class ClosedLoop:
     controller: Controller
     detector: Detector
     supervisor: Supervisor
+    diagram: dg.Diagram
     arrays: dict[str, Any]
     steps: int
 
     @property
-    def functions(self) -> tuple[Callable, ...]:
-        """The block functions the diagram calls, in ``make_step``'s order."""
-        fns = self._class_functions()
-        if dg.all_native(fns):
-            return fns
-        ctl, det, sup = self.controller, self.detector, self.supervisor
-        c_name = f"controller {block_name(ctl)!r}"
-        d_name = f"detector {block_name(det)!r}"
-        s_name = f"supervisor {block_name(sup)!r}"
-        return (
-            _named(c_name, "compute", _python_compute(ctl, self.nominal.n)),
-            _named(c_name, "update", ctl.update),
-            _named(d_name, "read", det.read),
-            _named(d_name, "update", det.update),
-            _named(s_name, "on_read", _python_on_read(sup)),
-            _named(s_name, "on_diagnosis", sup.on_diagnosis),
-            _named(s_name, "allocate", sup.allocate),
-        )
-
-    @property
     def native(self) -> bool:
-        """Whether the loop runs as a native callback (every block Numba-compiled)."""
-        return dg.all_native(self._class_functions())
-
-    def _class_functions(self) -> tuple[Callable, ...]:
-        """The blocks' step functions as their classes define them (Numba ones are static)."""
-        c, d, s = type(self.controller), type(self.detector), type(self.supervisor)
-        return (c.compute, c.update, d.read, d.update, s.on_read, s.on_diagnosis, s.allocate)
+        """Whether the loop runs as a native callback (every hook Numba-compiled)."""
+        return self.diagram.native
 
     def args(self) -> tuple:
-        """The diagram's arguments, MuJoCo's arrays first."""
+        """The step's arrays (:data:`ftcontrol.blocks.diagram.ARRAYS`), MuJoCo's first."""
         d = self.data
         return (
             d.sensordata, d.qvel, d.actuator_force, d.ctrl, d.qpos, d.eq_active,
@@ -126,54 +104,14 @@ class ClosedLoop:
         """What to install with ``mujoco.set_mjcb_control``: a native cfunc's ``ctypes``, or
         a :class:`~ftcontrol.blocks.diagram.PythonCallback`."""
         if self.native:
-            return dg.native_callback(self.functions, self.args()).ctypes
-        return dg.PythonCallback(dg.make_step(*self.functions), self.args(), self.arrays["L"])
+            return native.native_callback(self.diagram, self.args()).ctypes
+        step, err = dg.python_step(self.diagram)
+        return dg.PythonCallback(step, dg.python_args(self.diagram, self.args()), err)
 
     @property
     def step_count(self) -> int:
         """Physics steps done so far."""
         return int(self.arrays["L"][dg.LP_STEP])
-
-
-def _named(block: str, name: str, fn: Callable) -> Callable:
-    """``fn`` whose exceptions name the block and the step function they came from."""
-
-    def call(*args: Any) -> Any:
-        try:
-            return fn(*args)
-        except Exception as exc:
-            raise PluginError(f"{block}: {name}() raised {type(exc).__name__}: {exc}") from exc
-
-    return call
-
-
-def _python_compute(ctl: Controller, n: int) -> Callable:
-    """A Python ``compute`` that may return the torque instead of writing it."""
-    fn = ctl.compute
-    name = type(ctl).__qualname__
-
-    def compute(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau) -> None:
-        out = fn(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau)
-        if out is not None:
-            arr = np.asarray(out, dtype=float)
-            if arr.shape != (n,):
-                raise PluginError(
-                    f"{name}.compute returned shape {arr.shape}; expected ({n},), the joint "
-                    "torques [N·m]"
-                )
-            tau[:] = arr
-
-    return compute
-
-
-def _python_on_read(sup: Supervisor) -> Callable:
-    fn = sup.on_read
-
-    def on_read(k, tick, diag, state, est) -> float:
-        out = fn(k, tick, diag, state, est)
-        return 0.0 if out is None else float(out)
-
-    return on_read
 
 
 def _given_or_built(
@@ -200,6 +138,8 @@ def _given_or_built(
         raise PluginError(f"{role} {what} could not be built: {type(exc).__name__}: {exc}") from exc
     if not isinstance(block, base):
         raise PluginError(f"the {role} must be a ftcontrol.blocks.{base.__name__}, got {block!r}")
+    if isinstance(block, Detector):
+        block.thresholds = check_thresholds(block, nominal.n, f"detector {block_name(block)!r}")
     return block
 
 
@@ -312,6 +252,16 @@ def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockA
         orientation_margin=rc.orientation_margin,
         torque_limit=nominal.torque_limit,
     )
+    blocks = {
+        "estimator": SpeedEstimator(nominal, {}),
+        "reference": TaskReference(nominal, (ref_f, ref_i)),
+        "controller": controller,
+        "detector": detector,
+        "supervisor": supervisor,
+    }
+    diagram = dg.build(blocks, n, table.shape[1], dt, tc, fdi=sc.fdi.enabled)
+    masses = _initial_masses(controller, n)
+    diagram.parts["controller"].out[0]["masses"] = masses
     qadr = m.jnt_qposadr[:n].copy()
     pl, idx = plant_state(
         drives,
@@ -322,31 +272,16 @@ def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockA
         m.qpos0[qadr],
         round(sc.drives.brake_delay / dt),
     )
-    sig = np.zeros((dg.SIG_ROWS, n))
-    sig[dg.SIG_ENABLED] = 1.0
-    sig[dg.SIG_MASSES] = np.asarray(controller.initial_masses(), dtype=float)
-    diag = np.full((n, DG_COLS), -1.0)
-    diag[:, DG_TYPE] = 0.0
     L = np.zeros(dg.LP_ROWS, dtype=np.int64)
     L[dg.LP_DECIM] = sc.simulation.decimation
     L[dg.LP_FDI] = int(sc.fdi.enabled)
-    L[dg.LP_REACH] = 1
     arrays = {
         "L": L,
-        "clock": np.array([dt]),
         "pl": pl,
         "idx": idx,
         "enc": encoder_state(n, nominal.encoder_resolution, encoder),
         "noise": noise,
-        "est": estimator_state(n, tc, sc.sensors.velocity_cutoff, not encoder),
-        "sig": sig,
-        "ref_f": ref_f,
-        "ref_i": ref_i,
         "table": table,
-        "ctl": controller.state(),
-        "det": detector.state(),
-        "diag": diag,
-        "sup": supervisor.state(),
         "log": np.zeros((steps, lg.log_width(n))),
     }
     d = mujoco.MjData(m)
@@ -354,8 +289,38 @@ def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockA
     d.qvel[:] = 0.0
     mujoco.mj_forward(m, d)
     return ClosedLoop(
-        sc, arm, m, d, drives, truth, nominal, controller, detector, supervisor, arrays, steps
+        sc,
+        arm,
+        m,
+        d,
+        drives,
+        truth,
+        nominal,
+        controller,
+        detector,
+        supervisor,
+        diagram,
+        arrays,
+        steps,
     )
+
+
+def _initial_masses(controller: Controller, n: int) -> np.ndarray:
+    """The controller's starting masses [kg] (n,), checked.
+
+    Raises:
+        PluginError: Not n finite numbers.
+    """
+    name = f"controller {block_name(controller)!r}"
+    try:
+        masses = np.asarray(controller.initial_masses(), dtype=float)
+    except Exception as exc:  # the plug-in's own failure, named
+        raise PluginError(f"{name}: initial_masses() raised {type(exc).__name__}: {exc}") from exc
+    if masses.shape != (n,) or not np.all(np.isfinite(masses)):
+        raise PluginError(
+            f"{name}: initial_masses() gave {masses.tolist()}; expected ({n},) finite masses [kg]"
+        )
+    return masses
 
 
 def _speed_caps(arm: Arm, drives: DriveParams) -> np.ndarray:
@@ -497,7 +462,7 @@ def run(loop: ClosedLoop, *, progress: Callable[[float], None] | None = None) ->
     steps = loop.steps
     message = ""
     bad = mujoco.mjtWarning.mjWARN_BADQACC
-    if not dg.RUN_LOCK.acquire(timeout=LOCK_TIMEOUT):
+    if not native.RUN_LOCK.acquire(timeout=LOCK_TIMEOUT):
         raise PluginError(
             f"another closed-loop run of this process held MuJoCo's control callback for "
             f"{LOCK_TIMEOUT:g} s; runs of one process go one at a time"
@@ -549,7 +514,7 @@ def run(loop: ClosedLoop, *, progress: Callable[[float], None] | None = None) ->
             mujoco.set_mjcb_control(None)
         wall = time.perf_counter() - start
     finally:
-        dg.RUN_LOCK.release()
+        native.RUN_LOCK.release()
     failure = _failure(loop, cb)
     result = _collect(loop, wall, failure or message)
     if failure:
@@ -560,23 +525,17 @@ def run(loop: ClosedLoop, *, progress: Callable[[float], None] | None = None) ->
 
 
 def _failure(loop: ClosedLoop, cb: Any) -> str:
-    """What a failed step did, naming the block (empty: no failure)."""
+    """What a failed step did, naming the block, the hook and the step (empty: no failure)."""
     L = loop.arrays["L"]
-    status = int(L[dg.LP_STATUS])
-    if status == dg.STATUS_OK:
+    what = dg.failure_text(loop.diagram, L, getattr(cb, "error", None))
+    if not what:
         return ""
     k = int(L[dg.LP_STATUS_STEP])
     t = k * loop.model.opt.timestep
-    tail = "; the callback was removed and the result holds the steps before it"
-    if status == dg.STATUS_EXCEPTION:
-        exc = cb.error
-        return f"at t = {t:.4f} s (step {k}), {exc}{tail}"
-    who = (
-        f"controller {block_name(loop.controller)!r}"
-        if status == dg.STATUS_TORQUE
-        else f"detector {block_name(loop.detector)!r}"
+    return (
+        f"{what} at t = {t:.4f} s (step {k}); the callback was removed and the result holds "
+        "the steps before it"
     )
-    return f"{who} failed at t = {t:.4f} s (step {k}): {dg.STATUS_TEXT[status]}{tail}"
 
 
 def _fault_text(f: FaultConfig, name: str) -> str:

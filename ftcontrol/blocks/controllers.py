@@ -12,12 +12,12 @@ and from the compiled recursive Newton–Euler of any serial chain otherwise, gr
 (:mod:`ftcontrol.dynamics.serial`); the two agree to 1e-15 where both apply
 (tests/test_serial.py).
 
-State: ``(W, I, K, U, g, *work)`` — W float64 (C_ROWS + n, n): the rows ``P_*`` (nominal model,
-gains), ``A_*`` (the estimates φ̂: one link mass per joint, Γ, the projection floor), ``S_*``
-(this tick's signals), then Y (n rows, scratch); I int64 entries ``CI_*``; K (n, 17), U (n, 10)
-and g (3,) the nominal serial chain's kinematics, parameters per unit mass and gravity; work
-the regressor's scratch (:func:`ftcontrol.dynamics.serial.workspace`), so that a tick
-allocates nothing.
+State record (declared in ``_Bundled.state``): ``W`` float64 (C_ROWS + n, n): the rows ``P_*``
+(nominal model, gains), ``A_*`` (the estimates φ̂: one link mass per joint, Γ, the projection
+floor), ``S_*`` (this tick's e, ė, Q, Q̇, r), then Y (n rows, scratch); ``I`` int64 entries
+``CI_*``; ``K`` (n, 17), ``U`` (n, 10) and ``g`` (3,) the nominal serial chain's kinematics,
+parameters per unit mass and gravity; ``Rs``, ``rs``, ``Mo``, ``f`` the regressor's scratch
+(:func:`ftcontrol.dynamics.serial.workspace`), so that a tick allocates nothing.
 """
 
 from __future__ import annotations
@@ -27,14 +27,9 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from ftcontrol.blocks.protocol import CheckContext, Controller, Nominal, Param
+from ftcontrol.blocks.protocol import CheckContext, Controller, Field, Nominal, Param
 from ftcontrol.dynamics.planar import regressor, sign
-from ftcontrol.dynamics.serial import (
-    N_STD,
-    regressor_mass_at,
-    regressor_slotine_li_standard,
-    workspace,
-)
+from ftcontrol.dynamics.serial import N_STD, regressor_mass_at, regressor_slotine_li_standard
 from ftcontrol.errors import ConfigError
 
 KIND_ADAPTIVE, KIND_COMPUTED_TORQUE, KIND_PD, KIND_PD_GRAVITY = 0, 1, 2, 3
@@ -167,11 +162,13 @@ def adapt(W, dt, enabled):
 
 
 @njit(cache=True)
-def _compute(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
-    W, I, K, U, g = state[:5]
+def _compute(clock, inp, state, params, out):
+    s = state
+    # fields as plain arrays ([:]): the law is compiled once for every arm's n
     control_law(
-        I[CI_KIND], I[CI_KNOWN_DRIVE], I[CI_SERIAL], W, K, U, g, state[5:], q, v, q_ref,
-        qd_ref, qdd_ref, tau,
+        s.I[CI_KIND], s.I[CI_KNOWN_DRIVE], s.I[CI_SERIAL], s.W[:], s.K[:], s.U[:], s.g[:],
+        (s.Rs[:], s.rs[:], s.Mo[:], s.f[:]), inp.q[:], inp.v[:], inp.q_ref[:], inp.qd_ref[:],
+        inp.qdd_ref[:], out.tau[:],
     )  # fmt: skip
 
 
@@ -189,16 +186,16 @@ def _give_up(W, tau, enabled):
 
 
 @njit(cache=True)
-def _update(k, t, q, v, tau, enabled, state, masses):
+def _update(clock, inp, state, params, out):
     """Adapt on the command sent: a joint given up adapts nothing (r = 0), and φ̂ is frozen
     while a command exceeds its drive's limit (anti-windup) unless asked otherwise."""
-    W, I = state[0], state[1]
-    n = tau.shape[0]
-    beyond = _give_up(W, tau, enabled)
+    W, I = state.W[:], state.I
+    n = W.shape[1]
+    beyond = _give_up(W, inp.tau_sent[:], inp.enabled[:])
     if I[CI_ADAPT] == 1 and not (I[CI_FREEZE] == 1 and beyond):
-        adapt(W, W[C_TC, 0], enabled)
+        adapt(W, W[C_TC, 0], inp.enabled[:])
     for j in range(n):
-        masses[j] = W[A_PHI, j]
+        out.masses[j] = W[A_PHI, j]
 
 
 _MASSES = {
@@ -214,12 +211,35 @@ _KNOWN = {
 }
 
 
+#: What the bundled laws read: the measurements and the reference; after the supervisor, the
+#: command sent and the joints still driven.
+_READS = {
+    "compute": ("q", "v", "q_ref", "qd_ref", "qdd_ref"),
+    "update": ("tau_sent", "enabled"),
+}
+_WORK = {  # the serial chain's recursions' scratch (ftcontrol.dynamics.serial.workspace)
+    "Rs": Field(("n", 3, 3), "–", "each joint's rotation"),
+    "rs": Field(("n", 3), "m", "each joint's offset"),
+    "Mo": Field(("n", 12), "mixed", "each link's motion"),
+    "f": Field((1, 6), "mixed", "a wrench"),
+}
+
+
 class _Bundled(Controller):
-    """The three bundled laws: one state layout, one pair of step functions."""
+    """The three bundled laws: one state layout, one pair of hooks."""
 
     code: int = KIND_ADAPTIVE
     compute = staticmethod(_compute)
     update = staticmethod(_update)
+    reads = _READS
+    state: ClassVar[dict[str, Field]] = {
+        "W": Field((f"n + {C_ROWS}", "n"), "mixed", "rows P_*, A_* (φ̂), S_*, then Y (n rows)"),
+        "I": Field((CI_ROWS,), "–", "entries CI_*", "int64"),
+        "K": Field(("n", 17), "mixed", "the nominal chain's kinematics"),
+        "U": Field(("n", 10), "mixed", "its parameters per unit mass"),
+        "g": Field((3,), "m/s²", "gravity"),
+        **_WORK,
+    }
 
     @classmethod
     def check(cls, params: dict[str, Any], ctx: CheckContext, where: str) -> None:
@@ -255,7 +275,11 @@ class _Bundled(Controller):
             K, U, g = chain.K.copy(), chain.unit_params, chain.gravity.copy()
         else:  # a planar arm built without its chain (a hand-made Nominal): unused
             K, U, g = np.zeros((n, 17)), np.zeros((n, 10)), np.zeros(3)
-        self._state = (W, I, K, U, g, *workspace(n))
+        self._arrays = {"W": W, "I": I, "K": K, "U": U, "g": g}
+
+    def setup(self, params: Any, state: Any) -> None:
+        for name, a in self._arrays.items():
+            state[name] = a
 
     def initial_masses(self) -> np.ndarray:
         given = self.config.get("initial_masses")
@@ -264,9 +288,6 @@ class _Bundled(Controller):
         factor = self.config.get("mass_factor")
         nominal = self.nominal.masses()
         return factor * nominal if factor is not None else nominal
-
-    def state(self) -> tuple[np.ndarray, ...]:
-        return self._state
 
 
 class Adaptive(_Bundled):
@@ -326,16 +347,17 @@ class PDGravity(_Bundled):
 
 
 @njit(cache=True)
-def _compute_standard(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
+def _compute_standard(clock, inp, state, params, out):
     """τ = Y_std(q, q̇, Q, Q̇) π̂ + known drive + K_v r: the Slotine–Li law in the standard
     parameters (10 per link), the regressor of the serial chain (gravity included)."""
-    W, I, K, g, PI, _, Y = state
+    W, I, K, g, PI, Y = state.W[:], state.I, state.K[:], state.g[:], state.PI[:], state.Y[:]
+    q, v, tau = inp.q[:], inp.v[:], out.tau[:]
     n = q.shape[0]
     for j in range(n):
-        W[S_E, j] = q_ref[j] - q[j]
-        W[S_ED, j] = qd_ref[j] - v[j]
-        W[S_QREF, j] = qd_ref[j]
-        W[S_QREFD, j] = qdd_ref[j]
+        W[S_E, j] = inp.q_ref[j] - q[j]
+        W[S_ED, j] = inp.qd_ref[j] - v[j]
+        W[S_QREF, j] = inp.qd_ref[j]
+        W[S_QREFD, j] = inp.qdd_ref[j]
     _sliding(W)
     qr, qrd, r = W[S_QREF], W[S_QREFD], W[S_R]
     regressor_slotine_li_standard(K, g, q, v, qr, qrd, Y)
@@ -349,13 +371,14 @@ def _compute_standard(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
 
 
 @njit(cache=True)
-def _update_standard(k, t, q, v, tau, enabled, state, masses):
+def _update_standard(clock, inp, state, params, out):
     """π̂ ← π̂ + T_c Γ Y_stdᵀ r for the links of driven joints (frozen while a command exceeds
     its drive's limit, unless asked otherwise); each link's mass kept above the floor. The
     masses reported are π̂'s mass entries."""
-    W, I, _, _, PI, GAM, Y = state
-    n = tau.shape[0]
-    beyond = _give_up(W, tau, enabled)
+    W, I, PI, GAM, Y = state.W[:], state.I, state.PI[:], state.GAM[:], state.Y[:]
+    enabled = inp.enabled[:]
+    n = W.shape[1]
+    beyond = _give_up(W, inp.tau_sent[:], enabled)
     if not (I[CI_FREEZE] == 1 and beyond):
         r = W[S_R]
         dt = W[C_TC, 0]
@@ -370,7 +393,7 @@ def _update_standard(k, t, q, v, tau, enabled, state, masses):
             if PI[N_STD * link] < W[A_MIN, link]:
                 PI[N_STD * link] = W[A_MIN, link]
     for j in range(n):
-        masses[j] = PI[N_STD * j]
+        out.masses[j] = PI[N_STD * j]
 
 
 class AdaptiveStandard(Controller):
@@ -402,6 +425,16 @@ class AdaptiveStandard(Controller):
     }
     compute = staticmethod(_compute_standard)
     update = staticmethod(_update_standard)
+    reads = _READS
+    state: ClassVar[dict[str, Field]] = {
+        "W": Field((f"n + {C_ROWS}", "n"), "mixed", "rows P_*, A_*, S_* (Y unused)"),
+        "I": Field((CI_ROWS,), "–", "entries CI_*", "int64"),
+        "K": Field(("n", 17), "mixed", "the nominal chain's kinematics"),
+        "g": Field((3,), "m/s²", "gravity"),
+        "PI": Field((f"{N_STD} * n",), "mixed", "π̂: the standard parameters, 10 a link"),
+        "GAM": Field((f"{N_STD} * n",), "mixed", "Γ's diagonal, 10 a link"),
+        "Y": Field(("n", f"{N_STD} * n"), "mixed", "the standard regressor (scratch)"),
+    }
 
     def __init__(self, nominal: Nominal, params: dict[str, Any]) -> None:
         super().__init__(nominal, params)
@@ -430,21 +463,15 @@ class AdaptiveStandard(Controller):
         gh = params.get("gamma_first") or gm / 10.0
         gi = params.get("gamma_inertia") or gm / 100.0
         GAM = np.tile(np.array([gm, gh, gh, gh, gi, gi, gi, gi, gi, gi]), n)
-        self._state = (
-            W,
-            I,
-            chain.K.copy(),
-            chain.gravity.copy(),
-            PI,
-            GAM,
-            np.zeros((n, N_STD * n)),
-        )
+        self._arrays = {"W": W, "I": I, "K": chain.K.copy(), "g": chain.gravity.copy(),
+                        "PI": PI, "GAM": GAM}  # fmt: skip
+
+    def setup(self, params: Any, state: Any) -> None:
+        for name, a in self._arrays.items():
+            state[name] = a
 
     def initial_masses(self) -> np.ndarray:
-        return self._state[4][0::N_STD].copy()
-
-    def state(self) -> tuple[np.ndarray, ...]:
-        return self._state
+        return self._arrays["PI"][0::N_STD].copy()
 
 
 #: The bundled controllers, by the name a scenario uses.

@@ -63,9 +63,10 @@ a stuck torque or a lost gain is renamed, refined or withdrawn on the evidence t
   none), else the better of two drive models, ``loss_of_effectiveness`` (τ_est = k τ̂) or
   ``stuck`` (τ_est = c), or ``unknown`` (k ≥ 0.9).
 
-State: ``(W, I)`` — W float64 (rows ``D_*`` etc., one column per joint, then M and Vm as
-scratch, n rows each), I int64 (entries ``DI_*``, then per-joint blocks ``DB_*`` of n); the
-diagnoses are written in the shared diagnosis table (:class:`ftcontrol.blocks.Detector`).
+State record (declared in ``Momentum.state``): ``W`` float64 (rows ``D_*`` etc., one column per
+joint, then M and Vm as scratch, n rows each), ``I`` int64 (entries ``DI_*``, then per-joint
+blocks ``DB_*`` of n), the nominal chain and the model's scratch; the diagnoses are written in
+its ``out.diagnosis`` (:class:`ftcontrol.blocks.Detector`), the signal the supervisor reads.
 """
 
 from __future__ import annotations
@@ -91,6 +92,7 @@ from ftcontrol.blocks.protocol import (
     F_UNKNOWN,
     CheckContext,
     Detector,
+    Field,
     Nominal,
     Param,
 )
@@ -819,6 +821,26 @@ THRESHOLD_FRACTION = 0.1
 THRESHOLD_SIGMAS = 6.0
 
 
+@njit(cache=True)
+def _read_hook(clock, inp, state, params, out):
+    """The ``read`` hook: :func:`_read` on the readings and last tick's speed estimate."""
+    # fields as plain arrays ([:]): the tests are compiled once for every arm's n
+    _read(clock.step, clock.tick, inp.y[:], inp.v[:], out.diagnosis[:], (state.W[:], state.I[:]))
+
+
+@njit(cache=True)
+def _update_hook(clock, inp, state, params, out):
+    """The ``update`` hook: :func:`_update` on the conditioned measurements and the command
+    sent; the residual and the diagnoses into ``out``."""
+    s = state
+    _update(
+        clock.step, clock.tick, inp.q[:], inp.v[:], inp.q_ref[:], inp.tau_sent[:],
+        inp.masses[:], inp.restart, out.diagnosis[:], out.residual[:],
+        (s.W[:], s.I[:], s.K[:], s.U[:], s.g[:], s.Rs[:], s.rs[:], s.P[:], s.arm[:], s.V9[:],
+         s.H[:], s.Tp[:], s.Tc[:], s.Tg[:], s.on[:]),
+    )  # fmt: skip
+
+
 def default_thresholds(nominal: Nominal, observer_gain: float, q_start: np.ndarray) -> np.ndarray:
     """θ_j = 0.1 N τ_peak,j + 6 σ_ρ,j [N·m], (n,).
 
@@ -998,11 +1020,37 @@ class Momentum(Detector):
         )
         self._state = (W, I, *model, *scratch)
 
-    read = staticmethod(_read)
-    update = staticmethod(_update)
+    read = staticmethod(_read_hook)
+    update = staticmethod(_update_hook)
+    reads: ClassVar[dict[str, tuple[str, ...]]] = {
+        "read": ("y", "v"),
+        "update": ("q", "v", "q_ref", "tau_sent", "masses", "restart"),
+    }
+    state: ClassVar[dict[str, Field]] = {
+        "W": Field(
+            (f"{D_ROWS} + 7 * n + 3", "n"),
+            "mixed",
+            "rows D_*, P_*, C_*, X_*, then M, Vm and the isolation's scratch",
+        ),  # fmt: skip
+        "I": Field((f"{DI_HEADER} + {DB_BLOCKS} * n",), "–", "entries DI_*, blocks DB_*", "int64"),
+        "K": Field(("n", 17), "mixed", "the nominal chain's kinematics"),
+        "U": Field(("n", 10), "mixed", "its parameters per unit mass"),
+        "g": Field((3,), "m/s²", "gravity"),
+        "Rs": Field(("n", 3, 3), "–", "each joint's rotation (scratch)"),
+        "rs": Field(("n", 3), "m", "each joint's offset (scratch)"),
+        "P": Field(("n + 3", "n", 10), "mixed", "the parameter sets of the rows T_*"),
+        "arm": Field(("n + 3", "n"), "kg·m²", "their armatures"),
+        "V9": Field(("n", 9), "mixed", "scratch"),
+        "H": Field(("n + 3", 10), "mixed", "scratch"),
+        "Tp": Field(("n + 3", "n"), "N·m·s", "the terms p = M q̇ of the rows T_*"),
+        "Tc": Field(("n + 3", "n"), "N·m", "Cᵀ q̇"),
+        "Tg": Field(("n + 3", "n"), "N·m", "G"),
+        "on": Field(("n + 3",), "–", "which rows are computed"),
+    }
 
-    def state(self) -> tuple[np.ndarray, ...]:
-        return self._state
+    def setup(self, params: Any, state: Any) -> None:
+        for name, a in zip(self.state, self._state, strict=True):
+            state[name] = a
 
 
 #: The bundled detectors, by the name a scenario uses.

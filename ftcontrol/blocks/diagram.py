@@ -1,355 +1,619 @@
-"""The diagram: the blocks of one run, wired, and the control callback that steps them.
+"""The diagram: the blocks of one run, wired by the signals they declare, and the step that
+runs them.
 
-Data flow at each control tick (every ``decimation``-th physics step), in this order:
+Data flow at each control tick (every ``decimation``-th physics step), in this order; each
+hook reads copies of the signals it declared (:attr:`ftcontrol.blocks.Block.reads`) and writes
+its own outputs:
 
-1. plant → **encoders** (simulator side): the readings y [rad];
-2. **detector.read** (y, last speed estimate) → diagnosis table;
-3. **supervisor.on_read** (diagnoses) → corrections to the speed estimator;
-4. **speed estimator** (y, corrections) → q, v;
-5. **reference** (table, or replanned around a locked joint) → q_ref, q̇_ref, q̈_ref;
-6. **controller.compute** (q, v, reference) → τ;
-7. **supervisor.allocate** (τ) → τ sent, joints enabled;
-8. **controller.update** (τ sent, enabled) → its estimates (the link masses it believes);
-9. **detector.update** (q, v, q_ref, τ sent, masses) → residual, diagnosis table;
-10. **supervisor.on_diagnosis** (diagnoses, q, v) → may replan the reference;
-11. **plant.actuate** (τ sent, through the actuator faults) → MuJoCo's ``ctrl``,
+1. plant → **encoders** (simulator side): ``y``, ``w``;
+2. **detector.read** → ``diagnosis``;
+3. **supervisor.on_read** → ``correction``, ``restart``;
+4. **estimator** (``y``, ``w``, ``correction``) → ``q``, ``v``;
+5. **reference.step** (``task``) → ``q_ref``, ``qd_ref``, ``qdd_ref``, ``reachable``;
+6. **controller.compute** → ``tau``;
+7. **supervisor.allocate** (``tau``) → ``tau_sent``, ``enabled`` (without it: τ as is);
+8. **controller.update** → ``masses``;
+9. **detector.update** → ``residual``, ``diagnosis``;
+10. **supervisor.on_diagnosis** → ``brake``, ``mode``, ``hold``, ``hold_angle``, ``stop``;
+11. **reference.replan** (``hold``, ``hold_angle``, ``stop``, ``q``, ``v``) → the reference;
+12. **plant.actuate** (``tau_sent``, through the actuator faults) → MuJoCo's ``ctrl``,
 
-and every physics step the logger writes a row. :func:`make_step` writes that wiring once; it
-runs as one Numba-compiled native MuJoCo callback when every block's step functions are
-Numba-compiled (no Python per physics step), and as a Python callback otherwise. The deciding
-blocks (controller, detector, supervisor) are given only the controller's side of the signals:
-the plant's state, the encoders' faults and MuJoCo's data never enter their calls.
+and every physics step the plant's brakes act on ``brake`` and the logger writes a row. Steps
+2, 9, 10 and 11 run only with the detector enabled. :func:`build` checks the wiring (every
+signal read has one writer) and makes the records; :func:`step_source` writes the step as
+Python source, run as one Numba-compiled native MuJoCo callback when every hook is
+Numba-compiled (no Python per physics step; the native machinery is in
+:mod:`ftcontrol.blocks.native`), and as a Python callback otherwise. The deciding blocks are
+given only the controller's side of the signals: the plant's state, the encoders' faults and
+MuJoCo's data never enter their calls.
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib
-import importlib.util
+import inspect
+import keyword
 import math
-import os
-import sys
-import tempfile
-import threading
-from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import carray, cfunc, njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import njit
 
-from ftcontrol.blocks import logger as lg
+from ftcontrol.blocks.logger import log_drive_output, log_row
 from ftcontrol.blocks.plant import IX_ADR, actuate, brake
-from ftcontrol.blocks.protocol import DG_TYPE, FAULT_NAMES, PluginError, is_native
-from ftcontrol.blocks.reference import RF_Q, RF_QD, RF_QDD, RI_MODE, reference_step
-from ftcontrol.blocks.sensors import ES_Q, ES_V, estimate, read_encoders
+from ftcontrol.blocks.protocol import (
+    DG_TYPE,
+    FAULT_NAMES,
+    ROLE_HOOKS,
+    SIGNALS,
+    STATUS_BAD_CODE,
+    STATUS_BAD_JOINT,
+    Block,
+    Param,
+    PluginError,
+    block_name,
+    check_declarations,
+    is_native,
+    new_record,
+    record_dtype,
+    resolve_shape,
+)
+from ftcontrol.blocks.reference import RI_MODE
+from ftcontrol.blocks.sensors import read_encoders
 
 # -- the loop's own integers ------------------------------------------------------------------
 (
     LP_STEP,  # next physics step k
     LP_DECIM,  # physics steps per control tick
     LP_FDI,  # 1: the detector runs
-    LP_REACH,  # 1: the last tick's reference was reachable
     LP_STATUS,  # 0 running; else the STATUS_* of a failed step (the loop then stops)
     LP_STATUS_STEP,  # the step that failed
+    LP_HOOK,  # the hook that failed (index into Diagram.calls)
+    LP_DETAIL,  # the output field (index into the hook's checked fields), or the _status code
     LP_ROWS,
-) = range(7)
-STATUS_OK, STATUS_TORQUE, STATUS_RESIDUAL, STATUS_DIAGNOSIS, STATUS_EXCEPTION = range(5)
-#: What a failed step did, by status.
-STATUS_TEXT = {
-    STATUS_TORQUE: "the controller's torque command is not finite",
-    STATUS_RESIDUAL: "the detector's residual is not finite",
-    STATUS_DIAGNOSIS: f"the detector wrote a fault code outside 0…{len(FAULT_NAMES) - 1}",
-    STATUS_EXCEPTION: "it raised",
-}
-# -- the signals between blocks (rows of one array; none is the plant's truth) -----------------
-(
-    SIG_Y,  # encoder readings [rad]
-    SIG_W,  # exact speed (ideal sensors) [rad/s]
-    SIG_TAU,  # torque command [N·m]
-    SIG_ENABLED,  # 1: the joint is driven
-    SIG_MASSES,  # the controller's link masses [kg]
-    SIG_RESIDUAL,  # the detector's statistic [N·m]
-    SIG_BRAKE,  # 1: the supervisor commands the joint's brake
-    SIG_MODE,  # what the supervisor does for the joint (ACC_*)
-    SIG_ROWS,
-) = range(9)
-N_FAULTS = len(FAULT_NAMES)
+) = range(8)
+STATUS_OK, STATUS_NONFINITE, STATUS_CODE, STATUS_CONTRACT, STATUS_EXCEPTION = range(5)
+
+#: The roles of a diagram, in the order their records are laid out.
+PARTS = ("encoders", "task", "estimator", "reference", "controller", "detector", "supervisor")
+#: The hooks of a tick, in order: (role, hook, runs only with the detector enabled).
+SCHEDULE = (
+    ("detector", "read", True),
+    ("supervisor", "on_read", False),
+    ("estimator", "estimate", False),
+    ("reference", "step", False),
+    ("controller", "compute", False),
+    ("supervisor", "allocate", False),
+    ("controller", "update", False),
+    ("detector", "update", True),
+    ("supervisor", "on_diagnosis", True),
+    ("reference", "replan", True),
+)
+#: The simulator's parts write these (they are no deciding block's).
+SOURCE_SIGNALS = {"encoders": ("y", "w"), "task": ("task",)}
 
 
-def make_step(
-    ctl_compute: Callable,
-    ctl_update: Callable,
-    det_read: Callable,
-    det_update: Callable,
-    sup_on_read: Callable,
-    sup_on_diagnosis: Callable,
-    sup_allocate: Callable,
-) -> Callable:
-    """The closed loop's physics step over the given block functions (not compiled)."""
+@dataclass
+class Part:
+    """One block of the diagram with its records (1-element structured arrays; the record
+    itself is ``a[0]``).
 
-    def step(sd, qvel, act_force, ctrl, qpos, eq_active, eq_data, L, clock, pl, idx, enc, noise,
-             est, sig, ref_f, ref_i, table, ctl, det, diag, sup, log):  # fmt: skip
-        if L[LP_STATUS] != 0:
-            return
-        k = L[LP_STEP]
-        dt = clock[0]
-        lg.log_drive_output(k, act_force, pl, idx, log)
-        brake(k, sig[SIG_BRAKE], pl, idx, qpos, eq_active, eq_data)  # the plant's brakes
-        tau = sig[SIG_TAU]
-        masses = sig[SIG_MASSES]
-        residual = sig[SIG_RESIDUAL]
-        if k % L[LP_DECIM] == 0:
-            tick = k // L[LP_DECIM]
-            row = table[k]
-            y, w, enabled = sig[SIG_Y], sig[SIG_W], sig[SIG_ENABLED]
-            n = y.shape[0]
-            read_encoders(sd, qvel, idx[IX_ADR], noise[k], enc, y, w)  # plant side ends here
-            fdi = L[LP_FDI] == 1
-            if fdi:
-                det_read(k, tick, y, est[ES_V], diag, det)
-            rebased = sup_on_read(k, tick, diag, sup, est)
-            estimate(tick, y, w, est)
-            L[LP_REACH] = 1 if reference_step(tick, row, ref_f, ref_i) else 0
-            q, v = est[ES_Q], est[ES_V]
-            ctl_compute(k, k * dt, q, v, ref_f[RF_Q], ref_f[RF_QD], ref_f[RF_QDD], ctl, tau)
-            for j in range(n):
-                if not math.isfinite(tau[j]):
-                    L[LP_STATUS], L[LP_STATUS_STEP] = STATUS_TORQUE, k
-                    return
-            sup_allocate(tau, enabled, sup)
-            ctl_update(k, k * dt, q, v, tau, enabled, ctl, masses)
-            if fdi:
-                det_update(k, tick, q, v, ref_f[RF_Q], tau, masses, rebased, diag, residual, det)
-                for j in range(n):
-                    if not math.isfinite(residual[j]):
-                        L[LP_STATUS], L[LP_STATUS_STEP] = STATUS_RESIDUAL, k
-                        return
-                    c = diag[j, DG_TYPE]
-                    if not (c >= 0 and c < N_FAULTS and c == math.floor(c)):
-                        L[LP_STATUS], L[LP_STATUS_STEP] = STATUS_DIAGNOSIS, k
-                        return
-                sup_on_diagnosis(
-                    k, tick, q, v, diag, sup, (ref_f, ref_i), row, sig[SIG_BRAKE], sig[SIG_MODE]
-                )
-            actuate(tau, pl, idx, ctrl)
-        lg.log_row(k, dt, sd, qvel, pl, idx, est[ES_Q], est[ES_V], tau, masses, residual,
-                   ref_f[RF_Q], float(L[LP_REACH]), float(ref_i[RI_MODE]), diag, sig[SIG_MODE],
-                   log)  # fmt: skip
-        L[LP_STEP] = k + 1
-
-    return step
-
-
-# -- the native callback ------------------------------------------------------------------------
-
-
-@intrinsic
-def _ptr(typingctx, addr):
-    """An int64 address as a void pointer (for ``numba.carray``)."""
-    sig = types.voidptr(addr)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], cgutils.voidptr_t)
-
-    return sig, codegen
-
-
-#: Slots per array in the context block: address, then up to three dimensions.
-_SLOTS = 4
-_MAX_ARRAYS = 64
-#: The context block the native callback reads its arrays from (one run at a time per process:
-#: MuJoCo's control callback is process-wide anyway). Its address is compiled into the callback.
-_CTX = np.zeros(_SLOTS * _MAX_ARRAYS, dtype=np.int64)
-_CALLBACKS: dict[Any, Any] = {}
-#: Held while a run's callback is installed.
-RUN_LOCK = threading.Lock()
-
-
-def _flatten(args: tuple) -> tuple[list[np.ndarray], list[Any]]:
-    """The arrays of ``args`` in order, and the nesting (None: an array; n: a tuple of n)."""
-    flat: list[np.ndarray] = []
-    shape: list[Any] = []
-    for a in args:
-        if isinstance(a, tuple):
-            flat.extend(a)
-            shape.append(len(a))
-        else:
-            flat.append(a)
-            shape.append(None)
-    return flat, shape
-
-
-def _layout(flat: list[np.ndarray]) -> tuple[tuple[str, int], ...]:
-    return tuple((a.dtype.name, a.ndim) for a in flat)
-
-
-def native_callback(fns: tuple[Callable, ...], args: tuple) -> Any:
-    """The compiled ``cfunc`` that steps the diagram (built once per process per set of block
-    functions and array layout), with :data:`_CTX` filled for ``args``.
-
-    The step itself (every block inlined, optimised as one module: 6–8 s of LLVM time for a
-    spatial arm) is compiled once per code version into Numba's on-disk cache when every
-    block function is ftcontrol's own (:func:`_cached_run`); the callback built per process
-    then only calls it, with :data:`_CTX`'s address. A plug-in's step is compiled per process:
-    Numba's cache would not see a change to the plug-in's own helpers.
-
-    Returns:
-        The cfunc; install its ``.ctypes`` with ``mujoco.set_mjcb_control``.
+    Attributes:
+        role: Its role (``controller``, ``detector``, ``supervisor``, ``estimator``,
+            ``reference``, or the simulator's ``encoders`` and ``task``).
+        block: The block (None for the simulator's parts).
+        params, state, out: Its parameter, state and output records.
+        writes: The signals in ``out``, by the hook that writes them.
     """
-    flat, nest = _flatten(args)
-    if len(flat) > _MAX_ARRAYS:
-        raise PluginError(f"a diagram of {len(flat)} arrays is more than {_MAX_ARRAYS}")
-    layout = _layout(flat)
-    key = (fns, layout, tuple(nest))
-    for i, a in enumerate(flat):
-        if not a.flags.c_contiguous:
-            raise PluginError(f"array {i} of the diagram is not C-contiguous")
-        _CTX[_SLOTS * i] = a.ctypes.data
-        _CTX[_SLOTS * i + 1 : _SLOTS * i + 1 + a.ndim] = a.shape
-    if key in _CALLBACKS:
-        return _CALLBACKS[key]
-    run = _cached_run(fns, layout, tuple(nest))
-    if run is None:
-        step = njit(make_step(*fns))
-        lines = [
-            "def cb(m, d):",
-            f"    c = carray(_ptr({_CTX.ctypes.data}), ({_CTX.size},), np.int64)",
-        ]
-        lines += _unpack_lines(layout, tuple(nest))
-        scope: dict[str, Any] = {"carray": carray, "_ptr": _ptr, "np": np, "step": step}
-    else:
-        lines = ["def cb(m, d):", f"    run(_ptr({_CTX.ctypes.data}))"]
-        scope = {"_ptr": _ptr, "run": run}
-    exec("\n".join(lines), scope)
-    cb = cfunc(types.void(types.voidptr, types.voidptr), nopython=True)(scope["cb"])
-    _CALLBACKS[key] = cb
-    return cb
+
+    role: str
+    block: Block | None
+    params: np.ndarray
+    state: np.ndarray
+    out: np.ndarray
+    writes: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.role if self.block is None else f"{self.role} {block_name(self.block)!r}"
 
 
-def _unpack_lines(layout: tuple[tuple[str, int], ...], nest: tuple) -> list[str]:
-    """Source lines that build the arrays from the context block ``c`` and call ``step``."""
-    lines = []
-    for i, (dtype, ndim) in enumerate(layout):
-        dims = ", ".join(f"c[{_SLOTS * i + 1 + d}]" for d in range(ndim))
-        np_type = "bool_" if dtype == "bool" else dtype
-        lines.append(f"    a{i} = carray(_ptr(c[{_SLOTS * i}]), ({dims},), np.{np_type})")
-    call, i = [], 0
-    for nst in nest:
-        if nst is None:
-            call.append(f"a{i}")
-            i += 1
+@dataclass
+class Call:
+    """One hook call of a tick: which block, which hook, its input record and its wires.
+
+    Attributes:
+        role, hook: The block's role and the hook's name.
+        fn: The function called (a Numba dispatcher, or a Python callable).
+        inp: The input record (1-element structured array).
+        wires: Per input field, (the writer's role, the signal).
+        checked: The output fields this hook writes that are checked finite after it.
+        fdi: Runs only with the detector enabled.
+    """
+
+    role: str
+    hook: str
+    fn: Any
+    inp: np.ndarray
+    wires: tuple[tuple[str, str, str], ...]
+    checked: tuple[str, ...]
+    fdi: bool
+
+
+@dataclass
+class Diagram:
+    """The wired blocks of one run: parts (records), the tick's calls, the signals' writers."""
+
+    n: int
+    parts: dict[str, Part]
+    calls: list[Call]
+    writers: dict[str, str]
+    clock: np.ndarray
+
+    @property
+    def native(self) -> bool:
+        """Whether every hook is Numba-compiled (the step then runs as a native callback)."""
+        return all(is_native(c.fn) for c in self.calls)
+
+    def call_name(self, i: int) -> str:
+        c = self.calls[i]
+        return f"{self.parts[c.role].name}: {c.hook}"
+
+    def signal_unit(self, name: str) -> str:
+        """A signal's unit (a plug-in's own from its declaration)."""
+        part = self.parts[self.writers[name]]
+        if part.block is not None and name in type(part.block).outputs:
+            return type(part.block).outputs[name].unit
+        return SIGNALS[name].unit
+
+
+def field_name(key: str) -> str:
+    """The record field of a parameter key: the key, or ``key_`` for a Python keyword
+    (``lambda`` is read as ``params.lambda_``)."""
+    return key + "_" if keyword.iskeyword(key) else key
+
+
+def _param_fields(spec: Mapping[str, Param], n: int) -> dict[str, tuple[tuple[int, ...], str]]:
+    """Record fields of a parameter declaration: a vector (n,) float, a number a float, an
+    integer an int, a bool a bool, a string with choices the index of its choice (without:
+    left out, the block reads it from ``self.config``)."""
+    out: dict[str, tuple[tuple[int, ...], str]] = {}
+    for raw, p in spec.items():
+        key = field_name(raw)
+        if p.type == "vector":
+            out[key] = ((n,), "float64")
+        elif p.type == "number":
+            out[key] = ((), "float64")
+        elif p.type == "integer":
+            out[key] = ((), "int64")
+        elif p.type == "bool":
+            out[key] = ((), "bool")
+        elif p.type == "string" and p.choices:
+            out[key] = ((), "int64")
+    return out
+
+
+def _fill_params(rec: np.ndarray, spec: Mapping[str, Param], values: Mapping[str, Any]) -> None:
+    """The validated values into the params record: absent numbers as NaN, integers as −1."""
+    r = rec[0]
+    for raw, p in spec.items():
+        key = field_name(raw)
+        if key not in rec.dtype.names:
+            continue
+        v = values.get(raw, p.default)
+        if p.type == "string":
+            r[key] = p.choices.index(v) if v in p.choices else -1
+        elif v is None:
+            r[key] = -1 if p.type == "integer" else (False if p.type == "bool" else np.nan)
         else:
-            call.append("(" + "".join(f"a{i + t}, " for t in range(nst)) + ")")
-            i += nst
-    lines.append(f"    step({', '.join(call)})")
+            r[key] = v
+
+
+def _fields(decl: Mapping[str, Any], n: int, where: str) -> dict[str, tuple[tuple[int, ...], str]]:
+    return {k: (resolve_shape(f.shape, n, f"{where}.{k}"), getattr(f, "dtype", "float64"))
+            for k, f in decl.items()}  # fmt: skip
+
+
+def _record(
+    fields: dict[str, tuple[tuple[int, ...], str]], inits: Mapping[str, float]
+) -> np.ndarray:
+    rec = new_record(record_dtype(fields))
+    for k, v in inits.items():
+        rec[0][k] = v
+    return rec
+
+
+def _check_signature(fn: Any, where: str) -> None:
+    """A hook takes (clock, inp, state, params, out): five positional parameters."""
+    py = getattr(fn, "py_func", fn)
+    try:
+        sig = inspect.signature(py)
+    except (TypeError, ValueError):
+        return  # a builtin or C callable: its call will say
+    try:
+        sig.bind(*range(5))
+    except TypeError:
+        raise PluginError(
+            f"{where}{sig} does not take the hook's five arguments (clock, inp, state, params, out)"
+        ) from None
+
+
+def _block_part(role: str, block: Block, n: int, shapes: dict[str, tuple[int, ...]]) -> Part:
+    """A block's records: params (its Param values, then its constants), state, outputs (its
+    role's signals, then its own), each field at its declared initial value; then its
+    :meth:`~ftcontrol.blocks.Block.setup`."""
+    cls = type(block)
+    name = f"{role} {block_name(block)!r}"
+    check_declarations(cls, name)
+    pf = _param_fields(cls.params, n) | _fields(cls.constants, n, f"{name} constants")
+    params = _record(pf, {k: f.init for k, f in cls.constants.items()})
+    _fill_params(params, cls.params, block.config)
+    state = _record(
+        _fields(cls.state, n, f"{name} state"), {k: f.init for k, f in cls.state.items()}
+    )
+    writes: dict[str, tuple[str, ...]] = {}
+    defined = cls.hooks()
+    for hook, spec in ROLE_HOOKS[role].items():
+        writes[hook] = spec.writes
+    first = defined[0] if defined else next(iter(ROLE_HOOKS[role]))
+    for sig_name in cls.outputs:
+        hook = cls.writes.get(sig_name, first)
+        writes[hook] = (*writes.get(hook, ()), sig_name)
+    of: dict[str, tuple[tuple[int, ...], str]] = {}
+    inits: dict[str, float] = {}
+    for hook, names in writes.items():
+        for s in names:
+            decl = SIGNALS.get(s) or cls.outputs[s]
+            shape = shapes.get(s) or resolve_shape(decl.shape, n, f"{name} outputs.{s}")
+            of[s] = (shape, "float64")
+            inits[s] = decl.init
+    out = _record(of, inits)
+    if "diagnosis" in of:
+        out[0]["diagnosis"][:, DG_TYPE] = 0.0  # no fault; the steps −1: none
+    try:
+        block.setup(params.view(np.recarray)[0], state.view(np.recarray)[0])
+    except (PluginError, ValueError) as exc:
+        if isinstance(exc, PluginError):
+            raise
+        raise PluginError(f"{name}: setup() raised ValueError: {exc}") from exc
+    except Exception as exc:  # the plug-in's own failure, named
+        raise PluginError(f"{name}: setup() raised {type(exc).__name__}: {exc}") from exc
+    return Part(role, block, params, state, out, writes)
+
+
+def _source_part(role: str, shapes: dict[str, tuple[int, ...]]) -> Part:
+    empty = new_record(record_dtype({}))
+    out = _record({s: (shapes[s], "float64") for s in SOURCE_SIGNALS[role]}, {})
+    return Part(role, None, empty, empty.copy(), out, {"": SOURCE_SIGNALS[role]})
+
+
+def build(blocks: Mapping[str, Block], n: int, task_width: int, dt: float,
+          period: float, fdi: bool = True) -> Diagram:  # fmt: skip
+    """Wire the blocks of a run from their declarations.
+
+    Args:
+        blocks: role → block for ``estimator``, ``reference``, ``controller``, ``detector``,
+            ``supervisor``.
+        n: Joints. task_width: The task table's row length. dt: Physics step [s].
+        period: Control period [s]. fdi: The detector runs.
+
+    Raises:
+        PluginError: A declaration is wrong, a hook does not take (clock, inp, state, params,
+            out), a signal read is written by no block, or two blocks write one signal (both
+            named, with the signal).
+    """
+    shapes = {s: resolve_shape(sig.shape, n, s) for s, sig in SIGNALS.items()}
+    shapes["task"] = (task_width,)
+    parts: dict[str, Part] = {r: _source_part(r, shapes) for r in SOURCE_SIGNALS}
+    for role in PARTS:
+        if role in blocks:
+            parts[role] = _block_part(role, blocks[role], n, shapes)
+    writers: dict[str, str] = {}
+    for role, part in parts.items():
+        for names in part.writes.values():
+            for s in names:
+                if s in writers and writers[s] != role:
+                    raise PluginError(
+                        f"signal {s!r} is written by both {parts[writers[s]].name} and "
+                        f"{part.name}; a signal has one writer"
+                    )
+                writers[s] = role
+    calls: list[Call] = []
+    for role, hook, needs_fdi in SCHEDULE:
+        part = parts.get(role)
+        if part is None or part.block is None:
+            continue
+        cls = type(part.block)
+        if hook not in cls.hooks():
+            continue
+        fn = getattr(cls, hook)
+        if not is_native(fn):
+            fn = getattr(part.block, hook)  # a Python method, bound
+        where = f"{part.name}: {hook}"
+        _check_signature(fn, where)
+        names = tuple(cls.reads.get(hook, ()))
+        dup = sorted({s for s in names if names.count(s) > 1})
+        if dup:
+            raise PluginError(f"{where} reads {dup} twice")
+        fields: dict[str, tuple[tuple[int, ...], str]] = {}
+        wires = []
+        for s in names:
+            if s not in writers:
+                valid = sorted(writers)
+                raise PluginError(
+                    f"{where} reads signal {s!r}, which no block writes; the signals: "
+                    f"{', '.join(valid)}"
+                )
+            src = parts[writers[s]]
+            fields[s] = (src.out.dtype.fields[s][0].shape, "float64")
+            wires.append((s, writers[s], s))
+        inp = _record(fields, {})
+        written = part.writes.get(hook, ())
+        calls.append(Call(role, hook, fn, inp, tuple(wires), tuple(written), needs_fdi))
+    clock = new_record(
+        np.dtype(
+            [("step", "<i8"), ("tick", "<i8"), ("t", "<f8"), ("period", "<f8"), ("dt", "<f8")]
+        )  # fmt: skip
+    )
+    clock[0]["period"] = period
+    clock[0]["dt"] = dt
+    return Diagram(n, parts, calls, writers, clock)
+
+
+# -- the step, as source ----------------------------------------------------------------------
+
+#: The plant's and the recorder's arrays, the step's first arguments (MuJoCo's first).
+ARRAYS = ("sd", "qvel", "act_force", "ctrl", "qpos", "eq_active", "eq_data", "L", "pl", "idx",
+          "enc", "noise", "table", "log")  # fmt: skip
+
+
+def record_names(d: Diagram) -> list[tuple[str, np.ndarray]]:
+    """The step's record arguments, after :data:`ARRAYS`: (variable, 1-element array)."""
+    out: list[tuple[str, np.ndarray]] = [("clk", d.clock)]
+    for role, part in d.parts.items():
+        if part.block is not None:
+            out += [(f"{role}_p", part.params), (f"{role}_s", part.state)]
+        out.append((f"{role}_o", part.out))
+    for i, c in enumerate(d.calls):
+        out.append((f"in{i}", c.inp))
+    return out
+
+
+def _copy_lines(c: Call, i: int) -> list[str]:
+    lines = []
+    for field_name, writer, sig in c.wires:
+        src, dst = f"{writer}_o.{sig}", f"in{i}.{field_name}"
+        if c.inp.dtype.fields[field_name][0].shape == ():
+            lines.append(f"{dst} = {src}")
+        else:
+            lines.append(f"{dst}[:] = {src}")
     return lines
 
 
-def _import_path(fn: Callable) -> tuple[str, str] | None:
-    """(module, qualified name) of an ftcontrol block function importable by that name."""
-    py = getattr(fn, "py_func", None)
-    if py is None:
-        return None
-    mod, name = py.__module__, py.__qualname__
-    if not mod.startswith("ftcontrol.") or "<" in name:
-        return None
-    obj: Any = importlib.import_module(mod)
-    for part in name.split("."):
-        obj = getattr(obj, part, None)
-    return (mod, name) if obj is fn else None
+def _call_lines(d: Diagram, i: int, native: bool) -> list[str]:
+    c = d.calls[i]
+    ro = "" if native else "_ro"
+    args = f"clk, in{i}{ro}, {c.role}_s, {c.role}_p{ro}, {c.role}_o"
+    fail = f"L[LP_STATUS_STEP] = k; L[LP_HOOK] = {i}"
+    lines = _copy_lines(c, i)
+    if native:
+        lines += ["try:", f"    H{i}({args})", "except Exception:",
+                  f"    L[LP_STATUS] = STATUS_EXCEPTION; {fail}", "    return"]  # fmt: skip
+    else:
+        lines += ["try:", f"    _r = H{i}({args})", "except Exception as exc:",
+                  f"    ERR[0] = exc; L[LP_STATUS] = STATUS_EXCEPTION; {fail}", "    return",
+                  "if _r is not None:",
+                  f"    ERR[0] = RETURNED; L[LP_STATUS] = STATUS_EXCEPTION; {fail}",
+                  "    return"]  # fmt: skip
+    lines += [f"if {c.role}_o._status != 0:",
+              f"    L[LP_STATUS] = STATUS_CONTRACT; L[LP_DETAIL] = {c.role}_o._status; {fail}",
+              "    return"]  # fmt: skip
+    for f_i, name in enumerate(c.checked):
+        shape = d.parts[c.role].out.dtype.fields[name][0].shape
+        test = (
+            f"not math.isfinite({c.role}_o.{name})"
+            if shape == ()
+            else f"not finite({c.role}_o.{name}[:])"
+        )
+        lines += [f"if {test}:",
+                  f"    L[LP_STATUS] = STATUS_NONFINITE; L[LP_DETAIL] = {f_i}; {fail}",
+                  "    return"]  # fmt: skip
+    if "diagnosis" in c.checked:
+        lines += [f"if not valid_codes({c.role}_o.diagnosis[:]):",
+                  f"    L[LP_STATUS] = STATUS_CODE; {fail}", "    return"]  # fmt: skip
+    return lines
 
 
-def _cached_run(fns: tuple[Callable, ...], layout: tuple, nest: tuple) -> Any:
-    """The diagram's step as a ``cfunc(void(voidptr))`` of the context block's address,
-    compiled once into Numba's on-disk cache: its source is written (once, atomically) to
-    ``<NUMBA_CACHE_DIR>/steps/step_<hash>.py``, named by the block functions, the layout and
-    ftcontrol's code fingerprint, and imported. None when a block function is not ftcontrol's,
-    or no cache directory is writable (the caller then compiles per process)."""
-    paths = [_import_path(f) for f in fns]
-    root = os.environ.get("NUMBA_CACHE_DIR")
-    if None in paths or not root:
-        return None
-    from ftcontrol._cache import code_fingerprint
+def step_source(d: Diagram, native: bool) -> str:
+    """The closed loop's physics step over the diagram, as the source of ``step(...)``:
+    :data:`ARRAYS`, then the records (:func:`record_names`). Its globals: the hooks ``H<i>``
+    (``Diagram.calls[i].fn``) and :func:`step_globals`'s names."""
+    recs = [name for name, _ in record_names(d)]
+    if not native:
+        recs += [f"in{i}_ro" for i in range(len(d.calls))]
+        recs += [f"{role}_p_ro" for role, p in d.parts.items() if p.block is not None]
+    by_stage: dict[tuple[str, str], int] = {(c.role, c.hook): i for i, c in enumerate(d.calls)}
+    body = [
+        "if L[LP_STATUS] != 0:",
+        "    return",
+        "k = L[LP_STEP]",
+        "dt = clk.dt",
+        "log_drive_output(k, act_force, pl, idx, log)",
+        "brake(k, supervisor_o.brake[:], pl, idx, qpos, eq_active, eq_data)",
+        "if k % L[LP_DECIM] == 0:",
+    ]
+    tick = [
+        "tick = k // L[LP_DECIM]",
+        "clk.step = k",
+        "clk.tick = tick",
+        "clk.t = k * dt",
+        "task_o.task[:] = table[k]",
+        "read_encoders(sd, qvel, idx[IX_ADR], noise[k], enc, encoders_o.y[:], encoders_o.w[:])",
+    ]
+    fdi_open = False
+    for role, hook, needs_fdi in SCHEDULE:
+        i = by_stage.get((role, hook))
+        lines: list[str] = []
+        if i is not None:
+            lines = _call_lines(d, i, native)
+        elif (role, hook) == ("supervisor", "allocate"):
+            lines = ["supervisor_o.tau_sent[:] = controller_o.tau"]
+        if not lines:
+            continue
+        if needs_fdi and not fdi_open:
+            tick.append("if L[LP_FDI] == 1:")
+            fdi_open = True
+        elif not needs_fdi and fdi_open:
+            fdi_open = False
+        pad = "    " if needs_fdi else ""
+        tick += [pad + ln for ln in lines]
+    tick.append("actuate(supervisor_o.tau_sent[:], pl, idx, ctrl)")
+    body += ["    " + ln for ln in tick]
+    body += [
+        "log_row(k, dt, sd, qvel, pl, idx, estimator_o.q[:], estimator_o.v[:],",
+        "        supervisor_o.tau_sent[:], controller_o.masses[:], detector_o.residual[:],",
+        "        reference_o.q_ref[:], reference_o.reachable, float(reference_s.i[RI_MODE]),",
+        "        detector_o.diagnosis[:], supervisor_o.mode[:], log)",
+        "L[LP_STEP] = k + 1",
+    ]
+    head = f"def step({', '.join(ARRAYS)}, {', '.join(recs)}):"
+    return "\n".join([head, *("    " + ln for ln in body), ""])
 
-    imports = [f"from {m} import {n.split('.')[0]} as _m{i}" for i, (m, n) in enumerate(paths)]
-    refs = [f"_m{i}" + "".join(f".{p}" for p in n.split(".")[1:]) for i, (_, n) in enumerate(paths)]
-    body = _unpack_lines(layout, nest)
-    src = "\n".join(
-        [
-            "# Generated by ftcontrol.blocks.diagram: one diagram step (do not edit).",
-            # a change of ftcontrol's code names another file: Numba's cache checks only this
-            # file, so a cache directory the user set (not one per code version) stays right
-            f"# ftcontrol code {code_fingerprint()}",
-            "import numpy as np",
-            "from numba import carray, cfunc, njit, types",
-            "from ftcontrol.blocks.diagram import _ptr, make_step",
-            *imports,
-            f"step = njit(make_step({', '.join(refs)}))",
-            "",
-            "",
-            "@cfunc(types.void(types.voidptr), nopython=True, cache=True)",
-            "def run(ctx):",
-            f"    c = carray(ctx, ({_CTX.size},), np.int64)",
-            *body,
-            "",
-        ]
-    )
-    name = "step_" + hashlib.sha1(src.encode()).hexdigest()[:16]
-    where = Path(root) / "steps"
-    path = where / f"{name}.py"
+
+def step_globals() -> dict[str, Any]:
+    """The names the step's source uses besides its hooks (each importable by that name from
+    :mod:`ftcontrol.blocks.diagram`)."""
+    return dict(_HELPERS)
+
+
+
+N_FAULTS = len(FAULT_NAMES)
+
+
+@njit(cache=True)
+def finite(a):
+    """Every entry of an array is finite."""
+    for x in a.ravel():
+        if not math.isfinite(x):
+            return False
+    return True
+
+
+@njit(cache=True)
+def valid_codes(diag):
+    """A diagnosis table's codes are fault codes, its steps whole numbers ≥ −1."""
+    for j in range(diag.shape[0]):
+        c = diag[j, DG_TYPE]
+        if not (c >= 0 and c < N_FAULTS and c == math.floor(c)):
+            return False
+        for col in range(2):
+            s = diag[j, col]
+            if s < -1.0 or s != math.floor(s):
+                return False
+    return True
+
+
+#: The step's helpers, by the name its source uses (a generated module imports them from here).
+_HELPERS = {
+    "math": math, "LP_STEP": LP_STEP, "LP_DECIM": LP_DECIM, "LP_FDI": LP_FDI,
+    "LP_STATUS": LP_STATUS, "LP_STATUS_STEP": LP_STATUS_STEP, "LP_HOOK": LP_HOOK,
+    "LP_DETAIL": LP_DETAIL, "STATUS_NONFINITE": STATUS_NONFINITE, "STATUS_CODE": STATUS_CODE,
+    "STATUS_CONTRACT": STATUS_CONTRACT, "STATUS_EXCEPTION": STATUS_EXCEPTION,
+    "log_drive_output": log_drive_output, "log_row": log_row, "IX_ADR": IX_ADR,
+    "actuate": actuate, "brake": brake, "RI_MODE": RI_MODE, "read_encoders": read_encoders,
+    "finite": finite, "valid_codes": valid_codes,
+}  # fmt: skip
+STEP_NAMES = tuple(_HELPERS)
+
+
+#: Why a failed step stopped, by status (the field or code filled in by :func:`failure`).
+CONTRACT_TEXT = {
+    STATUS_BAD_JOINT: "named a joint that does not exist (diagnose/refine/withdraw/detect)",
+    STATUS_BAD_CODE: f"named a fault code outside 0…{N_FAULTS - 1} (FAULT_NAMES)",
+}
+
+
+def failure_text(d: Diagram, L: np.ndarray, error: BaseException | None) -> str:
+    """What a failed step did, naming the block, the hook and the output (empty: none)."""
+    status = int(L[LP_STATUS])
+    if status == STATUS_OK:
+        return ""
+    i = int(L[LP_HOOK])
+    c = d.calls[i]
+    who = d.call_name(i)
+    if status == STATUS_NONFINITE:
+        return f"{who} wrote a non-finite out.{c.checked[int(L[LP_DETAIL])]}"
+    if status == STATUS_CODE:
+        return f"{who} wrote a fault code outside 0…{N_FAULTS - 1} (or a step not a whole number)"
+    if status == STATUS_CONTRACT:
+        return f"{who} {CONTRACT_TEXT.get(int(L[LP_DETAIL]), 'misused a contract function')}"
+    if error is RETURNED:
+        return f"{who}() returned a value: a hook writes its outputs into out and returns None"
+    if error is not None:
+        return f"{who}() raised {type(error).__name__}: {error}"
+    return f"{who}() raised an exception in the native loop{_replay(d, i)}"
+
+
+def _replay(d: Diagram, i: int) -> str:
+    """The message of a Numba hook's exception, by calling it again from Python on the inputs it
+    failed on (the native callback cannot carry it out)."""
+    c = d.calls[i]
+    part = d.parts[c.role]
     try:
-        if not path.exists():  # never rewritten: a new timestamp invalidates Numba's cache
-            where.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(suffix=".py", dir=where)
-            try:
-                with os.fdopen(fd, "w") as f:
-                    f.write(src)
-                os.link(tmp, path)  # complete or absent, and never over another's copy
-            except FileExistsError:
-                pass
-            finally:
-                os.unlink(tmp)
-    except OSError:
-        return None
-    modname = f"_ftcontrol_{name}"
-    if modname not in sys.modules:
-        spec = importlib.util.spec_from_file_location(modname, path)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[modname] = module  # Numba's cache finds the step's globals by this name
-        try:
-            spec.loader.exec_module(module)
-        except BaseException:
-            del sys.modules[modname]
-            raise
-    return sys.modules[modname].run
+        c.fn(d.clock[0], c.inp[0], part.state.copy()[0], part.params[0], part.out.copy()[0])
+    except Exception as exc:
+        return f" ({type(exc).__name__}: {exc}, on replay from Python)"
+    return " (it did not raise again on replay from Python)"
 
 
-def all_native(fns: tuple[Callable, ...]) -> bool:
-    """Whether every block function is Numba-compiled (the loop can then run natively)."""
-    return all(is_native(f) for f in fns)
+class _Returned(Exception):
+    pass
+
+
+#: A Python hook returned a value (kept in ERR by the Python step).
+RETURNED = _Returned()
+
+
+def python_step(d: Diagram) -> tuple[Any, list]:
+    """The step compiled as plain Python (a Python hook in the diagram), and its error slot."""
+    src = step_source(d, native=False)
+    err: list = [None]
+    scope: dict[str, Any] = step_globals() | {"ERR": err, "RETURNED": RETURNED}
+    scope |= {f"H{i}": c.fn for i, c in enumerate(d.calls)}
+    exec(compile(src, "<ftcontrol diagram step>", "exec"), scope)
+    return scope["step"], err
+
+
+def python_args(d: Diagram, arrays: tuple) -> tuple:
+    """The Python step's arguments: the arrays, the records as numpy records (inputs and
+    params also as read-only views)."""
+    recs = [a.view(np.recarray)[0] for _, a in record_names(d)]
+    ro = []
+    for c in d.calls:
+        v = c.inp.view()
+        v.flags.writeable = False
+        ro.append(v.view(np.recarray)[0])
+    for p in d.parts.values():
+        if p.block is not None:
+            v = p.params.view()
+            v.flags.writeable = False
+            ro.append(v.view(np.recarray)[0])
+    return (*arrays, *recs, *ro)
 
 
 @dataclass
 class PythonCallback:
     """The diagram stepped from a Python callback (a block written in Python); an exception in
-    a step is kept, with the step, and the loop stops (the run raises it afterwards)."""
+    a hook is kept (``error``) and the loop stops (the run reports it afterwards)."""
 
-    step: Callable
+    step: Any
     args: tuple
-    L: np.ndarray
-    error: BaseException | None = None
+    err: list
+
+    @property
+    def error(self) -> BaseException | None:
+        return self.err[0]
 
     def __call__(self, _m: Any, _d: Any) -> None:
-        if self.error is not None:
-            return
-        try:
-            self.step(*self.args)
-        except Exception as exc:  # a plug-in's failure: kept and reported, never swallowed
-            self.error = exc
-            self.L[LP_STATUS] = STATUS_EXCEPTION
-            self.L[LP_STATUS_STEP] = self.L[LP_STEP]
+        self.step(*self.args)

@@ -28,11 +28,13 @@ from __future__ import annotations
 import functools
 import json
 import math
+from typing import Any, ClassVar
 
 import numpy as np
 from numba import njit
 
 from ftcontrol.arm import Arm, load_arm
+from ftcontrol.blocks.protocol import Field, Nominal, Reference
 from ftcontrol.blocks.reconfigure import blend, clik_step, closed_form_lock2, spatial_clik_step
 from ftcontrol.dynamics.serial import SerialChain
 from ftcontrol.errors import ConfigError
@@ -113,6 +115,8 @@ SPATIAL_SETTLE = 8.0
 #: held: the spare joints follow the table's joint trajectory loosely (the locked joint is not
 #: where the table has it, so the posture cannot be met exactly).
 HOLD_W = 1.0
+#: A safe stop comes to rest this far inside a limited joint's range [rad].
+STOP_MARGIN = 0.05
 
 
 def build_trajectory(kind: str, spec: dict, arm: Arm | None = None) -> Trajectory:
@@ -500,3 +504,77 @@ def safe_stop(ref_f, ref_i, q, v, tick, duration, lo, hi):
         ref_f[RF_HOLD, i] = min(max(q[i] + 0.5 * v[i] * duration, lo[i]), hi[i])
         ref_f[RF_D0, i] = q[i] - ref_f[RF_HOLD, i]
         ref_f[RF_V0, i] = v[i]
+
+
+@njit(cache=True)
+def _publish(f, out):
+    n = f.shape[1]
+    for j in range(n):
+        out.q_ref[j] = f[RF_Q, j]
+        out.qd_ref[j] = f[RF_QD, j]
+        out.qdd_ref[j] = f[RF_QDD, j]
+
+
+@njit(cache=True)
+def _step_hook(clock, inp, state, params, out):
+    """The ``step`` hook: :func:`reference_step` on this step's task row."""
+    ok = reference_step(clock.tick, inp.task[:], state.f[:], state.i[:])
+    _publish(state.f[:], out)
+    out.reachable = 1.0 if ok else 0.0
+
+
+@njit(cache=True)
+def _replan_hook(clock, inp, state, params, out):
+    """The ``replan`` hook: follow the supervisor's holds (``inp.hold``: a new tick re-plans
+    around joint j held at ``inp.hold_angle[j]``, −1 frees it: :func:`add_lock`,
+    :func:`remove_lock`) and its safe stop (``inp.stop`` > 0: :func:`safe_stop`, once), from
+    the measured state, joint by joint."""
+    f, i, seen = state.f[:], state.i[:], state.seen[:]
+    n = f.shape[1]
+    q, v, row, tick = inp.q[:], inp.v[:], inp.task[:], clock.tick
+    for j in range(n):
+        h = inp.hold[j]
+        if h != seen[j]:
+            if f[RF_MASK, j] > 0.5:
+                remove_lock(f, i, j, q, v, tick, row)
+            if h >= 0.0:
+                add_lock(f, i, j, inp.hold_angle[j], q, v, tick, row)
+            seen[j] = h
+    if inp.stop > 0.0 and state.stopped == 0:
+        safe_stop(f, i, q, v, tick, inp.stop, state.lo[:], state.hi[:])
+        state.stopped = 1
+    _publish(f, out)
+
+
+class TaskReference(Reference):
+    """The bundled reference (the module docstring): the table, re-planned around held joints
+    along the task, or brought to rest."""
+
+    kind = "task"
+    step = staticmethod(_step_hook)
+    replan = staticmethod(_replan_hook)
+    reads: ClassVar[dict[str, tuple[str, ...]]] = {
+        "step": ("task",),
+        "replan": ("q", "v", "task", "hold", "hold_angle", "stop"),
+    }
+    state: ClassVar[dict[str, Field]] = {
+        "f": Field((RF_ROWS, "n"), "mixed", "rows RF_*"),
+        "i": Field((RI_ROWS,), "–", "entries RI_*", "int64"),
+        "seen": Field(("n",), "tick", "the supervisor's hold last followed", init=-1.0),
+        "lo": Field(("n",), "rad", "a safe stop's lowest rest angle (range + 0.05)"),
+        "hi": Field(("n",), "rad", "its highest"),
+        "stopped": Field((), "–", "1: the safe stop has begun", "int64"),
+    }
+
+    def __init__(self, nominal: Nominal, arrays: tuple[np.ndarray, np.ndarray]) -> None:
+        super().__init__(nominal, {})
+        self._f, self._i = arrays
+        n = nominal.n
+        rng = nominal.model.jnt_range[:n]
+        limited = nominal.model.jnt_limited[:n].astype(bool)
+        self._lo = np.where(limited, rng[:, 0] + STOP_MARGIN, -np.inf)
+        self._hi = np.where(limited, rng[:, 1] - STOP_MARGIN, np.inf)
+
+    def setup(self, params: Any, state: Any) -> None:
+        state["f"], state["i"] = self._f, self._i
+        state["lo"], state["hi"] = self._lo, self._hi

@@ -18,9 +18,12 @@ Layouts (float64, one column per joint): ``enc`` rows ``EN_*``; ``est`` rows ``E
 from __future__ import annotations
 
 import math
+from typing import Any, ClassVar
 
 import numpy as np
 from numba import njit
+
+from ftcontrol.blocks.protocol import Estimator, Field, Nominal
 
 # -- encoder state (plant side) -------------------------------------------------------------
 (
@@ -126,3 +129,42 @@ def rebase(est, j, offset):
     est[ES_CORR, j] += offset
     est[ES_QPREV, j] -= offset
     est[ES_V, j] = est[ES_VPREV, j]
+
+
+@njit(cache=True)
+def _estimate_hook(clock, inp, state, params, out):
+    """The ``estimate`` hook: a new correction of the readings (``inp.correction``, from the
+    supervisor) restarts the difference (:func:`rebase`), then :func:`estimate`."""
+    e, applied = state.e[:], state.applied[:]
+    n = e.shape[1]
+    for j in range(n):
+        c = inp.correction[j]
+        if c != applied[j]:
+            rebase(e, j, c - applied[j])
+            applied[j] = c
+    estimate(clock.tick, inp.y[:], inp.w[:], e)
+    for j in range(n):
+        out.q[j] = e[ES_Q, j]
+        out.v[j] = e[ES_V, j]
+
+
+class SpeedEstimator(Estimator):
+    """The bundled speed estimator (:func:`estimate`): a first-order filtered difference of
+    the conditioned angle, or the sensors' exact speed when they are ideal."""
+
+    kind = "filtered_difference"
+    estimate = staticmethod(_estimate_hook)
+    reads: ClassVar[dict[str, tuple[str, ...]]] = {"estimate": ("y", "w", "correction")}
+    state: ClassVar[dict[str, Field]] = {
+        "e": Field((ES_ROWS, "n"), "mixed", "rows ES_*"),
+        "applied": Field(("n",), "rad", "the correction applied so far"),
+    }
+
+    def __init__(self, nominal: Nominal, params: dict) -> None:
+        super().__init__(nominal, params)
+        self._e = estimator_state(
+            nominal.n, nominal.control_period, nominal.velocity_cutoff, nominal.ideal_sensors
+        )
+
+    def setup(self, params: Any, state: Any) -> None:
+        state["e"] = self._e

@@ -3,9 +3,9 @@
 Every diagnosis of the detector's table is acted on when it appears, followed when its
 parameter is refined, and undone when the detector withdraws it:
 
-* **lock** (any joint, any number of them): the joint's drive is given up and the reference is
-  re-planned around every held joint (:func:`ftcontrol.blocks.reference.add_lock`); withdrawn:
-  the drive is given back and the reference re-planned without it;
+* **lock** (any joint, any number of them): the joint's drive is given up and it is held
+  (``out.hold``: the reference re-plans around every held joint); withdrawn: the drive is given
+  back and the reference re-planned without it;
 * **free swing**, **stuck**: the joint can no longer follow its command: its brake is commanded
   (the lock equality, engaged by the plant ``brake_delay`` later); from then on it is held like
   a lock;
@@ -23,7 +23,10 @@ With ``enabled = false`` it does nothing: the classic controller. It acts on the
 table, the measurements, the reference and the nominal data sheets only. What it does for each
 joint is written in ``mode`` (:data:`ftcontrol.blocks.ACCOMMODATIONS`), logged with the run.
 
-State: ``(S, I)`` — S float64 rows ``SU_*`` (one column per joint), I int64 entries ``SI_*``.
+It commands the other blocks only through its outputs (``brake``, ``hold``, ``hold_angle``,
+``stop``, ``mode``, ``correction``, ``restart``, ``tau_sent``, ``enabled``). State record: ``S``
+float64 rows ``SU_*`` (one column per joint), ``I`` int64 entries ``SI_*``, ``C`` the halt's
+settings ``SC_*``.
 """
 
 from __future__ import annotations
@@ -50,12 +53,11 @@ from ftcontrol.blocks.protocol import (
     F_LOSS_OF_EFFECTIVENESS,
     F_NONE,
     F_STUCK,
+    Field,
     Nominal,
     Param,
     Supervisor,
 )
-from ftcontrol.blocks.reference import RI_NLOCKED, RI_REACH, add_lock, remove_lock, safe_stop
-from ftcontrol.blocks.sensors import rebase
 
 (
     SU_HANDLED,  # diagnosis step acted on (−1: none)
@@ -65,10 +67,8 @@ from ftcontrol.blocks.sensors import rebase
     SU_HOLD_AT,  # tick from which the commanded brake holds (−1: none)
     SU_MODE,  # ACC_* of the joint
     SU_BRAKE,  # 1: brake commanded
-    SU_LO,  # a safe stop comes to rest within [SU_LO, SU_HI] (the joint's range) [rad]
-    SU_HI,
     SU_ROWS,
-) = range(10)
+) = range(8)
 (
     SI_ENABLED,  # reconfigure at all
     SI_BRAKE_TICKS,  # control ticks from a brake command until it surely holds
@@ -88,30 +88,31 @@ from ftcontrol.blocks.sensors import rebase
 
 
 @njit(cache=True)
-def _on_read(k, tick, diag, state, est):
-    S, I, _ = state
+def _on_read(clock, inp, state, params, out):
+    S, I = state.S[:], state.I[:]
+    diag = inp.diagnosis[:]
+    tick = clock.tick
     rebased = 1.0 if I[SI_RESTART] == 1 else 0.0
     I[SI_RESTART] = 0
     if I[SI_STOP_TICK] >= 0 and tick >= I[SI_STOP_END]:
         # a safe stop has ended, every brake holds the arm: the brakes, not the drives, carry
         # its weight, so a residual of the drives' model means nothing; it is held at zero
         rebased = 1.0
-    if I[SI_ENABLED] == 0:
-        return rebased
-    for j in range(diag.shape[0]):
-        step = diag[j, DG_DIAGNOSED]
-        if diag[j, DG_TYPE] == F_ENCODER_BIAS and step >= 0.0 and step != S[SU_HANDLED, j]:
-            S[SU_HANDLED, j] = step
-            S[SU_TYPE, j] = F_ENCODER_BIAS
-            S[SU_MODE, j] = ACC_COMPENSATED
-            rebase(est, j, diag[j, DG_PARAM] - S[SU_BIAS, j])
-            S[SU_BIAS, j] = diag[j, DG_PARAM]
-            rebased = 1.0
-    return rebased
+    if I[SI_ENABLED] == 1:
+        for j in range(diag.shape[0]):
+            step = diag[j, DG_DIAGNOSED]
+            if diag[j, DG_TYPE] == F_ENCODER_BIAS and step >= 0.0 and step != S[SU_HANDLED, j]:
+                S[SU_HANDLED, j] = step
+                S[SU_TYPE, j] = F_ENCODER_BIAS
+                S[SU_MODE, j] = ACC_COMPENSATED
+                out.correction[j] = diag[j, DG_PARAM]  # the estimator subtracts it from now on
+                S[SU_BIAS, j] = diag[j, DG_PARAM]
+                rebased = 1.0
+    out.restart = rebased
 
 
 @njit(cache=True)
-def _start_stop(S, I, C, q, v, tick, ref_f, ref_i, mode):
+def _start_stop(S, I, C, q, v, tick, out):
     """Bring the arm to rest: T = max(stop_time, 1.5 max|v| / stop_acceleration)."""
     if I[SI_STOP_TICK] >= 0:
         return
@@ -119,22 +120,22 @@ def _start_stop(S, I, C, q, v, tick, ref_f, ref_i, mode):
     for j in range(q.shape[0]):
         vmax = max(vmax, abs(v[j]))
     T = max(C[SC_STOP_TIME], 1.5 * vmax / C[SC_STOP_ACC])
-    safe_stop(ref_f, ref_i, q, v, tick, T, S[SU_LO], S[SU_HI])
+    out.stop = T  # the reference halts (final)
     I[SI_STOP_TICK] = tick
     I[SI_STOP_END] = tick + math.ceil(T / C[SC_TC])
     for j in range(q.shape[0]):
         S[SU_MODE, j] = ACC_SAFE_STOP
-        mode[j] = ACC_SAFE_STOP
+        out.mode[j] = ACC_SAFE_STOP
 
 
 @njit(cache=True)
-def _undo(S, I, j, q, v, tick, ref_f, ref_i, row):
+def _undo(S, I, j, out):
     """Undo what was done for joint j's diagnosis (it was withdrawn or changed)."""
     acted = S[SU_TYPE, j]
     if S[SU_BRAKE, j] > 0.5:
         return  # a brake stays: the joint is held whatever the new evidence says
     if acted == F_LOCK:
-        remove_lock(ref_f, ref_i, j, q, v, tick, row)
+        out.hold[j] = -1.0  # the reference re-plans without it
         I[SI_RESTART] = 1
     S[SU_TYPE, j] = F_NONE
     S[SU_K, j] = 1.0
@@ -143,12 +144,20 @@ def _undo(S, I, j, q, v, tick, ref_f, ref_i, row):
 
 
 @njit(cache=True)
-def _on_diagnosis(k, tick, q, v, diag, state, ref, row, brake, mode):
-    S, I, C = state
+def _hold(out, j, tick, angle):
+    """Hold joint j at ``angle`` [rad] from this tick: the reference re-plans around it."""
+    out.hold[j] = tick
+    out.hold_angle[j] = angle
+
+
+@njit(cache=True)
+def _on_diagnosis(clock, inp, state, params, out):
+    S, I, C = state.S[:], state.I[:], state.C[:]
+    q, v, diag = inp.q[:], inp.v[:], inp.diagnosis[:]
+    tick = clock.tick
     n = diag.shape[0]
     if I[SI_ENABLED] == 0:
         return
-    ref_f, ref_i = ref
     stopping = I[SI_STOP_TICK] >= 0
     for j in range(n):
         if stopping:
@@ -163,14 +172,14 @@ def _on_diagnosis(k, tick, q, v, diag, state, ref, row, brake, mode):
                 S[SU_K, j] = diag[j, DG_PARAM]  # the refined estimate
             continue
         if acted != F_NONE:
-            _undo(S, I, j, q, v, tick, ref_f, ref_i, row)
+            _undo(S, I, j, out)
         S[SU_HANDLED, j] = step
         if code == F_NONE or S[SU_BRAKE, j] > 0.5:
             continue
         S[SU_TYPE, j] = code
         if code == F_LOCK:
             if not stopping:
-                add_lock(ref_f, ref_i, j, q[j], q, v, tick, row)
+                _hold(out, j, tick, q[j])
             S[SU_MODE, j] = ACC_HELD
             I[SI_RESTART] = 1
         elif code == F_FREE_SWING or code == F_STUCK or code == F_ENCODER_FROZEN:
@@ -178,43 +187,48 @@ def _on_diagnosis(k, tick, q, v, diag, state, ref, row, brake, mode):
             S[SU_HOLD_AT, j] = tick + I[SI_BRAKE_TICKS]
             S[SU_MODE, j] = ACC_BRAKING
             if code == F_ENCODER_FROZEN:
-                _start_stop(S, I, C, q, v, tick, ref_f, ref_i, mode)
+                _start_stop(S, I, C, q, v, tick, out)
                 stopping = True
         elif code == F_LOSS_OF_EFFECTIVENESS:
             S[SU_K, j] = diag[j, DG_PARAM]
             S[SU_MODE, j] = ACC_COMPENSATED
+    held = 0
     for j in range(n):  # a commanded brake holds: re-plan around the held joint
         if S[SU_HOLD_AT, j] >= 0.0 and tick >= S[SU_HOLD_AT, j]:
             S[SU_HOLD_AT, j] = -1.0
             if not stopping:
-                add_lock(ref_f, ref_i, j, q[j], q, v, tick, row)
+                _hold(out, j, tick, q[j])
                 S[SU_MODE, j] = ACC_HELD
             I[SI_RESTART] = 1
+        if out.hold[j] >= 0.0:
+            held += 1
     # the task is no longer feasible: stop
-    if ref_i[RI_NLOCKED] > 0 and ref_i[RI_REACH] == 0:
+    if held > 0 and inp.reachable < 0.5:
         I[SI_UNREACH] += 1
     else:
         I[SI_UNREACH] = 0
     if not stopping and I[SI_UNREACH] >= I[SI_STOP_AFTER]:
-        _start_stop(S, I, C, q, v, tick, ref_f, ref_i, mode)
+        _start_stop(S, I, C, q, v, tick, out)
     if I[SI_STOP_TICK] >= 0 and tick >= I[SI_STOP_END]:
         for j in range(n):  # at rest: every brake holds the arm
             S[SU_BRAKE, j] = 1.0
     for j in range(n):
-        brake[j] = S[SU_BRAKE, j]
-        mode[j] = S[SU_MODE, j]
+        out.brake[j] = S[SU_BRAKE, j]
+        out.mode[j] = S[SU_MODE, j]
 
 
 @njit(cache=True)
-def _allocate(tau, enabled, state):
-    S = state[0]
-    for j in range(tau.shape[0]):
+def _allocate(clock, inp, state, params, out):
+    S = state.S[:]
+    for j in range(inp.tau.shape[0]):
+        t = inp.tau[j]
         held = S[SU_TYPE, j] == F_LOCK or S[SU_BRAKE, j] > 0.5
         if held:  # a held joint's drive is given up: no torque, no adaptation from it
-            tau[j] = 0.0
-            enabled[j] = 0.0
+            t = 0.0
+            out.enabled[j] = 0.0
         elif S[SU_TYPE, j] == F_LOSS_OF_EFFECTIVENESS:
-            tau[j] /= max(S[SU_K, j], 0.2)  # compensate the lost gain (≤ 5×)
+            t /= max(S[SU_K, j], 0.2)  # compensate the lost gain (≤ 5×)
+        out.tau_sent[j] = t
 
 
 class Reconfigure(Supervisor):
@@ -242,10 +256,6 @@ class Reconfigure(Supervisor):
         S[SU_HANDLED] = -1.0
         S[SU_K] = 1.0
         S[SU_HOLD_AT] = -1.0
-        rng = nominal.model.jnt_range[:n]
-        limited = nominal.model.jnt_limited[:n].astype(bool)
-        S[SU_LO] = np.where(limited, rng[:, 0] + 0.05, -np.inf)
-        S[SU_HI] = np.where(limited, rng[:, 1] - 0.05, np.inf)
         I = np.zeros(SI_ROWS, dtype=np.int64)
         I[SI_ENABLED] = int(get["enabled"])
         # the plant holds the brake brake_delay after the command, a step after it sees it
@@ -257,11 +267,22 @@ class Reconfigure(Supervisor):
         C[SC_STOP_TIME] = get["stop_time"]
         C[SC_STOP_ACC] = get["stop_acceleration"]
         C[SC_TC] = tc
-        self._state = (S, I, C)
+        self._arrays = {"S": S, "I": I, "C": C}
 
     on_read = staticmethod(_on_read)
     on_diagnosis = staticmethod(_on_diagnosis)
     allocate = staticmethod(_allocate)
+    reads: ClassVar[dict[str, tuple[str, ...]]] = {
+        "on_read": ("diagnosis",),
+        "on_diagnosis": ("q", "v", "diagnosis", "reachable"),
+        "allocate": ("tau",),
+    }
+    state: ClassVar[dict[str, Field]] = {
+        "S": Field((SU_ROWS, "n"), "mixed", "rows SU_*: what it did for each joint"),
+        "I": Field((SI_ROWS,), "–", "entries SI_*", "int64"),
+        "C": Field((SC_ROWS,), "mixed", "entries SC_*: the halt's settings"),
+    }
 
-    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self._state
+    def setup(self, params: Any, state: Any) -> None:
+        for name, a in self._arrays.items():
+            state[name] = a
