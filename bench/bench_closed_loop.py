@@ -16,6 +16,11 @@ What is timed, per physics step (median of the repeats):
 * ``blocks alone`` — the same compiled diagram step called from a compiled loop, without
   MuJoCo: the blocks' own cost per step; with the detector off, and the controller alone.
 
+``--against REV`` also times the code of another commit (before a change) in the same run: the
+two scripts run alternately in subprocesses (``--rounds`` pairs, each of ``--repeats``), the
+older from a temporary ``git worktree`` of REV (removed afterwards), and it prints each cost
+before and after with the median of the paired rounds' ratios, and the machine's load.
+
 Where the bare replay cannot reproduce the run (a fault changes the plant: a lock's active
 equality constraint, which only the closed loop pays for), it says so instead of a ratio.
 
@@ -26,7 +31,12 @@ This is a benchmark, not a test: nothing here asserts a time.
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -87,6 +97,13 @@ class ClosedLoopTiming:
     def real_time_factor(self) -> float:
         """Simulated time over wall time of the closed loop [-]."""
         return self.timestep / self.closed
+
+
+def _compiled_step(diagram: dg.Diagram):
+    """The diagram's step as the native callback runs it, compiled to be called from a loop."""
+    scope = dg.step_globals() | {f"H{i}": c.fn for i, c in enumerate(diagram.calls)}
+    exec(dg.step_source(diagram, native=True), scope)
+    return njit(scope["step"])
 
 
 def measure(scenario: str | Path, repeats: int = 7) -> ClosedLoopTiming:
@@ -158,8 +175,7 @@ def measure(scenario: str | Path, repeats: int = 7) -> ClosedLoopTiming:
             L[0] = 0
             step(*args)
 
-    fns = loop.functions
-    native = dg.all_native(fns)
+    native = loop.native
 
     def blocks_alone(fdi: bool) -> float:
         if not native:
@@ -177,8 +193,9 @@ def measure(scenario: str | Path, repeats: int = 7) -> ClosedLoopTiming:
             d.eq_active,
             lp.model.eq_data,
             *lp.arrays.values(),
+            *(a[0] for _, a in dg.record_names(lp.diagram)),
         )
-        step = njit(dg.make_step(*fns))
+        step = _compiled_step(lp.diagram)
         _repeat(step, 1, lp.arrays["L"], args_)  # compile
         start = time.perf_counter()
         _repeat(step, steps, lp.arrays["L"], args_)
@@ -208,11 +225,71 @@ def measure(scenario: str | Path, repeats: int = 7) -> ClosedLoopTiming:
     )
 
 
+#: The printed rows parsed back from a subprocess (this script's output, of either commit).
+_ROW = re.compile(r"^  (bare rollout \(same motion\)|closed loop|closed loop, detector off|"
+                  r"blocks alone \(no MuJoCo\)|blocks alone, detector off)\s+([0-9.]+) µs/step",
+                  re.MULTILINE)  # fmt: skip
+_PAIRED = re.compile(r"median of \d+ paired repeats: ([0-9.]+)")
+
+
+def _costs(cmd: list[str], cwd: Path, env: dict[str, str]) -> dict[str, float]:
+    out = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=1800)
+    if out.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} (in {cwd}) failed:\n{out.stderr[-2000:]}")
+    costs = {name: float(x) for name, x in _ROW.findall(out.stdout)}
+    m = _PAIRED.search(out.stdout)
+    costs["paired ratio"] = float(m.group(1)) if m else float("nan")
+    return costs
+
+
+def against(rev: str, scenario: str, repeats: int, rounds: int) -> None:
+    """Before (``rev``) and after (this tree), alternating subprocesses, paired."""
+    scen = Path(scenario).resolve()
+    rel = scen.relative_to(ROOT) if scen.is_relative_to(ROOT) else scen
+    with tempfile.TemporaryDirectory(prefix="ftcontrol-before-") as tmp:
+        wt = Path(tmp) / "tree"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(wt),
+                        rev], check=True, timeout=120)  # fmt: skip
+        try:
+            base = dict(os.environ)
+            sides = {
+                "before": (wt, base | {"PYTHONPATH": str(wt)}),
+                "after": (ROOT, base | {"PYTHONPATH": str(ROOT)}),
+            }
+            runs: dict[str, list[dict[str, float]]] = {"before": [], "after": []}
+            print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores)")
+            for r in range(rounds + 1):  # round 0 compiles (or loads) each side's kernels
+                for side, (cwd, env) in sides.items():
+                    script = cwd / "bench" / "bench_closed_loop.py"
+                    target = cwd / rel if not rel.is_absolute() else rel
+                    c = _costs([sys.executable, str(script), str(target), "--repeats",
+                                str(repeats)], cwd, env)  # fmt: skip
+                    if r > 0:
+                        runs[side].append(c)
+            print(f"load average after: {os.getloadavg()[0]:.2f}")
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(wt)],
+                           check=False, timeout=120)  # fmt: skip
+    print(f"{rel}: before = {rev}, after = this tree; median of {rounds} paired rounds")
+    for name in runs["after"][0]:
+        b = statistics.median(x[name] for x in runs["before"])
+        a = statistics.median(x[name] for x in runs["after"])
+        ratio = statistics.median(y[name] / x[name] for x, y in zip(runs["before"],
+                                  runs["after"], strict=True))  # fmt: skip
+        unit = "" if name == "paired ratio" else " µs/step"
+        print(f"  {name:30s} before {b:7.2f}{unit}  after {a:7.2f}{unit}  after/before {ratio:.3f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/scara_nominal.toml"))
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--against", metavar="REV", help="also time commit REV (before a change)")
+    ap.add_argument("--rounds", type=int, default=5, help="paired rounds with --against")
     args = ap.parse_args()
+    if args.against:
+        against(args.against, args.scenario, args.repeats, args.rounds)
+        return
     t = measure(args.scenario, args.repeats)
     us = 1e6
     print(

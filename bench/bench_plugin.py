@@ -3,9 +3,11 @@
     .venv/bin/python bench/bench_plugin.py [--repeats N]
 
 On ``scara_nominal``: the bundled adaptive law (native callback), the example sliding-mode
-plug-in (Numba: native callback), and two pure-Python controllers — one that only writes zero
-torques (the cost of the Python path itself) and the example PD with a numpy feed-forward.
-Median of the repeats; a benchmark, not a test.
+plug-in (Numba: native callback), two Numba controllers that only write zero torques, one
+reading no signal and one reading five (q, v, q_ref, qd_ref, qdd_ref: the price of the copies
+a hook's inputs are), and two pure-Python controllers — one that only writes zero torques (the
+cost of the Python path itself) and the example PD with a numpy feed-forward. Median of the
+repeats; a benchmark, not a test.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from numba import njit  # noqa: E402
+
 from ftcontrol.blocks import Controller  # noqa: E402
 from ftcontrol.scenario import load_scenario  # noqa: E402
 from ftcontrol.sim import prepare, run  # noqa: E402
@@ -26,8 +30,26 @@ from ftcontrol.sim import prepare, run  # noqa: E402
 class Zero(Controller):
     """A pure-Python controller that does nothing but write zero torques."""
 
-    def compute(self, k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau) -> None:
-        tau[:] = 0.0
+    def compute(self, clock, inp, state, params, out) -> None:
+        out.tau[:] = 0.0
+
+
+@njit(cache=True)
+def _zero(clock, inp, state, params, out):
+    for j in range(out.tau.shape[0]):
+        out.tau[j] = 0.0
+
+
+class NativeZero(Controller):
+    """A Numba controller that writes zero torques and reads nothing."""
+
+    compute = staticmethod(_zero)
+
+
+class NativeZeroReads5(NativeZero):
+    """The same, declaring five inputs (copied in before every call, read by nothing)."""
+
+    reads = {"compute": ("q", "v", "q_ref", "qd_ref", "qdd_ref")}  # noqa: RUF012
 
 
 def _per_step(sc, make=None, repeats: int = 7) -> tuple[float, bool]:
@@ -43,6 +65,8 @@ def _per_step(sc, make=None, repeats: int = 7) -> tuple[float, bool]:
 CASES = (
     ("bundled adaptive", "scenarios/scara_nominal.toml", None),
     ("sliding mode (Numba plug-in)", "examples/scara_sliding_mode.toml", None),
+    ("zero torque (Numba), no input", "scenarios/scara_nominal.toml", "native0"),
+    ("zero torque (Numba), 5 inputs", "scenarios/scara_nominal.toml", "native5"),
     ("zero torque (Python plug-in)", "scenarios/scara_nominal.toml", "zero"),
     ("PD + feed-forward (Python, numpy)", "examples/scara_python_pd.toml", None),
 )
@@ -52,7 +76,8 @@ def measure(repeats: int = 7) -> list[tuple[str, float, bool]]:
     """Each case of :data:`CASES`: (name, cost per physics step [s], native callback)."""
     out = []
     for name, path, make in CASES:
-        factory = (lambda nom: Zero(nom, {})) if make == "zero" else None
+        cls = {"zero": Zero, "native0": NativeZero, "native5": NativeZeroReads5}.get(make)
+        factory = None if cls is None else (lambda nom, c=cls: c(nom, {}))
         t, native = _per_step(load_scenario(ROOT / path), factory, repeats)
         out.append((name, t, native))
     return out

@@ -36,7 +36,7 @@ import numpy as np
 
 from ftcontrol.campaign import BLOCKS_KEY, Campaign, RunSpec, build_scenario
 from ftcontrol.errors import ConfigError
-from ftcontrol.scenario import FAULT_TYPES, read_scenario_data
+from ftcontrol.scenario import FAULT_TYPES, new_spelling, read_scenario_data
 
 #: Default number of runs.
 DEFAULT_RUNS = 240
@@ -182,7 +182,8 @@ def draw_scenario(seed: int, index: int) -> tuple[dict[str, Any], dict[str, Any]
             if t2 < T - 0.3:
                 faults.append(_fault(rng, "lock", int(rng.choice(other)), t2, 0.0))
     data["faults"] = faults
-    data.setdefault("reconfiguration", {})["enabled"] = True
+    data = new_spelling(data)  # a base in the old [reconfiguration] spelling
+    data.setdefault("supervisor", {})["enabled"] = True
     drawn = {
         "model": model,
         "trajectory": data["trajectory"]["kind"],
@@ -246,7 +247,7 @@ def benchmark_runs(
                 used.add(kind)
                 scenario[section] = scenario.get(section, {}) | copy.deepcopy(tables[kind])
         if classic:
-            scenario["reconfiguration"]["enabled"] = False
+            scenario["supervisor"]["enabled"] = False
         try:
             parse_scenario(scenario, f"benchmark run {i}")
         except ConfigError as exc:

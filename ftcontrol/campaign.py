@@ -47,7 +47,14 @@ import numpy as np
 from ftcontrol._cache import code_fingerprint
 from ftcontrol.errors import ConfigError, FtcontrolError
 from ftcontrol.metrics import joints_from_one
-from ftcontrol.scenario import FAULT_PARAMETER, FAULT_TYPES, read_scenario_data
+from ftcontrol.scenario import (
+    DEFAULT_SUPERVISOR,
+    FAULT_PARAMETER,
+    FAULT_TYPES,
+    OLD_TABLE,
+    new_spelling,
+    read_scenario_data,
+)
 
 #: Most runs one task carries (fewer tasks: less scheduling per run).
 CHUNK = 4
@@ -76,20 +83,53 @@ def _scale_gains(data: dict[str, Any], factor: float) -> None:
 BLOCKS_KEY = "__blocks__"
 
 
-def _set_kind(section: str) -> Callable[[dict[str, Any], Any], None]:
-    """An axis that swaps the block of a scenario section (``controller``, ``fdi``) for
-    another kind: the base's table when it is of that kind, else the campaign's
-    ``[blocks."<kind>"]`` parameters (or the kind's defaults)."""
+def _new_spelling(data: dict[str, Any]) -> None:
+    """``data`` in place in the new spelling (an old ``[reconfiguration]`` split into
+    ``[supervisor]`` and ``[reference]``), before an axis writes into ``[supervisor]``."""
+    if OLD_TABLE in data:
+        converted = new_spelling(data)
+        data.clear()
+        data.update(converted)
+
+
+#: Per kind axis: the scenario section whose block it swaps, the kind that section has
+#: without a ``kind`` key (None: the key is required), and the section's own keys that are
+#: not the block's parameters (kept across a swap).
+KIND_AXES: dict[str, tuple[str, str | None, tuple[str, ...]]] = {
+    "controller_kind": ("controller", None, ()),
+    "detector_kind": ("fdi", "momentum", ("enabled",)),
+    "supervisor_kind": ("supervisor", DEFAULT_SUPERVISOR, ()),
+}
+
+
+def section_kind(data: Mapping[str, Any], axis: str) -> str | None:
+    """The kind of the block a kind axis swaps, as ``data`` (a scenario's) has it."""
+    section, default, _ = KIND_AXES[axis]
+    table = new_spelling(data).get(section)
+    return table.get("kind", default) if isinstance(table, Mapping) else default
+
+
+def _set_kind(axis: str) -> Callable[[dict[str, Any], Any], None]:
+    """An axis that swaps the block of a scenario section (``controller``, ``fdi``,
+    ``supervisor``) for another kind: the base's table when it is of that kind, else the
+    campaign's ``[blocks."<kind>"]`` parameters (or the kind's defaults)."""
+    section, _, own = KIND_AXES[axis]
 
     def apply(data: dict[str, Any], kind: str) -> None:
-        old = data.get(section, {})
-        if old.get("kind", "momentum" if section == "fdi" else None) == kind:
+        _new_spelling(data)
+        if section_kind(data, axis) == kind:
             return
+        old = data.get(section, {})
         params = data.get(BLOCKS_KEY, {}).get(kind, {})
-        keep = {"enabled": old["enabled"]} if "enabled" in old else {}
+        keep = {k: old[k] for k in own if k in old}
         data[section] = keep | {"kind": kind} | dict(params)
 
     return apply
+
+
+def _set_supervisor_enabled(data: dict[str, Any], value: str) -> None:
+    _new_spelling(data)
+    data.setdefault("supervisor", {})["enabled"] = value == "fault_tolerant"
 
 
 def _set_redundancy(data: dict[str, Any], value: str) -> None:
@@ -156,10 +196,8 @@ AXES: dict[str, Axis] = {
         Axis(
             "controller",
             str,
-            "classic (no reconfiguration) or fault_tolerant",
-            lambda d, v: d.setdefault("reconfiguration", {}).__setitem__(
-                "enabled", v == "fault_tolerant"
-            ),
+            "classic (no reconfiguration: supervisor.enabled = false) or fault_tolerant",
+            _set_supervisor_enabled,
             CONTROLLERS,
         ),
         Axis(
@@ -175,14 +213,21 @@ AXES: dict[str, Axis] = {
             str,
             "the controller: a bundled kind or a plug-in's import path; its parameters from "
             'the base scenario (same kind) or the campaign\'s [blocks."<kind>"] table',
-            _set_kind("controller"),
+            _set_kind("controller_kind"),
         ),
         Axis(
             "detector_kind",
             str,
             "the fault detector ([fdi] kind): a bundled kind or a plug-in's import path, "
             "parameters as for controller_kind",
-            _set_kind("fdi"),
+            _set_kind("detector_kind"),
+        ),
+        Axis(
+            "supervisor_kind",
+            str,
+            "the supervisor ([supervisor] kind): reconfigure or a plug-in's import path, "
+            "parameters as for controller_kind",
+            _set_kind("supervisor_kind"),
         ),
         Axis(
             "noise_std",
@@ -307,9 +352,11 @@ def _axis(name: str, where: str) -> Axis:
 
 
 def build_scenario(base: dict[str, Any], values: Mapping[str, Any]) -> dict[str, Any]:
-    """The scenario data of one run: ``base`` with every axis value applied."""
+    """The scenario data of one run: ``base`` with every axis value applied, the kind axes
+    first (a swapped block's table is then the one the other axes change: the controller
+    axis sets the swapped-in supervisor's ``enabled``, mass_factor the controller's)."""
     data = copy.deepcopy(base)
-    for name, value in values.items():
+    for name, value in sorted(values.items(), key=lambda item: item[0] not in KIND_AXES):
         AXES[name].apply(data, value)
     data.pop(BLOCKS_KEY, None)
     for f in data.get("faults", []):
@@ -502,6 +549,9 @@ def load_campaign(path: str | Path, *, allow_large: bool = False) -> Campaign:
     for r in runs:
         for name_, value in r.values.items():
             _check_value(AXES[name_], value, f"run {r.index}: {name_}")
+    unused = _unused_blocks(base_data, runs)
+    if unused:
+        raise collected(str(path), unused)
     from ftcontrol.sim import check_run_cost
 
     for r in runs:
@@ -515,6 +565,40 @@ def load_campaign(path: str | Path, *, allow_large: bool = False) -> Campaign:
             ) from None
     object.__setattr__(c, "runs", runs)
     return c
+
+
+def _unused_blocks(base: dict[str, Any], runs: list[RunSpec]) -> list[str]:
+    """Why each ``[blocks."<kind>"]`` table no run applies is refused: its kind is none the
+    kind axes swap in (a typo'd import path: silently unused before), or it is the base's
+    own (whose parameters are the base's table)."""
+    tables = base.get(BLOCKS_KEY, {})
+    own = {axis: section_kind(base, axis) for axis in KIND_AXES}
+    applied = {
+        r.values[axis]
+        for r in runs
+        for axis in KIND_AXES
+        if axis in r.values and r.values[axis] != own[axis]
+    }
+    valid = ", ".join(sorted(applied)) or (
+        f"none: the campaign has no {' / '.join(KIND_AXES)} axis that swaps in another kind"
+    )
+    out = []
+    for kind in tables:
+        if kind in applied:
+            continue
+        axes = [a for a, k in own.items() if k == kind]
+        if axes:
+            section = KIND_AXES[axes[0]][0]
+            out.append(
+                f'blocks."{kind}": {kind!r} is the base scenario\'s own [{section}] kind; its '
+                f"parameters are the base's [{section}] table (set them there)"
+            )
+        else:
+            out.append(
+                f'blocks."{kind}" is not the kind of any block the campaign\'s runs swap in '
+                f"(by {' / '.join(KIND_AXES)}): {valid}"
+            )
+    return out
 
 
 # -- one run --------------------------------------------------------------------------------
@@ -675,6 +759,7 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Run one campaign run and return its row; never raises (a failure is a row too)."""
+    from ftcontrol.blocks.protocol import PluginError
     from ftcontrol.errors import SimulationDiverged
     from ftcontrol.metrics import compute_metrics
     from ftcontrol.scenario import parse_scenario
@@ -689,11 +774,16 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
             result = simulate(sc, allow_large=True)  # its cost checked when it was loaded
             row["status"] = "ok"
             row["error"] = ""
-        except SimulationDiverged as exc:
-            result = exc.result
-            row["status"] = "diverged"
+        except (SimulationDiverged, PluginError) as exc:
+            if exc.result is None:  # a plug-in refused before the run: no rows to score
+                raise
+            result = exc.result  # the steps before it, scored like any run's
+            row["status"] = "diverged" if isinstance(exc, SimulationDiverged) else "failed"
             row["error"] = str(exc)
         row |= result_row(result, compute_metrics(result))
+    except FtcontrolError as exc:  # a deliberate error: its message says it all
+        row["status"] = "failed"
+        row["error"] = str(exc)
     except Exception as exc:  # a failed run is a row, not the end of the campaign
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
@@ -851,6 +941,33 @@ def _ends_without_newline(path: Path) -> bool:
 def run_many(specs: list[RunSpec]) -> list[dict[str, Any]]:
     """:func:`run_one` on each spec (one task carries a few runs: less overhead per run)."""
     return [run_one(s) for s in specs]
+
+
+def warm(scenario: dict[str, Any]) -> None:
+    """Compile (or load) one run's closed loop into the on-disk cache, and run nothing: the
+    workers that run it next load it instead of each compiling it. Never raises (a run that
+    cannot be built says so in its own row)."""
+    from ftcontrol.scenario import parse_scenario
+    from ftcontrol.sim import prepare
+
+    try:
+        loop = prepare(parse_scenario(scenario, "warm-up"))
+        if loop.native:
+            loop.callback()
+    except Exception:  # the run itself reports it
+        return
+
+
+def warm_ups(todo: list[RunSpec]) -> list[dict[str, Any]]:
+    """One scenario per distinct compiled loop among the runs: its arm and its blocks' kinds
+    (the parameters' values do not change what is compiled)."""
+    seen: dict[tuple, dict[str, Any]] = {}
+    for r in todo:
+        data = r.scenario
+        key = (repr(data.get("model")), repr(data.get("equip")),
+               *(section_kind(data, axis) for axis in KIND_AXES))  # fmt: skip
+        seen.setdefault(key, data)
+    return list(seen.values())
 
 
 def _chunks(todo: list[RunSpec], workers: int) -> list[list[RunSpec]]:
@@ -1120,6 +1237,7 @@ def run_campaign(
             from distributed import as_completed
 
             workers = max(1, len(client.scheduler_info().get("workers", {})))
+            client.gather(client.map(warm, warm_ups(todo), pure=False))  # compiled once
             futures = client.map(run_many, _chunks(todo, workers), pure=False)
             try:
                 for fut in as_completed(futures):
@@ -1137,8 +1255,12 @@ def run_campaign(
             ctx = multiprocessing.get_context("forkserver")
             ctx.set_forkserver_preload(["ftcontrol.campaign", "ftcontrol.sim"])
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                pending = [pool.submit(run_many, chunk) for chunk in _chunks(todo, workers)]
+                # each distinct loop compiled once, on every core, before the runs load it
+                pending = [pool.submit(warm, data) for data in warm_ups(todo)]
                 try:
+                    for fut in pending:
+                        fut.result()
+                    pending = [pool.submit(run_many, chunk) for chunk in _chunks(todo, workers)]
                     for fut in done_as(pending):
                         for row in fut.result():
                             finish(row)

@@ -1,7 +1,9 @@
 """The ``ftcontrol`` command line.
 
-Exit status: 0 on success, 1 when a check or run fails, 2 on bad input (the message names
-what is wrong and what is allowed; nothing is written).
+Exit status: 0 on success, 1 when a check or run fails (a run that diverged or whose plug-in
+failed in a step writes what it computed, marked incomplete), 2 on bad input (the message
+names what is wrong and what is allowed; nothing is written), 128 + the signal's number when
+interrupted: 130 for SIGINT (Ctrl-C), 143 for SIGTERM (:class:`Interrupted`).
 """
 
 from __future__ import annotations
@@ -9,10 +11,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import multiprocessing
+import os
+import select
+import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from ftcontrol.errors import ConfigError, FtcontrolError, OutputError, SimulationDiverged
 from ftcontrol.result import SimResult
@@ -23,6 +31,128 @@ from ftcontrol.writers.viewer import VIEWER_TIMEOUT_S
 #: The longest --viewer-timeout and --connect-timeout [s]: an hour (beyond, a wait is a hang;
 #: and the system's timers overflow near 2^31 ms).
 MAX_TIMEOUT_S = 3600.0
+#: How long the main thread may take to act on SIGINT or SIGTERM before a watchdog thread
+#: ends the process [s] (:class:`_Interrupts`).
+INTERRUPT_GRACE_S = 3.0
+#: How long an interrupted command may take to clean up and end before the watchdog ends
+#: the process [s]: a plug-in that swallows the interrupt, a campaign's worker stuck in one.
+INTERRUPT_CLEANUP_S = 20.0
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM, raised in the main thread by :class:`_Interrupts`' handler: a
+    KeyboardInterrupt, so that every cleanup written for Ctrl-C (MuJoCo's callback removed,
+    half-written files removed, a campaign's finished rows kept) runs for SIGTERM too."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def interrupt_status(exc: BaseException) -> int:
+    """The exit status of an interrupted command: 128 + the signal (130 for a plain
+    KeyboardInterrupt, as a shell reports Ctrl-C)."""
+    return 128 + int(getattr(exc, "signum", signal.SIGINT))
+
+
+def _signal_name(exc: BaseException) -> str:
+    return signal.Signals(getattr(exc, "signum", signal.SIGINT)).name
+
+
+class _Interrupts:
+    """SIGINT and SIGTERM raise :class:`Interrupted` in the main thread while a command runs;
+    a second signal ends the process at once (status 128 + N).
+
+    Python runs signal handlers only between bytecodes of the main thread. A plug-in written
+    in Python (sleeping, looping, waiting) is interrupted there, inside MuJoCo's callback,
+    and the exception leaves ``mj_step``. A Numba hook that never returns keeps the main
+    thread inside the native callback (in ``mj_step``, the GIL released): no handler ever
+    runs there, and nothing can unwind it. A watchdog thread is therefore told of every
+    signal (``signal.set_wakeup_fd``) and, when the main thread has not taken it within
+    :data:`INTERRUPT_GRACE_S`, or the command has not ended within
+    :data:`INTERRUPT_CLEANUP_S` (a plug-in that catches the interrupt and goes on, a
+    campaign waiting for its worker stuck in a plug-in), says so, kills the command's worker
+    processes and ends the process with ``os._exit`` (no cleanup; every output is written
+    under a recorded temporary name and renamed when whole, so whole files stay whole).
+    Without it a handled SIGTERM would leave such a process running until SIGKILL.
+
+    Outside the main thread (``main`` called from a thread) it does nothing.
+    """
+
+    def __init__(self, command: str) -> None:
+        self.command = command
+        self.active = threading.current_thread() is threading.main_thread()
+        self.received = 0  # signals the watchdog read from the wakeup fd
+        self.taken = 0  # signals the main thread's handler ran for
+        self.old: dict[int, Any] = {}
+
+    def __enter__(self) -> _Interrupts:
+        if not self.active:
+            return self
+        self.r, self.w = os.pipe()
+        os.set_blocking(self.w, False)  # set_wakeup_fd's requirement
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self.old[sig] = signal.signal(sig, self._handler)
+        self.old_fd = signal.set_wakeup_fd(self.w, warn_on_full_buffer=False)
+        self.thread = threading.Thread(target=self._watch, name="ftcontrol-interrupts", daemon=True)
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if not self.active:
+            return
+        signal.set_wakeup_fd(self.old_fd)
+        for sig, handler in self.old.items():
+            signal.signal(sig, handler)
+        os.close(self.w)  # the watchdog reads the end of the pipe and returns
+        self.thread.join(1.0)
+        os.close(self.r)
+
+    def _handler(self, signum: int, _frame: object) -> None:
+        self.taken += 1
+        if self.taken > 1:  # the first is being handled (or was swallowed): end now
+            self._end(signum, "a second signal")
+        raise Interrupted(signum)
+
+    def _watch(self) -> None:
+        first: tuple[float, int] | None = None  # when the first signal came, and which
+        while True:
+            if select.select([self.r], [], [], None if first is None else 0.05)[0]:
+                try:
+                    data = os.read(self.r, 64)
+                except OSError:
+                    return
+                if not data:  # the command ended (__exit__ closed the pipe)
+                    return
+                for signum in data:
+                    if signum in (signal.SIGINT, signal.SIGTERM):  # not another handler's
+                        self.received += 1
+                        first = first or (time.monotonic(), signum)
+            if first is None:
+                continue
+            waited = time.monotonic() - first[0]
+            if self.taken < self.received and waited > INTERRUPT_GRACE_S:
+                self._end(
+                    first[1],
+                    f"the main thread did not return from native code within "
+                    f"{INTERRUPT_GRACE_S:g} s (a Numba plug-in that does not return?)",
+                )
+            if waited > INTERRUPT_CLEANUP_S:
+                self._end(first[1], f"the command did not end within {INTERRUPT_CLEANUP_S:g} s")
+
+    def _end(self, signum: int, why: str) -> None:
+        """End the process now: the command's worker processes first (they would outlive it)."""
+        try:
+            name = signal.Signals(signum).name
+            sys.stderr.write(
+                f"ftcontrol {self.command}: interrupted ({name}); {why}: ending the process "
+                "without cleaning up (whole files stay whole; --overwrite removes the rest)\n"
+            )
+            sys.stderr.flush()
+            for child in multiprocessing.active_children():
+                child.kill()
+        finally:
+            os._exit(128 + signum)
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
@@ -128,18 +258,31 @@ def _run_files(args: argparse.Namespace) -> tuple[list[str], list[str]]:
     writes += ["timeseries.csv"] * args.csv + ["recording.rrd"] * (not args.no_rerun)
     if not args.no_figures:
         writes += [f"figures/{n}.{args.fig_format}" for n in RUN_FIGURES]
-    removable = [*RUN_FILES, *(f"figures/{n}.{fmt}" for fmt in FORMATS for n in RUN_FIGURES)]
+    from ftcontrol.writers.run_folder import figure_part
+
+    figs = [f"figures/{n}.{fmt}" for fmt in FORMATS for n in RUN_FIGURES]
+    removable = [*RUN_FILES, *figs, *map(figure_part, figs)]  # and a killed run's parts
     return writes, removable
+
+
+def _one_line(text: str) -> str:
+    """``text`` (a plug-in's exception may span lines) on one line."""
+    return " ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
 def _summary(result: SimResult, metrics: dict) -> str:
     tr, tq, par = metrics["tracking"], metrics["torques"], metrics["parameters"]
     run, faults = metrics["run"], metrics["faults"]
-    lines = [
+    head = (
         f"{run['name']}: {run['controller']} controller on {run['model']}, "
         f"{run['duration_s']:.3g} s simulated in {run['wall_time_s']:.2f} s "
         f"(real-time factor {run['real_time_factor']:.0f})"
-        + ("" if run["complete"] else f"  INCOMPLETE: {run['message']}"),
+        + ("" if run["complete"] else f"  INCOMPLETE: {_one_line(run['message'])}")
+    )
+    if run["steps"] == 0:  # failed in its first step: no error, torque or estimate to give
+        return f"{head}\n  no rows: the run stopped at its first step"
+    lines = [
+        head,
         f"  Cartesian error: RMS {tr['cartesian_rms_error_mm']:.3f} mm, "
         f"max {tr['cartesian_max_error_mm']:.3f} mm; over the last 20 %: RMS "
         f"{metrics['final_window']['cartesian_rms_error_mm']:.3f} mm",
@@ -193,9 +336,10 @@ def _summary(result: SimResult, metrics: dict) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from ftcontrol.blocks.protocol import PluginError
     from ftcontrol.metrics import compute_metrics
     from ftcontrol.scenario import load_scenario
-    from ftcontrol.sim import check_run_cost, simulate
+    from ftcontrol.sim import check_run_cost, prepare, run
     from ftcontrol.writers.viewer import ViewerUnreachable, check_viewer, viewer_url
 
     if args.seed is not None and args.seed < 0:
@@ -228,7 +372,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 f"--connect {args.connect}: {exc}; or run without --connect (recording.rrd "
                 "opens in a viewer later: rerun recording.rrd)"
             ) from None
-    _clear(out, stale)  # every check passed
     progress = _Progress(scenario.duration)
     status = 0
     # the figures' and the recording's workers import matplotlib and rerun meanwhile
@@ -236,18 +379,35 @@ def _cmd_run(args: argparse.Namespace) -> int:
         figures=not args.no_figures, recording=not args.no_rerun, jobs=args.output_jobs
     )
     with workers:
+        # blocks that cannot be built, wired or compiled: refused (exit 2) before --overwrite
+        # removes anything; the compiled callback is kept for run() (once per process)
+        loop = prepare(scenario)
+        loop.callback()
+        _clear(out, stale)  # every check passed
         try:
-            result = simulate(scenario, progress=progress, allow_large=True)  # checked
-        except SimulationDiverged as exc:
+            result = run(loop, progress=progress)
+        except (SimulationDiverged, PluginError) as exc:
             progress.close()
-            print(f"ftcontrol run: {exc}; writing what was computed", file=sys.stderr)
-            result = exc.result
-            status = 1
+            if not isinstance(exc.result, SimResult):
+                raise  # no step failed (MuJoCo's callback held elsewhere): a refusal
+            result, status = exc.result, 1
+            print(
+                f"ftcontrol run: {_one_line(str(exc))}; writing what was computed "
+                f"({len(result.t)} of {loop.steps} steps, marked incomplete)",
+                file=sys.stderr,
+            )
+        except KeyboardInterrupt as exc:  # SIGINT, SIGTERM (Interrupted): the callback is off
+            progress.close()
+            print(
+                f"ftcontrol run: interrupted ({_signal_name(exc)}) after {loop.step_count} of "
+                f"{loop.steps} steps; MuJoCo's control callback was removed, no output written",
+                file=sys.stderr,
+            )
+            return interrupt_status(exc)
         else:
             progress.close()
-        assert isinstance(result, SimResult)
         data = scenario.to_data()  # every key, defaults included: the folder runs again alone
-        write_run(
+        written = write_run(
             result,
             out,
             data,
@@ -263,12 +423,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
             viewer_timeout=args.viewer_timeout,
         )
     print(_summary(result, compute_metrics(result)))
-    print(
-        f"  outputs: {out}/ (metrics.json, timeseries.parquet, "
-        f"{'timeseries.csv, ' if args.csv else ''}"
-        f"{'figures/, ' if not args.no_figures else ''}"
-        f"{'recording.rrd, ' if not args.no_rerun else ''}result.npz)"
+    names = [p.relative_to(out).parts for p in written]
+    shown = dict.fromkeys(
+        n[0] + ("/" if len(n) > 1 else "") for n in names if n[0] != "scenario.toml"
     )
+    print(f"  outputs: {out}/ ({', '.join(shown)})")
     return status
 
 
@@ -311,6 +470,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     results = []
     for d in dirs:
         results.append(SimResult.load(d / "result.npz"))  # a ConfigError naming the file
+        if len(results[-1].t) == 0:  # a plug-in that failed at step 0: nothing to draw
+            raise ConfigError(
+                f"{str(d)!r} holds a run without rows (it stopped at its first step: "
+                f"{_one_line(results[-1].message) or 'no message'}); nothing to compare"
+            )
     first = results[0]
     for d, r in zip(dirs, results, strict=True):
         if r.joint_names != first.joint_names:
@@ -389,14 +553,14 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             progress=progress,
             connect_timeout=args.connect_timeout,
         )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # SIGINT, SIGTERM (Interrupted)
         progress.close()
         print(
-            "ftcontrol campaign: interrupted; every finished run is kept in "
-            f"{out}/results.parquet: run the same command again to resume",
+            f"ftcontrol campaign: interrupted ({_signal_name(exc)}); every finished run is kept "
+            f"in {out}/results.parquet: run the same command again to resume",
             file=sys.stderr,
         )
-        return 130
+        return interrupt_status(exc)
     progress.close()
     where = f"on {args.scheduler}" if args.scheduler else "on the local process pool"
     print(
@@ -446,10 +610,13 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
         report = run_campaign(
             campaign, out, jobs=args.jobs, overwrite=args.overwrite, progress=progress
         )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # SIGINT, SIGTERM (Interrupted)
         progress.close()
-        print("ftcontrol benchmark: interrupted; run it again to resume", file=sys.stderr)
-        return 130
+        print(
+            f"ftcontrol benchmark: interrupted ({_signal_name(exc)}); run it again to resume",
+            file=sys.stderr,
+        )
+        return interrupt_status(exc)
     progress.close()
     s = score(ResultTable(out).rows())
     label = " ".join(
@@ -578,8 +745,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulate a scenario file in closed loop and write into --out: "
         "metrics.json, timeseries.parquet (units in its field metadata; --csv: also "
         "timeseries.csv), figures/*.png, recording.rrd (rerun), result.npz and a "
-        "copy of the scenario. Exit status 1 if the simulation diverged (what it computed is "
-        "written, marked incomplete).",
+        "copy of the scenario. Exit status 1 if the simulation diverged or a plug-in failed in "
+        "a step (what it computed is written, marked incomplete); 2 if the input or a plug-in "
+        "is refused before the run (nothing written); 130 / 143 on SIGINT / SIGTERM.",
     )
     p.add_argument("scenario", help="scenario file (TOML), e.g. scenarios/scara_nominal.toml")
     p.add_argument("--out", required=True, help="output directory (must be empty)")
@@ -766,14 +934,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ftcontrol`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except OutputError as exc:  # the work was done; an output is missing
-        print(f"ftcontrol {args.command}: error: {exc}", file=sys.stderr)
-        return 1
-    except FtcontrolError as exc:
-        print(f"ftcontrol {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    with _Interrupts(args.command):
+        try:
+            return int(args.func(args))
+        except KeyboardInterrupt as exc:  # wherever it landed: its cleanup has run
+            print(f"ftcontrol {args.command}: interrupted ({_signal_name(exc)})", file=sys.stderr)
+            return interrupt_status(exc)
+        except OutputError as exc:  # the work was done; an output is missing
+            print(f"ftcontrol {args.command}: error: {exc}", file=sys.stderr)
+            return 1
+        except FtcontrolError as exc:
+            print(f"ftcontrol {args.command}: error: {exc}", file=sys.stderr)
+            # a run that failed in a step (its result computed) failed; anything else: refused
+            return 1 if getattr(exc, "result", None) is not None else 2
 
 
 if __name__ == "__main__":

@@ -154,8 +154,9 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
         diagnoses.append(entry)
     stop = safe_stop_metrics(r)
     per_fault = []
+    t_last_row = float(r.t[-1]) if len(r.t) else -math.inf  # no rows: no fault happened
     for f in r.faults:
-        if f["time"] > r.t[-1]:
+        if f["time"] > t_last_row:
             continue
         later = [d for d in diagnoses if d["joint"] == f["joint"] and d["detected_at"] >= f["time"]]
         first = later[0] if later else None
@@ -222,14 +223,27 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
     return out
 
 
+def blocks_metrics(r: SimResult) -> dict[str, Any]:
+    """The deciding blocks that ran (:attr:`SimResult.blocks`: per role its ``kind`` and
+    ``params``), the detector's with its ``residual_unit`` and ``thresholds`` θ (n,) in that
+    unit; {} for a result saved before the blocks were recorded."""
+    out = {role: dict(entry) for role, entry in r.blocks.items()}
+    if "detector" in out:
+        out["detector"]["residual_unit"] = r.residual_unit
+        out["detector"]["thresholds"] = _floats(np.asarray(r.thresholds, dtype=float))
+    return out
+
+
 def compute_metrics(r: SimResult) -> dict[str, Any]:
-    """All metrics of a run.
+    """All metrics of a run; a run without rows (a block failed in its first step) has
+    empty ``tracking``, ``torques`` and ``final_window`` measures, but every section.
 
     Returns:
         A dict with ``run`` (name, model, controller, duration, steps, complete, message,
-        wall time, real-time factor, seed), ``tracking`` and ``torques`` over the whole run
-        and ``final_window`` (the last 20 % of it), ``parameters`` (final estimates against
-        the true masses), ``faults`` (:func:`fault_metrics`) and ``events``.
+        wall time, real-time factor, seed), ``blocks`` (:func:`blocks_metrics`), ``tracking``
+        and ``torques`` over the whole run and ``final_window`` (the last 20 % of it),
+        ``parameters`` (final estimates against the true masses), ``faults``
+        (:func:`fault_metrics`) and ``events``.
     """
     duration = float(r.t[-1] + r.dt) if len(r.t) else 0.0
     tail = slice(int(0.8 * len(r.t)), None)
@@ -251,6 +265,7 @@ def compute_metrics(r: SimResult) -> dict[str, Any]:
             "outside_joint_range": bool(r.events_of("outside_range")),
             "beyond_drive_limits": bool(r.events_of("beyond_drives")),
         },
+        "blocks": blocks_metrics(r),
         "tracking": tracking_metrics(r),
         "torques": torque_metrics(r),
         "final_window": {"from_s": float(r.t[tail][0]) if len(r.t) else 0.0}
@@ -288,12 +303,15 @@ def joints_from_one(value: Any) -> Any:
 
 
 def write_metrics(r: SimResult, path: str | Path) -> Path:
-    """Write :func:`compute_metrics` as JSON, joints counted from 1 (:func:`joints_from_one`);
-    returns the path."""
+    """Write :func:`compute_metrics` as JSON, joints counted from 1 (:func:`joints_from_one`;
+    not inside ``blocks``: a block's parameter named ``joint`` is written as it was given);
+    returns the path. A run without rows is written too (its measures empty)."""
     from ftcontrol.result import check_result
 
     check_result(r, "write_metrics")
     path = Path(path)
-    data = joints_from_one(compute_metrics(r))
+    metrics = compute_metrics(r)
+    data = joints_from_one(metrics)
+    data["blocks"] = metrics["blocks"]
     path.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")
     return path

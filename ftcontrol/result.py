@@ -40,6 +40,23 @@ TIME_SERIES_FIELDS = (
 ARRAY_FIELDS = (*TIME_SERIES_FIELDS, "link_lengths", "tau_limit", "phi_true", "thresholds")
 
 
+def plain(value: Any) -> Any:
+    """``value`` as JSON-safe data: arrays and tuples as lists, numpy scalars as Python ones,
+    mappings with string keys; anything else as its ``repr`` (a block's parameter of a type
+    of its own)."""
+    if isinstance(value, dict):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    return repr(value)
+
+
 @dataclass(frozen=True)
 class Event:
     """Something that happened at one instant of a run.
@@ -80,7 +97,7 @@ class SimResult:
         phi_hat: Parameter estimates (link masses [kg]), (T, p).
         q_ref: The reference the controller tracked [rad], (T, n): q_des until a
             reconfiguration, then the joint trajectory recomputed around the locked joint.
-        residual: The fault detector's momentum residual ρ [N·m], (T, n) (0 when off).
+        residual: The fault detector's residual ρ [``residual_unit``], (T, n) (0 when off).
         reachable: The Cartesian target was within reach of the arm with its held (locked or
             braked) joints, (T,) bool (always true before a reconfiguration).
         mode: What the supervisor did for each joint, (T, n) int: codes of
@@ -89,7 +106,13 @@ class SimResult:
         link_lengths: l_i [m], (n,), for forward kinematics and drawing.
         tau_limit: Joint torque limit of each drive [N·m], (n,).
         phi_true: True value of the adapted parameters, (p,).
-        thresholds: The detector's thresholds θ_j [N·m], (n,).
+        thresholds: The detector's thresholds θ_j [``residual_unit``], (n,).
+        residual_unit: The unit of ``residual`` and ``thresholds``, as the detector declares it
+            (:attr:`ftcontrol.blocks.Detector.residual_unit`; the bundled one's: "N·m").
+        blocks: The deciding blocks that ran, by role (``controller``, ``detector``,
+            ``supervisor``): ``{"kind": <bundled name or module:Class>, "params": {key:
+            value}}``, the validated parameters as plain data (vectors as lists, (n,)); {}
+            for a result saved before it was recorded.
         faults: The faults injected (the truth): dicts with joint (0-based), type, time [s],
             value.
         diagnoses: What the detector concluded, one dict per diagnosis it made (a withdrawn
@@ -97,8 +120,9 @@ class SimResult:
             parameter (when diagnosed), final_parameter (when it ended: a refined k̂),
             ended_at [s] (None: held to the end) and ended ("withdrawn", "revised" or None).
         events: What happened, in time order.
-        complete: False when the run stopped early (divergence); the arrays then hold the rows
-            computed up to the stop.
+        complete: False when the run stopped early (divergence, a block's failure); the
+            arrays then hold the rows computed up to the stop (none, T = 0, for a failure in
+            step 0).
         message: Why the run stopped early, or "".
         wall_time: Seconds the run took.
         seed: The seed that drove every random choice of the run.
@@ -130,6 +154,8 @@ class SimResult:
     reachable: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     thresholds: np.ndarray = field(default_factory=lambda: np.zeros(0))
     mode: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.int8))
+    residual_unit: str = "N·m"
+    blocks: dict[str, dict[str, Any]] = field(default_factory=dict)
     faults: list[dict[str, Any]] = field(default_factory=list)
     diagnoses: list[dict[str, Any]] = field(default_factory=list)
     events: list[Event] = field(default_factory=list)
@@ -224,6 +250,8 @@ class SimResult:
             "message": self.message,
             "wall_time": self.wall_time,
             "seed": self.seed,
+            "residual_unit": self.residual_unit,
+            "blocks": plain(self.blocks),
         }
         arrays = {k: getattr(self, k) for k in ARRAY_FIELDS}
         np.savez_compressed(path, meta=np.array(json.dumps(meta)), **arrays)
@@ -257,6 +285,8 @@ class SimResult:
                 message=meta["message"],
                 wall_time=meta["wall_time"],
                 seed=meta["seed"],
+                residual_unit=str(meta.get("residual_unit", "N·m")),  # older files: N·m
+                blocks=meta.get("blocks") or {},
                 **arrays,
             )
             result.check()

@@ -15,8 +15,9 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -37,9 +38,14 @@ FAULT_PARAMETER = {
     "encoder_bias": "bias",
     "encoder_frozen": None,
 }
-RECONFIGURATION_METHODS = ("auto", "jacobian")
+#: How the reference re-plans around a held joint (``[reference] method``).
+REFERENCE_METHODS = ("auto", "jacobian")
 #: A spatial arm's task after a lock: the tool point (3D) or its full pose (6D).
-RECONFIGURATION_TASKS = ("position", "pose")
+REFERENCE_TASKS = ("position", "pose")
+#: The supervisor of a ``[supervisor]`` table without a kind: the bundled one.
+DEFAULT_SUPERVISOR = "reconfigure"
+#: The old table that held both the supervisor's and the reference's keys (still read).
+OLD_TABLE = "reconfiguration"
 TRAJECTORY_KINDS = ("quintic", "minimum_jerk", "sinusoids", "fault_tolerant_redundancy")
 SENSOR_KINDS = ("encoder", "ideal")
 #: ``simulation.outside_joint_range``: refuse a desired trajectory that leaves a joint's
@@ -387,15 +393,39 @@ class FdiConfig:
     params: dict[str, Any] = field(default_factory=dict)
 
 
+def default_params(kind: str, role: str = "supervisor") -> dict[str, Any]:
+    """The parameters of a block kind left at its declared defaults (:class:`Param`), as
+    its table without any key gives them (scalar parameters only, as the supervisor's are)."""
+    from ftcontrol.blocks import registry
+
+    cls = registry(role).resolve(kind, f"{role}.kind")
+    return {k: p.default for k, p in cls.params.items()}
+
+
 @dataclass(frozen=True)
-class ReconfigurationConfig:
-    """What the fault-tolerant controller does on a diagnosis (off: the classic controller).
+class SupervisorConfig:
+    """The supervisor: a kind and its parameters (``[supervisor]``).
 
     Attributes:
-        enabled: Reconfigure (:mod:`ftcontrol.blocks.supervisor`: a lock, a free swing or a
+        kind: ``reconfigure`` (:mod:`ftcontrol.blocks.supervisor`: a lock, a free swing or a
             stuck actuator: the joint held and the reference re-planned around it; a loss of
             effectiveness: the command divided by the estimated k; an encoder bias subtracted;
-            a frozen encoder or a task out of reach: a safe stop).
+            a frozen encoder or a task out of reach: a safe stop; ``enabled = false``: the
+            classic controller) or ``"module:Class"`` (a plug-in).
+        params: The table's other keys, validated against the class's declaration
+            (:class:`ftcontrol.blocks.Param`); absent keys hold their defaults.
+    """
+
+    kind: str = DEFAULT_SUPERVISOR
+    params: dict[str, Any] = field(default_factory=lambda: default_params(DEFAULT_SUPERVISOR))
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """How the reference is re-planned around the joints the supervisor holds
+    (``[reference]``).
+
+    Attributes:
         method: ``auto`` (the closed form of eq. 50-63 for joint 2 of a 3R arm, the Jacobian
             elsewhere) or ``jacobian`` (always).
         blend_time: The closed form's references blend from the arm's state in this long [s]
@@ -404,11 +434,6 @@ class ReconfigurationConfig:
         ik_gains: K_p [1/s²], K_d [1/s] of the Jacobian method's second-order CLIK.
         ik_damping: λ of its damped pseudo-inverse [m].
         reach_margin: Distance kept inside the reduced arm's reach [m].
-        stop_after: The path out of reach of the arm with its held joints this long [s]:
-            a safe stop.
-        stop_time: Shortest safe-stop halt [s].
-        stop_acceleration: Largest deceleration of a safe-stop halt [rad/s²] (a fast arm
-            takes longer than ``stop_time``).
         task: A spatial arm's task after a lock: ``position`` (the tool point, 3D) or
             ``pose`` (the tool point and the last link's orientation, 6D). A planar arm's is
             its tool point in the plane.
@@ -416,17 +441,17 @@ class ReconfigurationConfig:
             counts as unreachable (as ``reach_margin`` for the position).
     """
 
-    enabled: bool = True
     method: str = "auto"
     blend_time: float = 0.1
     ik_gains: tuple[float, float] = (900.0, 60.0)
     ik_damping: float = 0.01
     reach_margin: float = 0.005
-    stop_after: float = 0.05
-    stop_time: float = 0.2
-    stop_acceleration: float = 40.0
     task: str = "position"
     orientation_margin: float = 0.005
+
+
+#: The ``[reference]`` table's keys (in an old ``[reconfiguration]`` table: the reference's).
+REFERENCE_KEYS = tuple(f.name for f in fields(ReferenceConfig))
 
 
 @dataclass(frozen=True)
@@ -440,7 +465,7 @@ class Scenario:
         duration: Simulated time [s].
         seed: Seed of every random choice (sensor noise).
         initial_offset: q(0) − q_d(0) [rad], (n,); the arm starts at rest.
-        simulation, trajectory, controller, drives, sensors, fdi, reconfiguration: The
+        simulation, trajectory, controller, drives, sensors, fdi, supervisor, reference: The
             sections.
         faults: The faults injected, in time order.
         source: The file it came from, if any.
@@ -460,7 +485,8 @@ class Scenario:
     drives: DriveConfig
     sensors: SensorConfig
     fdi: FdiConfig = field(default_factory=FdiConfig)
-    reconfiguration: ReconfigurationConfig = field(default_factory=ReconfigurationConfig)
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     faults: tuple[FaultConfig, ...] = ()
     plant: PlantConfig = field(default_factory=PlantConfig)
     source: str = ""
@@ -477,6 +503,15 @@ class Scenario:
             raise ConfigError(f"duration must be a finite number > 0 [s], got {d!r}")
         if isinstance(s, bool) or not isinstance(s, int) or s < 0:
             raise ConfigError(f"seed must be an integer ≥ 0, got {s!r}")
+
+    @property
+    def reconfiguration(self) -> SimpleNamespace:
+        """The old ``[reconfiguration]`` view, read-only: the reference's keys and the
+        supervisor's parameters (``enabled`` true for a supervisor without that switch), for
+        code not yet moved to :attr:`supervisor` and :attr:`reference`."""
+        return SimpleNamespace(
+            **{"enabled": True, **self.supervisor.params, **asdict(self.reference)}
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists, not arrays), for results and metrics files."""
@@ -521,7 +556,9 @@ class Scenario:
             out["plant"] = given(d["plant"])
         fdi = d["fdi"]
         out["fdi"] = {"enabled": fdi["enabled"], "kind": fdi["kind"], **given(fdi["params"])}
-        out["reconfiguration"] = given(d["reconfiguration"])
+        sup = d["supervisor"]
+        out["supervisor"] = {"kind": sup["kind"], **given(sup["params"])}
+        out["reference"] = given(d["reference"])
         faults = []
         for f in self.faults:
             row: dict[str, Any] = {"joint": f.joint + 1, "type": f.type, "time": f.time}
@@ -719,6 +756,123 @@ def _block(
     return kind, params
 
 
+def _supervisor_and_reference(
+    top: _Table, planar: bool, ctx: Any
+) -> tuple[SupervisorConfig, ReferenceConfig]:
+    """The ``[supervisor]`` and ``[reference]`` tables, or the old ``[reconfiguration]``
+    table that held both (the bundled supervisor's parameters and the reference's keys; its
+    errors name its keys as the file spells them). A document with both spellings is
+    refused."""
+    from ftcontrol.blocks import registry
+    from ftcontrol.blocks.protocol import validate_params
+
+    if OLD_TABLE in top.data:
+        clash = spelling_clash(top.data)
+        if clash:
+            top.used.add(OLD_TABLE)
+            top._fail(clash)  # and read the new tables: their own errors are found too
+        else:
+            rc = top.table(OLD_TABLE)
+            cls = registry("supervisor").resolve(DEFAULT_SUPERVISOR, "supervisor.kind")
+            params = validate_params(cls.params, rc, ctx.n)
+            cls.check(params, ctx, rc.where)
+            reference = _reference(rc, planar)
+            rc.finish()
+            return SupervisorConfig(DEFAULT_SUPERVISOR, params), reference
+    st = top.table("supervisor")
+    supervisor = SupervisorConfig(*_block(st, "supervisor", DEFAULT_SUPERVISOR, ctx))
+    rt = top.table("reference")
+    reference = _reference(rt, planar)
+    # a key in the other table than its own: say where it goes, not only "unknown"
+    for table, other, theirs in (
+        (st, "reference", REFERENCE_KEYS),
+        (rt, "supervisor", tuple(supervisor.params)),
+    ):
+        for key in sorted(set(table.data) - table.used):
+            if key in theirs:
+                del table.data[key]  # reported here, and not listed as a valid key
+                table._fail(
+                    f"{table.key(key)} is a key of [{other}], not of [{table.where}]: move it "
+                    f"to [{other}]"
+                )
+    st.finish()
+    rt.finish()
+    return supervisor, reference
+
+
+def _reference(t: _Table, planar: bool) -> ReferenceConfig:
+    """The reference's keys of ``t`` (``[reference]``, or an old ``[reconfiguration]``), with
+    :class:`ReferenceConfig`'s defaults."""
+    d = ReferenceConfig()
+    gains = t.array("ik_gains", (2,), default=np.array(d.ik_gains), positive=True)
+    reference = ReferenceConfig(
+        method=t.string("method", d.method, choices=REFERENCE_METHODS),
+        blend_time=t.number("blend_time", d.blend_time, positive=True),
+        ik_gains=(float(gains[0]), float(gains[1])),
+        ik_damping=t.number("ik_damping", d.ik_damping, positive=True),
+        reach_margin=t.number("reach_margin", d.reach_margin, minimum=0.0),
+        task=t.string("task", d.task, choices=REFERENCE_TASKS),
+        orientation_margin=t.number("orientation_margin", d.orientation_margin, positive=True),
+    )
+    if reference.task == "pose" and planar:
+        t._fail(
+            f"{t.key('task')} = 'pose' is for a spatial arm; a planar arm's task is its "
+            "tool point in the plane (task = 'position')"
+        )
+    return reference
+
+
+def _new_tables(data: Mapping[str, Any]) -> list[str]:
+    return [k for k in ("supervisor", "reference") if k in data]
+
+
+def spelling_clash(data: Mapping[str, Any], where: str = "") -> str:
+    """Why ``data`` is refused when it has the old ``[reconfiguration]`` table and also
+    ``[supervisor]`` or ``[reference]`` (each key named with the table it goes to); "" when
+    it has not both."""
+    new = _new_tables(data)
+    old = data.get(OLD_TABLE)
+    if old is None or not new:
+        return ""
+    keys = list(old) if isinstance(old, Mapping) else []
+    moves = [
+        f"{OLD_TABLE}.{k} to [{'reference' if k in REFERENCE_KEYS else 'supervisor'}]" for k in keys
+    ]
+    todo = (f"move {', '.join(moves)} and remove [{OLD_TABLE}]" if moves
+            else f"remove the empty [{OLD_TABLE}] table")  # fmt: skip
+    return (
+        f"{where + ': ' if where else ''}[{OLD_TABLE}] is the old spelling of [supervisor] and "
+        f"[reference]; this scenario has {' and '.join(f'[{k}]' for k in new)} too: {todo}"
+    )
+
+
+def new_spelling(data: Mapping[str, Any], where: str = "") -> dict[str, Any]:
+    """``data`` (a scenario's) with an old ``[reconfiguration]`` table split into
+    ``[supervisor]`` (the bundled supervisor's keys, and any unknown one) and ``[reference]``
+    (:data:`REFERENCE_KEYS`); a copy, unchanged without one (or with one that is not a table:
+    the parser says so).
+
+    Raises:
+        ConfigError: ``data`` has ``[reconfiguration]`` and ``[supervisor]`` or
+            ``[reference]`` too (:func:`spelling_clash`), ``where`` (a file) named.
+    """
+    out = dict(data)
+    old = out.get(OLD_TABLE)
+    if not isinstance(old, Mapping):
+        return out
+    clash = spelling_clash(out, where)
+    if clash:
+        raise ConfigError(clash)
+    del out[OLD_TABLE]
+    supervisor = {k: v for k, v in old.items() if k not in REFERENCE_KEYS}
+    reference = {k: v for k, v in old.items() if k in REFERENCE_KEYS}
+    if supervisor:
+        out["supervisor"] = supervisor
+    if reference:
+        out["reference"] = reference
+    return out
+
+
 def parse_scenario(data: Mapping[str, Any], source: str = "scenario") -> Scenario:
     """Validate a scenario given as plain data (a parsed TOML document).
 
@@ -828,27 +982,7 @@ def _parse(data: Mapping[str, Any], source: str, errors: list[str]) -> Scenario:
     fdi_cfg = FdiConfig(fdi_on, *_block(ft, "detector", "momentum", ctx, used=fdi_on))
     ft.finish()
 
-    rc = top.table("reconfiguration")
-    gains = rc.array("ik_gains", (2,), default=np.array([900.0, 60.0]), positive=True)
-    reconfiguration = ReconfigurationConfig(
-        enabled=rc.boolean("enabled", True),
-        method=rc.string("method", "auto", choices=RECONFIGURATION_METHODS),
-        blend_time=rc.number("blend_time", 0.1, positive=True),
-        ik_gains=(float(gains[0]), float(gains[1])),
-        ik_damping=rc.number("ik_damping", 0.01, positive=True),
-        reach_margin=rc.number("reach_margin", 0.005, minimum=0.0),
-        stop_after=rc.number("stop_after", 0.05, positive=True),
-        stop_time=rc.number("stop_time", 0.2, positive=True),
-        stop_acceleration=rc.number("stop_acceleration", 40.0, positive=True),
-        task=rc.string("task", "position", choices=RECONFIGURATION_TASKS),
-        orientation_margin=rc.number("orientation_margin", 0.005, positive=True),
-    )
-    if reconfiguration.task == "pose" and arm.is_planar:
-        raise ConfigError(
-            "reconfiguration.task = 'pose' is for a spatial arm; a planar arm's task is its "
-            "tool point in the plane (task = 'position')"
-        )
-    rc.finish()
+    supervisor, reference = _supervisor_and_reference(top, arm.is_planar, ctx)
 
     faults = _faults(top._get("faults", False), arm, duration, limit, errors)
     pl = top.table("plant")
@@ -875,7 +1009,8 @@ def _parse(data: Mapping[str, Any], source: str, errors: list[str]) -> Scenario:
         drives,
         sensors,
         fdi_cfg,
-        reconfiguration,
+        supervisor,
+        reference,
         faults,
         PlantConfig(payload),
         source,
@@ -983,23 +1118,40 @@ def dump_toml(data: Mapping[str, Any]) -> str:
     return tomli_w.dumps(_plain(data))
 
 
+#: The kind of a section whose table names none, where it has a default (for :func:`merge`).
+DEFAULT_KINDS = {"supervisor": DEFAULT_SUPERVISOR}
+
+
 def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    """``over`` on top of ``base``: tables merge key by key, anything else is replaced.
+    """``over`` on top of ``base`` (scenario data): tables merge key by key, anything else is
+    replaced.
 
     A table that names another ``kind`` than the base's (a controller, a detector, a
-    trajectory) replaces it whole: the base's keys belong to the other kind.
+    supervisor, a trajectory) replaces it whole: the base's keys belong to the other kind. One
+    side in the old ``[reconfiguration]`` spelling and the other in the new
+    (``[supervisor]``, ``[reference]``): both are merged in the new (:func:`new_spelling`).
+
+    Raises:
+        ConfigError: One side has both spellings.
     """
+    old_base, old_over = OLD_TABLE in base, OLD_TABLE in over
+    if old_base != old_over and _new_tables(over if old_base else base):
+        base, over = new_spelling(base), new_spelling(over)
+    return _merge(base, over, DEFAULT_KINDS)
+
+
+def _merge(
+    base: Mapping[str, Any], over: Mapping[str, Any], kinds: Mapping[str, str]
+) -> dict[str, Any]:
     out = dict(base)
     for key, value in over.items():
         old = out.get(key)
-        if (
-            isinstance(value, Mapping)
-            and isinstance(old, Mapping)
-            and old.get("kind", value.get("kind")) == value.get("kind", old.get("kind"))
-        ):
-            out[key] = merge(out[key], value)
-        else:
-            out[key] = value
+        if isinstance(value, Mapping) and isinstance(old, Mapping):
+            was, now = old.get("kind", kinds.get(key)), value.get("kind")
+            if was is None or now is None or was == now:
+                out[key] = _merge(old, value, {})
+                continue
+        out[key] = value
     return out
 
 
@@ -1034,17 +1186,22 @@ def read_scenario_data(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[s
     """The TOML data of a scenario file, with ``extends = "other.toml"`` resolved.
 
     ``extends`` names a scenario file (relative to this one) whose keys this file overrides:
-    tables merge key by key, values and arrays (``[[faults]]`` included) replace. ``name``
-    is never inherited: it defaults to this file's stem.
+    tables merge key by key, values and arrays (``[[faults]]`` included) replace (see
+    :func:`merge`: the old ``[reconfiguration]`` spelling of one file merges with the new of
+    another). ``name`` is never inherited: it defaults to this file's stem.
 
     Raises:
-        ConfigError: A file is missing, is not TOML, or the ``extends`` chain loops.
+        ConfigError: A file is missing, is not TOML, has both spellings of the supervisor's
+            and the reference's tables, or the ``extends`` chain loops.
     """
     path = Path(path).resolve()
     if path in _seen:
         chain = " → ".join(p.name for p in (*_seen, path))
         raise ConfigError(f"scenario files extend each other in a loop: {chain}")
     data = read_toml(path, "scenario file")
+    clash = spelling_clash(data, str(path))
+    if clash:
+        raise ConfigError(clash)
     parent = data.pop("extends", None)
     if parent is None:
         return data

@@ -41,7 +41,7 @@ from ftcontrol.dynamics.serial import SerialChain, serial_chain, tool_path, tool
 from ftcontrol.errors import ConfigError, SimulationDiverged
 from ftcontrol.kinematics import forward_kinematics_batch
 from ftcontrol.params import PlanarChainParams, planar_chain_params
-from ftcontrol.result import Event, SimResult
+from ftcontrol.result import Event, SimResult, plain
 from ftcontrol.scenario import FaultConfig, Scenario, range_excursions
 from ftcontrol.trajectory import cartesian_reference
 
@@ -106,7 +106,7 @@ class ClosedLoop:
         if self.native:
             return native.native_callback(self.diagram, self.args()).ctypes
         step, err = dg.python_step(self.diagram)
-        return dg.PythonCallback(step, dg.python_args(self.diagram, self.args()), err)
+        return dg.PythonCallback(step, self.args(), err)
 
     @property
     def step_count(self) -> int:
@@ -154,7 +154,7 @@ def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockA
     Args:
         scenario: A validated scenario.
         controller, detector, supervisor: Blocks of the caller's (Python API), in place of the
-            scenario's ``[controller]`` / ``[fdi]`` kinds / the bundled supervisor: a block, or
+            scenario's ``[controller]`` / ``[fdi]`` / ``[supervisor]`` kinds: a block, or
             a function of the run's :class:`~ftcontrol.blocks.Nominal` that builds one, e.g.
             ``lambda nominal: MyController(nominal, {"kp": 100.0})``.
 
@@ -231,12 +231,10 @@ def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockA
         "controller", controller, Controller, nominal, sc.controller.kind, sc.controller.params
     )
     detector = _given_or_built("detector", detector, Detector, nominal, sc.fdi.kind, sc.fdi.params)
-    rc = sc.reconfiguration
     supervisor = _given_or_built(
-        "supervisor", supervisor, Supervisor, nominal, "reconfigure",
-        {"enabled": rc.enabled, "stop_after": rc.stop_after, "stop_time": rc.stop_time,
-         "stop_acceleration": rc.stop_acceleration},
-    )  # fmt: skip
+        "supervisor", supervisor, Supervisor, nominal, sc.supervisor.kind, sc.supervisor.params
+    )
+    rc = sc.reference
     ref_f, ref_i = reference_state(
         params.length if params is not None else np.zeros(n),
         tc,
@@ -457,6 +455,10 @@ def run(loop: ClosedLoop, *, progress: Callable[[float], None] | None = None) ->
         SimulationDiverged: See :func:`simulate`.
         PluginError: A block failed in a step (it raised, or wrote a non-finite torque or
             residual, or an unknown fault code); ``.result`` holds the rows before that step.
+            Without ``.result`` (None): no step failed, MuJoCo's callback was held by
+            another run of the process.
+        KeyboardInterrupt: Interrupted (Ctrl-C, or ``ftcontrol``'s SIGTERM handler); the
+            callback is removed, nothing is collected.
     """
     sc, m, d = loop.scenario, loop.model, loop.data
     steps = loop.steps
@@ -491,6 +493,11 @@ def run(loop: ClosedLoop, *, progress: Callable[[float], None] | None = None) ->
                     _, end, _, f = pending.pop(0)
                     (clear if end else inject)(f, loop.arm, m, d, pl, enc)
                 chunk = min(CHUNK, steps - done, *(pending[:1] and [pending[0][0] - done]))
+                # A signal's KeyboardInterrupt raised in a Python hook leaves mj_step at once
+                # (the finally below removes the callback); with a native callback it is
+                # raised after the chunk. A Numba hook that never returns cannot be
+                # interrupted: Python never runs again in this thread (ftcontrol.cli's
+                # watchdog ends such a process 3 s after SIGINT / SIGTERM).
                 mujoco.mj_step(m, d, chunk)
                 done += chunk
                 if L[dg.LP_STATUS] != dg.STATUS_OK:
@@ -556,7 +563,7 @@ def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
     rows = loop.step_count
     cols = lg.log_columns(n)
     log = loop.arrays["log"][:rows]
-    if rows == loop.steps or loop.arrays["L"][dg.LP_STATUS] == dg.STATUS_OK:
+    if rows > 0 and (rows == loop.steps or loop.arrays["L"][dg.LP_STATUS] == dg.STATUS_OK):
         # the last step's drive output, computed after its callback
         log[rows - 1, cols["tau_applied"]] = d.actuator_force[act] * drives.gear
         lim = drives.torque_peak * (1.0 - 1e-9)
@@ -607,6 +614,8 @@ def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
         reachable=log[:, cols["reachable"]].ravel() > 0.5,
         thresholds=np.asarray(loop.detector.thresholds, dtype=float).copy(),
         mode=log[:, cols["mode"]].astype(np.int8),
+        residual_unit=str(type(loop.detector).residual_unit),
+        blocks=_blocks_of(loop),
         faults=faults,
         diagnoses=diagnoses,
         complete=not message,
@@ -616,8 +625,32 @@ def _collect(loop: ClosedLoop, wall: float, message: str) -> SimResult:
     )
     result.events = _events(result, loop)
     if message:
-        result.events.append(Event(float(result.t[-1]), "diverged", message))
+        result.events.append(Event(_last_time(result), "diverged", message))
     return result
+
+
+def _last_time(r: SimResult) -> float:
+    """The time of the result's last row [s]; 0 for a result without rows (a failed step 0)."""
+    return float(r.t[-1]) if len(r.t) else 0.0
+
+
+def _blocks_of(loop: ClosedLoop) -> dict[str, dict[str, Any]]:
+    """The deciding blocks that ran, by role: kind (:func:`block_name`) and the values of
+    their declared parameters as JSON-safe data (what their ``params`` record got: the
+    validated value, or the declaration's default; a vector's broadcast to (n,))."""
+    n = loop.arm.n
+    out: dict[str, dict[str, Any]] = {}
+    for role in ("controller", "detector", "supervisor"):
+        block: Block = getattr(loop, role)
+        config = getattr(block, "config", None) or {}  # a block that skipped Block.__init__
+        params: dict[str, Any] = {}
+        for key, p in type(block).params.items():
+            value = config.get(key, p.default)
+            if p.type == "vector" and value is not None and np.ndim(value) == 0:
+                value = np.full(n, float(value))
+            params[key] = value
+        out[role] = {"kind": block_name(block), "params": plain(params)}
+    return out
 
 
 def _diagnosis_events(r: SimResult, dg: dict) -> list[Event]:
@@ -635,7 +668,7 @@ def _diagnosis_events(r: SimResult, dg: dict) -> list[Event]:
             Event(
                 dg["detected_at"],
                 "detection",
-                f"{name}: residual beyond {r.thresholds[j]:.2f} N·m{after}",
+                f"{name}: residual beyond {r.thresholds[j]:.2f} {r.residual_unit}{after}",
                 j,
             )
         )
@@ -664,7 +697,9 @@ def _diagnoses(log: np.ndarray, cols: dict[str, slice], dt: float) -> list[dict]
     det = log[:, cols["detected_step"]]
     par = log[:, cols["diagnosis_param"]]
     rows, n = code.shape
-    out = []
+    out: list[dict] = []
+    if rows == 0:  # a run that failed in its first step: nothing diagnosed
+        return out
     for j in range(n):
         key = np.stack([code[:, j], det[:, j]], axis=1)
         change = np.flatnonzero(np.any(np.diff(key, axis=0) != 0, axis=1)) + 1
@@ -730,7 +765,7 @@ def _mode_events(r: SimResult, loop: ClosedLoop) -> list[Event]:
 def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
     """Start, end, faults, detections, diagnoses, reconfiguration, unreachable targets, and
     every interval a drive spent saturated."""
-    reconf = loop.scenario.reconfiguration.enabled
+    reconf = r.blocks["supervisor"]["params"].get("enabled", True)  # the supervisor that ran
     ft = " with reconfiguration" if reconf and r.faults else ""
     events = [
         Event(
@@ -740,16 +775,18 @@ def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
             f"{r.arm_name}",
         )
     ]
+    t_end = _last_time(r)
+    rows = len(r.t)
     for f in loop.scenario.faults:
-        if f.time <= r.t[-1]:
+        if rows and f.time <= t_end:
             text = _fault_text(f, r.joint_names[f.joint])
             if f.duration is not None:
                 text += f" for {1e3 * f.duration:g} ms"
                 end = f.time + f.duration
-                if end <= r.t[-1]:
+                if end <= t_end:
                     events.append(Event(end, "fault_end", f"{text}: over", f.joint))
             events.append(Event(f.time, "fault", text, f.joint))
-    if loop.scenario.simulation.outside_joint_range == "allow":
+    if rows and loop.scenario.simulation.outside_joint_range == "allow":
         m = loop.arm.model
         for j, t_out, q_out in range_excursions(m, r.t, r.q_des):
             lo, hi = m.jnt_range[j]
@@ -762,7 +799,11 @@ def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
                     j,
                 )
             )
-    if loop.scenario.simulation.beyond_drive_limits == "allow" and loop.scenario.drives.saturation:
+    if (
+        rows
+        and loop.scenario.simulation.beyond_drive_limits == "allow"
+        and loop.scenario.drives.saturation
+    ):
         from ftcontrol.demand import beyond_drives
 
         for e in beyond_drives(loop.arm, r.t, r.q_des, r.qd_des, r.qdd_des):
@@ -798,6 +839,6 @@ def _events(r: SimResult, loop: ClosedLoop) -> list[Event]:
             events.append(
                 Event(float(t0), "saturation", f"{name} saturated for {1e3 * (t1 - t0):.0f} ms", j)
             )
-    events.append(Event(float(r.t[-1]), "end", "run ends" if r.complete else r.message))
+    events.append(Event(t_end, "end", "run ends" if r.complete else r.message))
     events.sort(key=lambda e: e.t)
     return events

@@ -1,28 +1,33 @@
 """The closed loop as blocks: the truth stays in the plant, plug-ins run natively or in Python
-through the same wiring, and a plug-in that fails is reported by name with the partial result."""
+through the same wiring (bit for bit), the native step comes from a cache that equals the step
+compiled afresh, and a plug-in that fails is reported by name with the partial result."""
 
 from __future__ import annotations
 
 import sys
 import tomllib
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
 import pytest
+from numba import njit
 
 from ftcontrol.blocks import Controller, Detector, Param, PluginError
+from ftcontrol.blocks import native as nt
 from ftcontrol.blocks.controllers import Adaptive
 from ftcontrol.campaign import load_campaign, run_one
 from ftcontrol.metrics import compute_metrics
 from ftcontrol.scenario import load_scenario, parse_scenario, read_scenario_data
 from ftcontrol.sim import prepare, run, simulate
+from tests.protocol_plugins import FaultyAdaptive
 
 ROOT = Path(__file__).parents[1]
 SCENARIOS = ROOT / "scenarios"
 EXAMPLES = ROOT / "examples"
 sys.path.insert(0, str(ROOT))  # the examples package, as `ftcontrol run` finds it from the root
+FIELDS = ("q", "tau_cmd", "tau_applied", "phi_hat", "residual", "q_ref", "mode")
 
 
 def _nominal(**over) -> dict:
@@ -31,35 +36,51 @@ def _nominal(**over) -> dict:
     return data
 
 
+def _memory(x: Any) -> list[np.ndarray]:
+    """The memory a hook's argument exposes: an array, or a record's whole buffer."""
+    if isinstance(x, np.ndarray):
+        return [x]
+    if isinstance(x, float | int | bool):
+        return []
+    return [np.frombuffer(x.data, dtype=np.uint8)]
+
+
 class Spy(Adaptive):
     """The bundled adaptive law called from Python methods (so the loop runs the Python path),
-    recording every array it is handed."""
+    recording every record and input array it is handed."""
 
     seen: ClassVar[list] = []
 
-    def compute(self, k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
-        Spy.seen.extend([q, v, q_ref, qd_ref, qdd_ref, *state, tau])
-        Adaptive.compute(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau)
+    def compute(self, clock, inp, state, params, out) -> None:
+        Spy.seen.extend([clock, inp, state, params, out, inp.q, inp.v, inp.q_ref, inp.qd_ref,
+                         inp.qdd_ref, state.W, out.tau])  # fmt: skip
+        Adaptive.compute(clock, inp, state, params, out)
 
-    def update(self, k, t, q, v, tau, enabled, state, masses):
-        Spy.seen.extend([tau, enabled, masses])
-        Adaptive.update(k, t, q, v, tau, enabled, state, masses)
+    def update(self, clock, inp, state, params, out) -> None:
+        Spy.seen.extend([clock, inp, state, params, out, inp.tau_sent, inp.enabled, out.masses])
+        Adaptive.update(clock, inp, state, params, out)
 
 
 class SpyDetector(Detector):
-    """Records what a detector is handed; never diagnoses."""
+    """Records what a detector is handed (every signal it may read); never diagnoses."""
 
     seen: ClassVar[list] = []
+    reads: ClassVar[dict[str, tuple[str, ...]]] = {
+        "read": ("y", "v"),
+        "update": ("q", "v", "q_ref", "tau", "tau_sent", "masses", "restart", "task"),
+    }
 
     def __init__(self, nominal, params) -> None:
         super().__init__(nominal, params)
         self.thresholds = np.ones(nominal.n)
 
-    def read(self, k, tick, y, v, diag, state):
-        SpyDetector.seen.extend([y, v, diag])
+    def read(self, clock, inp, state, params, out) -> None:
+        SpyDetector.seen.extend([clock, inp, state, params, out, inp.y, inp.v, out.diagnosis])
 
-    def update(self, k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
-        SpyDetector.seen.extend([q, v, q_ref, tau, masses, diag, residual])
+    def update(self, clock, inp, state, params, out) -> None:
+        SpyDetector.seen.extend([clock, inp, out, inp.q, inp.v, inp.q_ref, inp.tau,
+                                 inp.tau_sent, inp.masses, inp.restart, inp.task, out.residual,
+                                 out.diagnosis])  # fmt: skip
 
 
 def _faulty() -> dict:
@@ -74,9 +95,10 @@ def _faulty() -> dict:
 
 
 def test_the_deciding_blocks_cannot_reach_the_plants_truth() -> None:
-    """Nothing a controller or detector is handed shares memory with the plant's state, the
-    encoders' faults, the noise table, the log or MuJoCo's data; their nominal model is the
-    MJCF's, not the plant's (which carries a payload the controller is not told about)."""
+    """Nothing a controller or detector is handed (its records' buffers, every input array)
+    shares memory with the plant's state, the encoders' faults, the noise table, the log or
+    MuJoCo's data; their nominal model is the MJCF's, not the plant's (which carries a
+    payload the controller is not told about)."""
     Spy.seen.clear()
     SpyDetector.seen.clear()
     sc = parse_scenario(_faulty())
@@ -90,11 +112,13 @@ def test_the_deciding_blocks_cannot_reach_the_plants_truth() -> None:
     truth = [loop.arrays[k] for k in ("pl", "idx", "enc", "noise", "log")]
     d = loop.data
     truth += [d.qpos, d.qvel, d.sensordata, d.actuator_force, d.ctrl, d.qfrc_actuator]
+    truth += [loop.model.eq_data, loop.model.actuator_gainprm]
     run(loop)
     seen = Spy.seen + SpyDetector.seen
     assert len(seen) > 1000
-    assert all(isinstance(a, np.ndarray) for a in seen)
-    for a in {id(a): a for a in seen}.values():
+    memory = {id(a): a for x in seen for a in _memory(x)}
+    assert len(memory) > 20  # records and their fields, not just floats
+    for a in memory.values():
         assert not any(np.shares_memory(a, t) for t in truth)
     assert not np.array_equal(loop.truth.mass, nominal.params.mass)  # the payload
     np.testing.assert_array_equal(nominal.params.mass, loop.arm.params.mass)
@@ -109,40 +133,47 @@ def test_python_and_native_paths_are_one_wiring() -> None:
     native = prepare(sc)
     assert native.native
     a = run(native)
-    b = run(prepare(sc, controller=lambda nominal: Spy(nominal, sc.controller.params)))
+    python = prepare(sc, controller=lambda nominal: Spy(nominal, sc.controller.params))
+    assert not python.native
+    b = run(python)
     assert [dg["type"] for dg in a.diagnoses] == ["lock"]
-    for field in ("q", "tau_cmd", "tau_applied", "phi_hat", "residual", "q_ref"):
-        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    for field in FIELDS:
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    assert a.diagnoses == b.diagnoses
 
 
 def test_the_cached_native_step_is_the_step_compiled_per_process(monkeypatch) -> None:
-    """The bundled blocks' step comes from Numba's on-disk cache (a generated module under
-    NUMBA_CACHE_DIR/steps, named by the block functions and the arrays' layout); a run with it
-    equals, bit for bit, a run with the step compiled in this process, the old way. A
-    plug-in's step is never taken from the cache."""
-    import os
-
-    from ftcontrol.blocks import diagram as dg
-
+    """The bundled blocks' step comes from Numba's on-disk cache (the generated module
+    NUMBA_CACHE_DIR/steps/step_<hash>.py); a run with it equals, bit for bit, a run with the
+    same step compiled in this process. A hook not importable by name (a class defined in a
+    function) has no cached step."""
     sc = parse_scenario(_faulty() | {"faults": [{"joint": 2, "type": "lock", "time": 0.15}]})
     loop = prepare(sc)
-    fns, (flat, nest) = loop.functions, dg._flatten(loop.args())
-    cached = dg._cached_run(fns, dg._layout(flat), tuple(nest))
-    assert cached is not None
-    steps = Path(os.environ["NUMBA_CACHE_DIR"]) / "steps"
-    modules = [sys.modules.get(f"_ftcontrol_{p.stem}") for p in steps.glob("step_*.py")]
-    assert any(getattr(m, "run", None) is cached for m in modules)
+    path = nt.cached_step_path(loop.diagram, loop.args())
+    assert path is not None and path.parent.name == "steps"
     a = run(loop)
-    monkeypatch.setattr(dg, "_cached_run", lambda *args: None)
-    monkeypatch.setattr(dg, "_CALLBACKS", {})
+    assert path.is_file()
+    module = sys.modules[f"_ftcontrol_{path.stem}"]  # imported from that file
+    assert module.__file__ == str(path)
+    assert nt._load(nt.module_source(loop.diagram, loop.args(), True)) is module.run
+    monkeypatch.setattr(nt, "_load", lambda src: None)  # compiled here, from the same source
+    monkeypatch.setattr(nt, "_CALLBACKS", {})
     b = run(prepare(sc))
     assert [d["type"] for d in a.diagnoses] == ["lock"]
-    for field in ("q", "tau_cmd", "tau_applied", "phi_hat", "residual", "q_ref"):
-        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
-    plugin = prepare(load_scenario(EXAMPLES / "scara_sliding_mode.toml"))
-    flat, nest = dg._flatten(plugin.args())
+    for field in FIELDS:
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
     monkeypatch.undo()
-    assert dg._cached_run(plugin.functions, dg._layout(flat), tuple(nest)) is None
+
+    @njit
+    def local(clock, inp, state, params, out):
+        for j in range(out.tau.shape[0]):
+            out.tau[j] = 0.0
+
+    class Local(Controller):
+        compute = staticmethod(local)
+
+    here = prepare(sc, controller=lambda nominal: Local(nominal, {}))
+    assert here.native and nt.cached_step_path(here.diagram, here.args()) is None
 
 
 def test_a_numba_plugin_runs_natively_from_a_scenario() -> None:
@@ -212,54 +243,51 @@ def test_a_plugins_parameters_are_validated_like_every_key() -> None:
 
 
 class Broken(Controller):
-    mode = ""
     params: ClassVar[dict] = {
         "mode": Param("string", required=True, choices=("shape", "nan", "raise"))
     }
+    reads: ClassVar[dict[str, tuple[str, ...]]] = {"compute": ("q",)}
 
-    def compute(self, k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
-        if k < 50:
-            return np.zeros(len(q))
-        if self.config["mode"] == "shape":
-            return np.zeros(2)
-        if self.config["mode"] == "nan":
-            return np.full(len(q), np.nan)
-        raise RuntimeError("boom")
+    def compute(self, clock, inp, state, params, out) -> None:
+        if clock.step < 50:
+            out.tau[:] = 0.0
+        elif self.config["mode"] == "shape":
+            out.tau[:] = np.zeros(2)
+        elif self.config["mode"] == "nan":
+            out.tau[:] = np.nan
+        else:
+            raise RuntimeError("boom")
 
 
 @pytest.mark.parametrize(
     ("mode", "message"),
     [
-        ("shape", r"'tests.test_blocks:Broken': compute.*returned shape \(2,\); expected \(3,\)"),
-        ("nan", "controller 'tests.test_blocks:Broken' failed at t = 0.0500 s .* not finite"),
-        ("raise", "controller 'tests.test_blocks:Broken': compute.. raised RuntimeError: boom"),
+        ("shape", r"'tests.test_blocks:Broken': compute\(\) raised ValueError: could not broad"),
+        ("nan", r"'tests.test_blocks:Broken': compute wrote a non-finite out.tau at t = 0.0500"),
+        ("raise", r"'tests.test_blocks:Broken': compute\(\) raised RuntimeError: boom"),
     ],
 )
 def test_a_plugin_failing_in_a_step_stops_the_run_with_its_partial_result(mode, message) -> None:
     data = _nominal(duration=0.2, controller={"kind": "tests.test_blocks:Broken", "mode": mode})
     with pytest.raises(PluginError, match=message) as exc:
         simulate(parse_scenario(data))
+    assert "(step 50)" in str(exc.value)
     r = exc.value.result
     assert r is not None and not r.complete and len(r.t) == 50  # the steps before it
     assert mujoco.get_mjcb_control() is None  # the callback was removed
 
 
 def test_a_native_plugin_writing_nan_is_caught_in_the_native_callback() -> None:
-    from numba import njit
-
-    @njit
-    def nan_after_20(k, t, q, v, q_ref, qd_ref, qdd_ref, state, tau):
-        for j in range(q.shape[0]):
-            tau[j] = np.nan if k >= 20 else 0.0
-
-    class NanCtl(Controller):
-        compute = staticmethod(nan_after_20)
-
-    loop = prepare(parse_scenario(_nominal(duration=0.1)), controller=lambda nom: NanCtl(nom, {}))
+    """Named by its import path, not by the scenario's kind it replaced, nor by the bundled
+    kind it inherits (a subclass of the adaptive law)."""
+    sc = parse_scenario(_nominal(duration=0.1))
+    params = sc.controller.params | {"mode": "nan", "at": 20}
+    loop = prepare(sc, controller=lambda nom: FaultyAdaptive(nom, params))
     assert loop.native
-    # named by its import path, not by the scenario's [controller] kind it replaced
     with pytest.raises(
-        PluginError, match=r"controller 'tests.test_blocks:.*NanCtl' .* not finite"
+        PluginError,
+        match=r"controller 'tests.protocol_plugins:FaultyAdaptive': compute wrote a non-finite "
+        r"out.tau at t = 0.0200 s \(step 20\)",
     ) as exc:
         run(loop)
     assert len(exc.value.result.t) == 20

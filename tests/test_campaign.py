@@ -41,7 +41,7 @@ def test_expansion_is_the_grid_times_the_samples_and_deterministic(tmp_path: Pat
     assert all(0.4 <= r.values["mass_factor"] <= 0.9 for r in c.runs)
     first = c.runs[0]
     assert first.scenario["faults"] == [{"type": "lock", "time": 0.5, "joint": 1}]
-    assert first.scenario["reconfiguration"]["enabled"] is False
+    assert first.scenario["supervisor"]["enabled"] is False  # the controller axis
     assert first.scenario["controller"]["mass_factor"] == first.values["mass_factor"]
     path.write_text(path.read_text().replace("seed = 3", "seed = 4"))
     assert [r.run_id for r in load_campaign(path).runs] != [r.run_id for r in c.runs]
@@ -776,3 +776,92 @@ def test_a_benchmark_records_its_score_and_overwrite_removes_it(tmp_path: Path) 
     assert "--overwrite removed 4 files" in again.stderr and "score.md" in again.stderr
     assert (out / "notes.txt").read_text() == "mine"
     assert (out / "score.md").is_file()
+
+
+# -- the supervisor: its axes, its [blocks] tables --------------------------------------------
+
+PLUGIN = "tests.plugin_supervisor:BrakeDiagnosed"
+ONE_LOCK = '[fixed]\nfault_type = "lock"\nfault_time = 0.5\nfault_joint = 2\n'
+
+
+def test_the_controller_axis_sets_the_supervisor_over_an_old_spelled_base(
+    tmp_path: Path,
+) -> None:
+    """classic / fault_tolerant set [supervisor] enabled; a base in the old [reconfiguration]
+    spelling is split into [supervisor] and [reference] first (not refused as both)."""
+    old = '[reconfiguration]\nmethod = "jacobian"\nstop_time = 0.3\n'
+    c = load_campaign(_files(tmp_path, TINY, base_extra=old))
+    assert "reconfiguration" in c.base_data  # the base as its file has it (campaign.json)
+    for r in c.runs:
+        assert "reconfiguration" not in r.scenario
+        enabled = r.values["controller"] == "fault_tolerant"
+        assert r.scenario["supervisor"] == {"stop_time": 0.3, "enabled": enabled}
+        assert r.scenario["reference"] == {"method": "jacobian"}
+
+
+def test_a_supervisor_plugin_is_an_axis_with_its_blocks_table(tmp_path: Path) -> None:
+    """supervisor_kind swaps the bundled supervisor for a plug-in, its parameters from the
+    campaign's [blocks."module:Class"] table; the kind axes go first, so the controller axis
+    sets the swapped-in supervisor's switch (not one the swap then drops). A plug-in run runs."""
+    from ftcontrol.campaign import run_one
+
+    body = (
+        ONE_LOCK + f'[grid]\nsupervisor_kind = ["reconfigure", "{PLUGIN}"]\n'
+        f'[blocks."{PLUGIN}"]\ndelay = 0.02\n'
+    )
+    c = load_campaign(_files(tmp_path, body))
+    by_kind = {r.values["supervisor_kind"]: r for r in c.runs}
+    assert by_kind[PLUGIN].scenario["supervisor"] == {"kind": PLUGIN, "delay": 0.02}
+    assert "supervisor" not in by_kind["reconfigure"].scenario  # the base's: the bundled one
+    row = run_one(by_kind[PLUGIN])
+    assert row["status"] == "ok", row["error"]
+    assert row["diagnosed_type"] == "lock" and row["safe_stop_s"] is None
+
+    # a base with the plug-in: the controller axis (listed first) after the swap back
+    base = f'[supervisor]\nkind = "{PLUGIN}"\n'
+    body = ONE_LOCK + '[grid]\ncontroller = ["classic"]\nsupervisor_kind = ["reconfigure"]\n'
+    (run,) = load_campaign(_files(tmp_path, body, base_extra=base)).runs
+    assert run.scenario["supervisor"] == {"kind": "reconfigure", "enabled": False}
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (  # a supervisor plug-in's table: validated by its declaration
+            ONE_LOCK + f'[grid]\nsupervisor_kind = ["{PLUGIN}"]\n[blocks."{PLUGIN}"]\ndleay = 1\n',
+            r"run 0 .* is not a valid scenario: supervisor: unknown key 'dleay'; valid keys: "
+            r"delay, kind",
+        ),
+        (  # and by its check()
+            ONE_LOCK + f'[grid]\nsupervisor_kind = ["{PLUGIN}"]\n'
+            f'[blocks."{PLUGIN}"]\ndelay = 0.0001\n',
+            r"supervisor.delay = 0.0001 s is shorter than one control period",
+        ),
+        (  # the classic/fault-tolerant switch of a plug-in that has none
+            ONE_LOCK + f'[grid]\nsupervisor_kind = ["{PLUGIN}"]\ncontroller = ["classic"]\n',
+            r"supervisor: unknown key 'enabled'; valid keys: delay, kind",
+        ),
+        (  # a typo'd import path: named, with the kinds the runs swap in
+            ONE_LOCK + '[grid]\ndetector_kind = ["momentum", "examples.detectors:StallDetector"]'
+            '\n[blocks."examples.detector:StallDetector"]\nwindow = 0.01\n',
+            r'blocks."examples.detector:StallDetector" is not the kind of any block the '
+            r"campaign's runs swap in .*: examples.detectors:StallDetector$",
+        ),
+        (  # a table of a kind no axis swaps in
+            ONE_LOCK + f'[blocks."{PLUGIN}"]\ndelay = 0.02\n',
+            r'blocks."tests.plugin_supervisor:BrakeDiagnosed" is not the kind .*: none: the '
+            r"campaign has no controller_kind / detector_kind / supervisor_kind axis",
+        ),
+        (  # the base's own kind: its parameters are the base's table
+            ONE_LOCK + '[blocks."reconfigure"]\nstop_time = 0.3\n',
+            r"blocks.\"reconfigure\": 'reconfigure' is the base scenario's own \[supervisor\] "
+            r"kind; its parameters are the base's \[supervisor\] table",
+        ),
+    ],
+    ids=["unknown-key", "check", "no-switch", "typo", "no-axis", "base-kind"],
+)
+def test_a_supervisor_or_blocks_table_in_error_is_named(
+    tmp_path: Path, body: str, message: str
+) -> None:
+    with pytest.raises(ftcontrol.ConfigError, match=message):
+        load_campaign(_files(tmp_path, body))

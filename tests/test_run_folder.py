@@ -111,8 +111,8 @@ def test_a_write_that_fails_leaves_the_old_file_and_no_part(tmp_path: Path) -> N
     assert path.read_text() == "old"
     assert files() == ["metrics.json"] and manifest.read(tmp_path) == {}
 
-    def whole(part: Path) -> None:  # while it is written, the .part is recorded as ours
-        assert manifest.read(tmp_path) == {"metrics.json.part": None}
+    def whole(part: Path) -> None:  # while it is written, both names are recorded as ours
+        assert manifest.read(tmp_path) == {"metrics.json.part": None, "metrics.json": None}
         part.write_text("new")
 
     atomically(tmp_path, path, whole)
@@ -135,3 +135,78 @@ def test_a_recording_that_fails_leaves_no_file(tmp_path: Path, monkeypatch) -> N
     with pytest.raises(RuntimeError, match="no disk"):
         rw.write_recording(synthetic_result(duration=0.1), tmp_path / "recording.rrd")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_file_interrupted_after_its_rename_is_still_ftcontrols(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """Catches: a Ctrl-C (or a kill) between the rename and the record leaving a whole file
+    that the record does not list, which the next --overwrite would refuse as the user's."""
+    from ftcontrol.writers.run_folder import atomically
+
+    def interrupted(path: Path) -> str:  # the hash of the renamed file: just after the rename
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(manifest, "_digest", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        atomically(tmp_path, tmp_path / "metrics.json", lambda p: p.write_text("{}"))
+    monkeypatch.undo()
+    assert (tmp_path / "metrics.json").read_text() == "{}"
+    assert manifest.plan_clear(tmp_path, ["metrics.json"]) == ["metrics.json"]
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_figure_that_fails_half_written_leaves_no_file(
+    tmp_path: Path, monkeypatch, jobs: int
+) -> None:
+    """Catches: a truncated figure under its final name (drawn in place), unlisted in the
+    record, so that the next --overwrite refuses it; the others and the data files kept."""
+    import ftcontrol.writers.plots as plots
+
+    def half(result: object, path: Path, dpi: float) -> Path:
+        Path(path).write_bytes(b"\x89PNG half")
+        raise RuntimeError("out of ink")
+
+    monkeypatch.setitem(plots.FIGURES, "torques", half)  # forked workers inherit it
+    r = synthetic_result(duration=0.2)
+    with (
+        OutputWorkers(recording=False, jobs=jobs) as workers,
+        pytest.raises(OutputError, match=r"could not write figures/torques\.png: out of ink"),
+    ):
+        write_run(r, tmp_path, None, rerun=False, workers=workers)
+    figures = sorted(p.name for p in (tmp_path / "figures").iterdir())
+    assert figures == ["cartesian.png", "joints.png", "parameters.png", "residuals.png"]
+    listed = manifest.read(tmp_path)
+    assert not [k for k in listed if "torques" in k or ".part" in k], listed
+    s = manifest.survey(tmp_path, [f"figures/{n}" for n in figures])
+    assert not s.foreign and not s.changed
+
+
+def test_a_result_without_rows_writes_the_data_files_and_says_what_it_skips(
+    tmp_path: Path,
+) -> None:
+    """A plug-in that failed at step 0 leaves a result of 0 rows. Catches: the figures or the
+    recording failing on it (an OutputError, exit status 1 for the wrong reason)."""
+    import dataclasses
+
+    from ftcontrol.result import TIME_SERIES_FIELDS
+
+    r = synthetic_result(duration=0.2)
+    empty = dataclasses.replace(
+        r, **{k: getattr(r, k)[:0] for k in TIME_SERIES_FIELDS}, complete=False,
+        message="controller 'x': compute() raised RuntimeError at t = 0.0000 s (step 0)",
+    )  # fmt: skip
+    lines: list[str] = []
+    with OutputWorkers() as workers:
+        written = write_run(empty, tmp_path, {"name": "x"}, csv=True, report=lines.append,
+                            workers=workers)  # fmt: skip
+    names = sorted(p.relative_to(tmp_path).as_posix() for p in written)
+    assert names == ["metrics.json", "result.npz", "scenario.toml", "timeseries.csv",
+                     "timeseries.parquet"]  # fmt: skip
+    assert not (tmp_path / "figures").exists() and not (tmp_path / "recording.rrd").exists()
+    skipped = [line for line in lines if line.startswith("skipping")]
+    assert skipped == [
+        "skipping figures/, recording.rrd: the result has no rows (the run stopped at its "
+        "first step)"
+    ]
+    assert set(manifest.read(tmp_path)) == set(names)

@@ -236,7 +236,8 @@ def test_the_replanned_reference_is_on_the_path_at_its_own_tick() -> None:
     measured 0.17 mm at worst after 0.3 s), within the joints' speed caps. A reference one
     tick ahead (the bug this guards) is off by |ẋ| T_c ≈ 1 mm."""
     loop = prepare(load_scenario(SCENARIOS / "panda_lock6_ft.toml"))
-    ref_f, ref_i, table = loop.arrays["ref_f"], loop.arrays["ref_i"], loop.arrays["table"]
+    ref = loop.diagram.parts["reference"].state[0]  # the reference block's state record
+    ref_f, ref_i, table = ref["f"], ref["i"], loop.arrays["table"]
     n, k0 = 7, 1512
     q, v = table[k0, :n].copy(), table[k0, n : 2 * n].copy()
     v[5] = 0.0
@@ -281,14 +282,19 @@ def test_the_standard_parameter_law_is_slotine_lis_and_tracks() -> None:
     from ftcontrol.blocks.controllers import AdaptiveStandard
     from ftcontrol.dynamics.serial import SerialDynamics
 
-    loop = prepare(load_scenario(SCENARIOS / "panda_nominal.toml"))
-    nominal = loop.nominal
     params = {"lambda": np.full(7, 20.0), "kv": np.full(7, 30.0), "gamma": 40.0,
               "gamma_first": None, "gamma_inertia": None, "mass_factor": 0.8,
               "known_drive": True, "min_mass": 0.01, "adapt_while_saturated": False}  # fmt: skip
-    ctl = AdaptiveStandard(nominal, params)
-    st = ctl.state()
-    chain = dataclasses.replace(nominal.chain, P=st[4].reshape(7, 10).copy())
+    loop = prepare(
+        load_scenario(SCENARIOS / "panda_nominal.toml"),
+        controller=lambda nominal: AdaptiveStandard(nominal, params),
+    )
+    nominal, d = loop.nominal, loop.diagram
+    part = d.parts["controller"]  # its records, as the loop hands them to its hooks
+    st, par, out = part.state[0], part.params[0], part.out[0]
+    calls = {c.hook: c for c in d.calls if c.role == "controller"}
+    compute, update = calls["compute"].inp[0], calls["update"].inp[0]
+    chain = dataclasses.replace(nominal.chain, P=st["PI"].reshape(7, 10).copy())
     sd = SerialDynamics(chain)
     rng = np.random.default_rng(4)
     q, v = rng.uniform(-1, 1, 7), rng.uniform(-1, 1, 7)
@@ -296,15 +302,20 @@ def test_the_standard_parameter_law_is_slotine_lis_and_tracks() -> None:
     lam = 20.0
     r = lam * (qd - q) + (vd - v)
     Q, Qd = vd + lam * (qd - q), ad + lam * (vd - v)
-    tau = np.empty(7)
-    ctl.compute(0, 0.0, q, v, qd, vd, ad, st, tau)
+    for name, value in zip(("q", "v", "q_ref", "qd_ref", "qdd_ref"), (q, v, qd, vd, ad),
+                           strict=True):  # fmt: skip
+        compute[name] = value
+    AdaptiveStandard.compute(d.clock[0], compute, st, par, out)
     friction = chain.damping * Q + chain.frictionloss * np.sign(Q)
-    np.testing.assert_allclose(tau, sd.slotine_li(q, v, Q, Qd) + friction + 30.0 * r, rtol=1e-11)
-    pi0 = st[4].copy()
+    expected = sd.slotine_li(q, v, Q, Qd) + friction + 30.0 * r
+    np.testing.assert_allclose(out["tau"], expected, rtol=1e-11)
+    pi0 = st["PI"].copy()
     y = sd.regressor_standard(q, v, Q, Qd)
-    ctl.update(0, 0.0, q, v, np.zeros(7), np.ones(7), st, np.zeros(7))
+    update["tau_sent"], update["enabled"] = 0.0, 1.0
+    AdaptiveStandard.update(d.clock[0], update, st, par, out)
     gam = np.tile([40.0, 4.0, 4.0, 4.0, 0.4, 0.4, 0.4, 0.4, 0.4, 0.4], 7)
-    np.testing.assert_allclose(st[4], pi0 + nominal.control_period * gam * (y.T @ r), rtol=1e-11)
+    np.testing.assert_allclose(st["PI"], pi0 + nominal.control_period * gam * (y.T @ r), rtol=1e-11)
+    np.testing.assert_array_equal(out["masses"], st["PI"][0::10])  # the masses it reports
 
     run = _run("panda_nominal", controller={"kind": "adaptive_standard", "lambda": 20.0,
                "kv": [150.0, 150.0, 80.0, 80.0, 15.0, 15.0, 8.0], "gamma": 40.0,

@@ -1031,7 +1031,7 @@ class Momentum(Detector):
             (f"{D_ROWS} + 7 * n + 3", "n"),
             "mixed",
             "rows D_*, P_*, C_*, X_*, then M, Vm and the isolation's scratch",
-        ),  # fmt: skip
+        ),
         "I": Field((f"{DI_HEADER} + {DB_BLOCKS} * n",), "–", "entries DI_*, blocks DB_*", "int64"),
         "K": Field(("n", 17), "mixed", "the nominal chain's kinematics"),
         "U": Field(("n", 10), "mixed", "its parameters per unit mass"),

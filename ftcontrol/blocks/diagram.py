@@ -33,10 +33,12 @@ from __future__ import annotations
 import inspect
 import keyword
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -73,7 +75,9 @@ from ftcontrol.blocks.sensors import read_encoders
     LP_DETAIL,  # the output field (index into the hook's checked fields), or the _status code
     LP_ROWS,
 ) = range(8)
-STATUS_OK, STATUS_NONFINITE, STATUS_CODE, STATUS_CONTRACT, STATUS_EXCEPTION = range(5)
+STATUS_OK, STATUS_NONFINITE, STATUS_CODE, STATUS_CONTRACT, STATUS_EXCEPTION, STATUS_RETURNED = (
+    range(6)
+)
 
 #: The roles of a diagram, in the order their records are laid out.
 PARTS = ("encoders", "task", "estimator", "reference", "controller", "detector", "supervisor")
@@ -194,20 +198,45 @@ def _param_fields(spec: Mapping[str, Param], n: int) -> dict[str, tuple[tuple[in
     return out
 
 
-def _fill_params(rec: np.ndarray, spec: Mapping[str, Param], values: Mapping[str, Any]) -> None:
-    """The validated values into the params record: absent numbers as NaN, integers as −1."""
+def _fill_params(
+    rec: np.ndarray, spec: Mapping[str, Param], values: Mapping[str, Any], where: str
+) -> None:
+    """The block's parameter values into its params record: absent optional numbers as NaN,
+    integers as −1. A scenario's values were validated already; a block built in Python is
+    checked here (its keys, required ones, and each value's shape and type).
+
+    Raises:
+        PluginError: An unknown key (the valid ones listed), a required key missing, or a value
+            that is not of its declared type or shape.
+    """
+    unknown = sorted(set(values) - set(spec))
+    if unknown:
+        raise PluginError(
+            f"{where}: unknown parameter {', '.join(map(repr, unknown))}; its parameters: "
+            f"{', '.join(spec) or '(none)'}"
+        )
     r = rec[0]
     for raw, p in spec.items():
         key = field_name(raw)
+        v = values.get(raw, p.default)
+        if v is None and p.required:
+            raise PluginError(f"{where}: missing required parameter {raw!r} ({p.doc})")
         if key not in rec.dtype.names:
             continue
-        v = values.get(raw, p.default)
-        if p.type == "string":
-            r[key] = p.choices.index(v) if v in p.choices else -1
-        elif v is None:
-            r[key] = -1 if p.type == "integer" else (False if p.type == "bool" else np.nan)
-        else:
-            r[key] = v
+        try:
+            if p.type == "string":
+                r[key] = p.choices.index(v) if v in p.choices else -1
+            elif v is None:
+                r[key] = -1 if p.type == "integer" else (False if p.type == "bool" else np.nan)
+            elif p.type == "vector":
+                r[key] = np.broadcast_to(np.asarray(v, dtype=float), r[key].shape)
+            elif p.type in ("number", "integer") and isinstance(v, bool | str):
+                raise TypeError(f"a {p.type}, got {v!r}")
+            else:
+                r[key] = v
+        except (TypeError, ValueError) as exc:
+            raise PluginError(f"{where}: parameter {raw!r} = {v!r} is not a {p.type} "
+                              f"({p.doc}): {exc}") from None  # fmt: skip
 
 
 def _fields(decl: Mapping[str, Any], n: int, where: str) -> dict[str, tuple[tuple[int, ...], str]]:
@@ -228,7 +257,7 @@ def _check_signature(fn: Any, where: str) -> None:
     """A hook takes (clock, inp, state, params, out): five positional parameters."""
     py = getattr(fn, "py_func", fn)
     try:
-        sig = inspect.signature(py)
+        sig = inspect.signature(py).replace(return_annotation=inspect.Signature.empty)
     except (TypeError, ValueError):
         return  # a builtin or C callable: its call will say
     try:
@@ -248,7 +277,7 @@ def _block_part(role: str, block: Block, n: int, shapes: dict[str, tuple[int, ..
     check_declarations(cls, name)
     pf = _param_fields(cls.params, n) | _fields(cls.constants, n, f"{name} constants")
     params = _record(pf, {k: f.init for k, f in cls.constants.items()})
-    _fill_params(params, cls.params, block.config)
+    _fill_params(params, cls.params, block.config, name)
     state = _record(
         _fields(cls.state, n, f"{name} state"), {k: f.init for k, f in cls.state.items()}
     )
@@ -262,7 +291,7 @@ def _block_part(role: str, block: Block, n: int, shapes: dict[str, tuple[int, ..
         writes[hook] = (*writes.get(hook, ()), sig_name)
     of: dict[str, tuple[tuple[int, ...], str]] = {}
     inits: dict[str, float] = {}
-    for hook, names in writes.items():
+    for names in writes.values():
         for s in names:
             decl = SIGNALS.get(s) or cls.outputs[s]
             shape = shapes.get(s) or resolve_shape(decl.shape, n, f"{name} outputs.{s}")
@@ -272,7 +301,7 @@ def _block_part(role: str, block: Block, n: int, shapes: dict[str, tuple[int, ..
     if "diagnosis" in of:
         out[0]["diagnosis"][:, DG_TYPE] = 0.0  # no fault; the steps −1: none
     try:
-        block.setup(params.view(np.recarray)[0], state.view(np.recarray)[0])
+        block.setup(RecordView(params), RecordView(state))
     except (PluginError, ValueError) as exc:
         if isinstance(exc, PluginError):
             raise
@@ -352,9 +381,7 @@ def build(blocks: Mapping[str, Block], n: int, task_width: int, dt: float,
         written = part.writes.get(hook, ())
         calls.append(Call(role, hook, fn, inp, tuple(wires), tuple(written), needs_fdi))
     clock = new_record(
-        np.dtype(
-            [("step", "<i8"), ("tick", "<i8"), ("t", "<f8"), ("period", "<f8"), ("dt", "<f8")]
-        )  # fmt: skip
+        np.dtype([("step", "<i8"), ("tick", "<i8"), ("t", "<f8"), ("period", "<f8"), ("dt", "<f8")])
     )
     clock[0]["period"] = period
     clock[0]["dt"] = dt
@@ -393,19 +420,23 @@ def _copy_lines(c: Call, i: int) -> list[str]:
 
 def _call_lines(d: Diagram, i: int, native: bool) -> list[str]:
     c = d.calls[i]
-    ro = "" if native else "_ro"
-    args = f"clk, in{i}{ro}, {c.role}_s, {c.role}_p{ro}, {c.role}_o"
     fail = f"L[LP_STATUS_STEP] = k; L[LP_HOOK] = {i}"
     lines = _copy_lines(c, i)
-    if native:
-        lines += ["try:", f"    H{i}({args})", "except Exception:",
-                  f"    L[LP_STATUS] = STATUS_EXCEPTION; {fail}", "    return"]  # fmt: skip
-    else:
-        lines += ["try:", f"    _r = H{i}({args})", "except Exception as exc:",
+    if native:  # a value returned is refused too: the hook's outputs are in out
+        args = f"clk, in{i}, {c.role}_s, {c.role}_p, {c.role}_o"
+        lines += ["try:", f"    _r{i} = H{i}({args})", "except Exception:",
+                  f"    L[LP_STATUS] = STATUS_EXCEPTION; {fail}", "    return",
+                  f"if _r{i} is not None:", f"    L[LP_STATUS] = STATUS_RETURNED; {fail}",
+                  "    return"]  # fmt: skip
+    else:  # H<i>: the hook on views (Python) or its trampoline on 1-element arrays (Numba);
+        # a plug-in's exit() is its failure too
+        lines += ["try:", f"    _r = H{i}(*A{i})", "except (Exception, SystemExit) as exc:",
                   f"    ERR[0] = exc; L[LP_STATUS] = STATUS_EXCEPTION; {fail}", "    return",
                   "if _r is not None:",
                   f"    ERR[0] = RETURNED; L[LP_STATUS] = STATUS_EXCEPTION; {fail}",
                   "    return"]  # fmt: skip
+    if is_native(c.fn):  # a Numba hook writes the clock it is handed: the next one gets it right
+        lines.append("clk.step = k; clk.tick = tick; clk.t = k * dt; clk.period = tc; clk.dt = dt")
     lines += [f"if {c.role}_o._status != 0:",
               f"    L[LP_STATUS] = STATUS_CONTRACT; L[LP_DETAIL] = {c.role}_o._status; {fail}",
               "    return"]  # fmt: skip
@@ -429,10 +460,7 @@ def step_source(d: Diagram, native: bool) -> str:
     """The closed loop's physics step over the diagram, as the source of ``step(...)``:
     :data:`ARRAYS`, then the records (:func:`record_names`). Its globals: the hooks ``H<i>``
     (``Diagram.calls[i].fn``) and :func:`step_globals`'s names."""
-    recs = [name for name, _ in record_names(d)]
-    if not native:
-        recs += [f"in{i}_ro" for i in range(len(d.calls))]
-        recs += [f"{role}_p_ro" for role, p in d.parts.items() if p.block is not None]
+    recs = [name for name, _ in record_names(d)] if native else []
     by_stage: dict[tuple[str, str], int] = {(c.role, c.hook): i for i, c in enumerate(d.calls)}
     body = [
         "if L[LP_STATUS] != 0:",
@@ -448,6 +476,7 @@ def step_source(d: Diagram, native: bool) -> str:
         "clk.step = k",
         "clk.tick = tick",
         "clk.t = k * dt",
+        "tc = clk.period",
         "task_o.task[:] = table[k]",
         "read_encoders(sd, qvel, idx[IX_ADR], noise[k], enc, encoders_o.y[:], encoders_o.w[:])",
     ]
@@ -477,15 +506,41 @@ def step_source(d: Diagram, native: bool) -> str:
         "        detector_o.diagnosis[:], supervisor_o.mode[:], log)",
         "L[LP_STEP] = k + 1",
     ]
-    head = f"def step({', '.join(ARRAYS)}, {', '.join(recs)}):"
-    return "\n".join([head, *("    " + ln for ln in body), ""])
+    head = f"def step({', '.join([*ARRAYS, *recs])}):"
+    src = "\n".join([head, *("    " + ln for ln in body), ""])
+    return src if native else _unrecord(d, src)
+
+
+_FIELD = re.compile(r"\b(clk|in\d+|[a-z]+_[pso])\.(\w+)(\[:\])?")
+
+
+def _unrecord(d: Diagram, src: str) -> str:
+    """The Python step's source: each record field ``var.f`` as a view bound once (``var__f``;
+    a scalar as ``var__f[0]``), since a numpy record's attribute costs about 4 µs."""
+    recs = dict(record_names(d))
+
+    def sub(m: re.Match) -> str:
+        var, name = m.group(1), m.group(2)
+        scalar = recs[var].dtype.fields[name][0].shape == ()
+        # "[:]" kept: ``x[:] = y`` is a copy into the record, ``x = y`` would rebind a local
+        return f"{var}__{name}[0]" if scalar else f"{var}__{name}{m.group(3) or ''}"
+
+    return _FIELD.sub(sub, src)
+
+
+def _views(d: Diagram) -> dict[str, np.ndarray]:
+    """Every record field as a view of its buffer, named as :func:`_unrecord` writes them."""
+    out = {}
+    for var, a in record_names(d):
+        for name in a.dtype.names:
+            out[f"{var}__{name}"] = a[name] if a.dtype.fields[name][0].shape == () else a[name][0]
+    return out
 
 
 def step_globals() -> dict[str, Any]:
     """The names the step's source uses besides its hooks (each importable by that name from
     :mod:`ftcontrol.blocks.diagram`)."""
     return dict(_HELPERS)
-
 
 
 N_FAULTS = len(FAULT_NAMES)
@@ -520,6 +575,7 @@ _HELPERS = {
     "LP_STATUS": LP_STATUS, "LP_STATUS_STEP": LP_STATUS_STEP, "LP_HOOK": LP_HOOK,
     "LP_DETAIL": LP_DETAIL, "STATUS_NONFINITE": STATUS_NONFINITE, "STATUS_CODE": STATUS_CODE,
     "STATUS_CONTRACT": STATUS_CONTRACT, "STATUS_EXCEPTION": STATUS_EXCEPTION,
+    "STATUS_RETURNED": STATUS_RETURNED,
     "log_drive_output": log_drive_output, "log_row": log_row, "IX_ADR": IX_ADR,
     "actuate": actuate, "brake": brake, "RI_MODE": RI_MODE, "read_encoders": read_encoders,
     "finite": finite, "valid_codes": valid_codes,
@@ -530,7 +586,8 @@ STEP_NAMES = tuple(_HELPERS)
 #: Why a failed step stopped, by status (the field or code filled in by :func:`failure`).
 CONTRACT_TEXT = {
     STATUS_BAD_JOINT: "named a joint that does not exist (diagnose/refine/withdraw/detect)",
-    STATUS_BAD_CODE: f"named a fault code outside 0…{N_FAULTS - 1} (FAULT_NAMES)",
+    STATUS_BAD_CODE: f"diagnosed a fault code outside 1…{N_FAULTS - 1} (FAULT_NAMES; "
+    "withdraw() clears a diagnosis)",
 }
 
 
@@ -548,7 +605,7 @@ def failure_text(d: Diagram, L: np.ndarray, error: BaseException | None) -> str:
         return f"{who} wrote a fault code outside 0…{N_FAULTS - 1} (or a step not a whole number)"
     if status == STATUS_CONTRACT:
         return f"{who} {CONTRACT_TEXT.get(int(L[LP_DETAIL]), 'misused a contract function')}"
-    if error is RETURNED:
+    if error is RETURNED or status == STATUS_RETURNED:
         return f"{who}() returned a value: a hook writes its outputs into out and returns None"
     if error is not None:
         return f"{who}() raised {type(error).__name__}: {error}"
@@ -576,30 +633,104 @@ RETURNED = _Returned()
 
 
 def python_step(d: Diagram) -> tuple[Any, list]:
-    """The step compiled as plain Python (a Python hook in the diagram), and its error slot."""
+    """The step compiled as plain Python (a Python hook in the diagram), and its error slot.
+    It takes :data:`ARRAYS` only: the records' fields are bound in its scope as views."""
     src = step_source(d, native=False)
     err: list = [None]
-    scope: dict[str, Any] = step_globals() | {"ERR": err, "RETURNED": RETURNED}
-    scope |= {f"H{i}": c.fn for i, c in enumerate(d.calls)}
+    scope: dict[str, Any] = step_globals() | {"ERR": err, "RETURNED": RETURNED} | _views(d)
+    for i, c in enumerate(d.calls):
+        part = d.parts[c.role]
+        recs = (d.clock, c.inp, part.state, part.params, part.out)
+        if is_native(c.fn):  # on 1-element arrays: a record argument costs ~10 µs to type
+            scope[f"H{i}"], scope[f"A{i}"] = trampoline(c.fn), recs
+        else:
+            views = (RecordView(d.clock, writable=False), RecordView(c.inp, writable=False),
+                     RecordView(part.state), RecordView(part.params, writable=False),
+                     RecordView(part.out))  # fmt: skip
+            scope[f"H{i}"], scope[f"A{i}"] = c.fn, views
     exec(compile(src, "<ftcontrol diagram step>", "exec"), scope)
     return scope["step"], err
 
 
-def python_args(d: Diagram, arrays: tuple) -> tuple:
-    """The Python step's arguments: the arrays, the records as numpy records (inputs and
-    params also as read-only views)."""
-    recs = [a.view(np.recarray)[0] for _, a in record_names(d)]
-    ro = []
-    for c in d.calls:
-        v = c.inp.view()
-        v.flags.writeable = False
-        ro.append(v.view(np.recarray)[0])
-    for p in d.parts.values():
-        if p.block is not None:
-            v = p.params.view()
-            v.flags.writeable = False
-            ro.append(v.view(np.recarray)[0])
-    return (*arrays, *recs, *ro)
+_TRAMPOLINES: dict[Any, Any] = {}
+
+
+def trampoline(fn: Any) -> Any:
+    """A Numba hook called on 1-element structured arrays (what Python hands it cheaply)."""
+    if fn not in _TRAMPOLINES:
+
+        def call(c, i, s, p, o):
+            return fn(c[0], i[0], s[0], p[0], o[0])  # a value returned is refused
+
+        _TRAMPOLINES[fn] = njit(call)
+    return _TRAMPOLINES[fn]
+
+
+class RecordView:
+    """A Python hook's view of a record: each field an attribute, an array field a view of the
+    record's buffer (read-only when the record is), a scalar field a number; a read-only view
+    refuses every write (``ValueError``), a writable one writes through.
+
+    A view passed to a Numba function (a contract function such as :func:`diagnose`, a bundled
+    hook) is taken as its record, by reference: Numba reads ``_numba_type_`` and the buffer
+    ``data`` (a name no field may take, :data:`ftcontrol.blocks.protocol.RESERVED_FIELDS`)."""
+
+    __slots__ = ("_fields", "_rec", "_scalars", "_writable")
+
+    def __init__(self, rec: np.ndarray, writable: bool = True) -> None:
+        fields, scalars = {}, {}
+        for name in rec.dtype.names:
+            if name.startswith("_"):
+                continue
+            if rec.dtype.fields[name][0].shape == ():
+                scalars[name] = rec[name]
+            else:
+                v = rec[name][0]
+                if not writable:
+                    v = v.view()
+                    v.flags.writeable = False
+                fields[name] = v
+        object.__setattr__(self, "_fields", fields)
+        object.__setattr__(self, "_scalars", scalars)
+        object.__setattr__(self, "_writable", writable)
+        object.__setattr__(self, "_rec", rec)
+
+    @property
+    def _numba_type_(self) -> Any:
+        return numba.from_dtype(self._rec.dtype)
+
+    @property
+    def data(self) -> Any:
+        """The record's buffer, for Numba (``data`` is no field's name: check_declarations)."""
+        return self._rec.data
+
+    def __getattr__(self, name: str) -> Any:
+        f = object.__getattribute__(self, "_fields")
+        if name in f:
+            return f[name]
+        sc = object.__getattribute__(self, "_scalars")
+        if name in sc:
+            return sc[name][0].item()
+        raise AttributeError(f"no field {name!r}; the fields: {', '.join([*f, *sc]) or '(none)'}")
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if not self._writable:
+            raise ValueError(f"{name!r} is read-only here (an input or a parameter)")
+        if name in self._fields:
+            self._fields[name][...] = value
+        elif name in self._scalars:
+            self._scalars[name][0] = value
+        else:
+            raise AttributeError(
+                f"no field {name!r}; the fields: {', '.join([*self._fields, *self._scalars])}"
+            )
+
+    __getitem__ = __getattr__  # state["W"] as state.W
+    __setitem__ = __setattr__
+
+    def __repr__(self) -> str:
+        items = {**self._fields, **{k: v[0] for k, v in self._scalars.items()}}
+        return f"RecordView({', '.join(f'{k}={v!r}' for k, v in items.items())})"
 
 
 @dataclass

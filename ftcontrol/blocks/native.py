@@ -14,9 +14,11 @@ The callback built per process only calls the cached step with :data:`_CTX`'s ad
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib
 import importlib.util
+import inspect
 import os
 import re
 import sys
@@ -107,36 +109,95 @@ _OUTSIDE = tuple(
         sysconfig.get_paths()["purelib"],
         sysconfig.get_paths()["stdlib"],
         sysconfig.get_paths()["platlib"],
-    }  # fmt: skip
+    }
 )
+#: ftcontrol's own sources: in the step's key already (its code fingerprint).
+_FTCONTROL = Path(__file__).resolve().parents[1]
+#: Per loaded module object, the hash of its source as first read in this process: the code
+#: compiled is the code imported, so an edit after that must not key a step compiled from it.
+_SOURCES: dict[str, tuple[tuple[int, int], bytes]] = {}
+
+
+def _module_file(name: str) -> Path | None:
+    f = getattr(sys.modules.get(name), "__file__", None)
+    return Path(f).resolve() if f else None
+
+
+def _imported(name: str, path: Path) -> set[str]:
+    """The modules a module's source imports (``import a.b``, ``from .c import d``), by name,
+    those loaded only (its parent packages included: their ``__init__`` ran too)."""
+    mod = sys.modules[name]
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    try:
+        tree = ast.parse(path.read_bytes())
+    except (OSError, SyntaxError, ValueError):
+        return found
+    for node in ast.walk(tree):
+        targets: list[str] = []
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            try:
+                base = (
+                    importlib.util.resolve_name("." * node.level + (node.module or ""), package)
+                    if node.level
+                    else node.module
+                )
+            except (ImportError, ValueError):
+                continue
+            if base:
+                targets = [base, *(f"{base}.{a.name}" for a in node.names)]
+        for t in targets:
+            parts = t.split(".")
+            found.update(".".join(parts[: i + 1]) for i in range(len(parts)))
+    found.discard(name)
+    return {m for m in found if m in sys.modules and sys.modules[m] is not mod}
 
 
 def plugin_fingerprint(module: str) -> str:
-    """Hash of a plug-in's own sources: its module's file and every loaded module from the same
-    root folder (the ``sys.path`` entry it was found in; installed packages and the standard
-    library left out), so that an edit of a helper it imports counts too."""
-    mod = sys.modules[module]
-    path = Path(getattr(mod, "__file__", "") or "").resolve()
+    """Hash of a plug-in's own sources: its module's file and, transitively, the files of the
+    modules they import from the same root folder (the ``sys.path`` entry it was found in),
+    so that an edit of a helper it imports counts too. Left out: ftcontrol (in the key by its
+    own fingerprint), installed packages (but the plug-in's own) and the standard library, and
+    every module the plug-in does not import (whatever else the process happens to have
+    loaded), so that the key is the same in any process. Each module's source is read once per
+    loaded module."""
+    path = _module_file(module) or Path(module)
     roots = [Path(p).resolve() for p in sys.path if p]
     root = max((r for r in roots if path.is_relative_to(r)), key=lambda r: len(r.parts),
                default=path.parent)  # fmt: skip
-    files = set()
-    for m in list(sys.modules.values()):
-        f = getattr(m, "__file__", None)
-        if not f:
+    files: dict[str, Path] = {}
+    top = module.partition(".")[0]
+    todo = [module]
+    while todo:
+        name = todo.pop()
+        p = _module_file(name)
+        if name in files or p is None or p.suffix != ".py" or not p.is_relative_to(root):
             continue
-        p = Path(f).resolve()
-        if p.suffix == ".py" and p.is_relative_to(root) and not str(p).startswith(_OUTSIDE):
-            files.add(p)
-    files.add(path)
+        own = name.partition(".")[0] == top  # an installed plug-in's package is its own too
+        if p.is_relative_to(_FTCONTROL) or (str(p).startswith(_OUTSIDE) and not own):
+            continue
+        files[name] = p
+        todo += _imported(name, p)
     h = hashlib.sha1()
-    for p in sorted(files):
-        h.update(p.relative_to(root).as_posix().encode() if p.is_relative_to(root) else b"")
-        try:
-            h.update(p.read_bytes())
-        except OSError:
-            h.update(b"?")
+    for name in sorted(files, key=lambda m: files[m].as_posix()):
+        h.update(files[name].relative_to(root).as_posix().encode())
+        h.update(_source_hash(name, files[name]))
     return h.hexdigest()[:16]
+
+
+def _source_hash(name: str, path: Path) -> bytes:
+    m = sys.modules[name]
+    mod = (id(m), id(getattr(m, "__spec__", None)))  # a reload makes a new spec
+    known = _SOURCES.get(name)
+    if known is None or known[0] != mod:  # first seen, or imported (reloaded) since
+        try:
+            digest = hashlib.sha1(path.read_bytes()).digest()
+        except OSError:
+            digest = b"?"
+        known = _SOURCES[name] = (mod, digest)
+    return known[1]
 
 
 def _dtype_src(dt: np.dtype) -> str:
@@ -252,9 +313,10 @@ def native_callback(d: Diagram, arrays: tuple) -> Any:
         return _CALLBACKS[key]
     try:
         run = _load(src) if importable else None
-        if run is None:
+        if run is None:  # compiled here: no file to cache it by, its hooks given by name
+            here = module_source(d, arrays, False) if importable else src
             scope: dict[str, Any] = {f"H{i}": c.fn for i, c in enumerate(d.calls)}
-            exec(compile(src, "<ftcontrol diagram step>", "exec"), scope)
+            exec(compile(here, "<ftcontrol diagram step>", "exec"), scope)
             run = scope["run"]
         cb_src = f"def cb(m, d):\n    run(_ptr({_CTX.ctypes.data}))\n"
         scope = {"_ptr": _ptr, "run": run}
@@ -270,20 +332,45 @@ _LOCATION = re.compile(r'File "([^"]+)", line (\d+)')
 
 
 def _compile_error(d: Diagram, exc: BaseException) -> str:
-    """Which hook fails to compile, with Numba's first line and the plug-in's file and line."""
+    """Which hook fails to compile, with Numba's message and the plug-in's file and line."""
     for i, c in enumerate(d.calls):
         part = d.parts[c.role]
         args = (d.clock[0], c.inp[0], part.state[0], part.params[0], part.out[0])
         try:
             c.fn.compile(tuple(numba.typeof(a) for a in args))
         except NumbaError as e:
-            return f"{d.call_name(i)} does not compile: {_summary(e)}"
+            return f"{d.call_name(i)} does not compile: {_summary(e, c.fn)}"
     return f"the diagram's step does not compile: {_summary(exc)}"
 
 
-def _summary(e: BaseException) -> str:
+_UNDEFINED = re.compile(r"name '(\w+)' is not defined")
+
+
+def _summary(e: BaseException, fn: Any = None) -> str:
+    """Numba's message (its first line that is not the pipeline's) and where: the innermost
+    location it names outside the installed packages, else (an undefined name: Numba names
+    no line) the hook's line using the name, else the hook's definition."""
     text = str(e)
-    first = next((ln.strip() for ln in text.splitlines() if ln.strip()), type(e).__name__)
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    what = next((ln for ln in lines if not ln.startswith(("Failed in", "During:"))), None)
+    what = what or (lines[0] if lines else type(e).__name__)
     locs = [m for m in _LOCATION.finditer(text) if "site-packages" not in m.group(1)]
-    where = f" at {locs[-1].group(1)}:{locs[-1].group(2)}" if locs else ""
-    return f"{first}{where}"
+    if locs:
+        where = f"{Path(locs[-1].group(1)).resolve()}:{locs[-1].group(2)}"
+    else:
+        where = _source_line(fn, _UNDEFINED.search(what))
+    return f"{what} at {where}" if where else what
+
+
+def _source_line(fn: Any, undefined: re.Match | None) -> str:
+    py = getattr(fn, "py_func", None)
+    try:
+        src, first = inspect.getsourcelines(py)
+        path = inspect.getsourcefile(py)
+    except (TypeError, OSError):
+        return ""
+    line = first
+    if undefined is not None:
+        word = re.compile(rf"\b{re.escape(undefined.group(1))}\b")
+        line += next((i for i, ln in enumerate(src) if word.search(ln)), 0)
+    return f"{path}:{line}"

@@ -472,8 +472,13 @@ def diagnose(out, clock, j, code, param):
 
     A diagnosis at a new step is a new decision: the bundled supervisor undoes what it did for
     the joint's previous one and acts on this one. Detection is marked now if it was not.
+    ``F_NONE`` is no diagnosis (it would leave the joint "diagnosed" with nothing): a bad code,
+    like one outside ``FAULT_NAMES``; :func:`withdraw` clears a diagnosis.
     """
     if not _ok(out, j, code):
+        return
+    if code == F_NONE:
+        out._status = STATUS_BAD_CODE
         return
     if out.diagnosis[j, DG_DETECTED] < 0.0:
         out.diagnosis[j, DG_DETECTED] = clock.step
@@ -760,6 +765,10 @@ def load_plugin(path: str, role: str, where: str = "kind") -> type[Block]:
     return obj
 
 
+#: Field names a record view of a Python hook uses itself (diagram.RecordView).
+RESERVED_FIELDS = ("data",)
+
+
 def check_declarations(cls: type[Block], where: str) -> None:
     """The class-level declarations of a block: its required hooks, ``params`` of
     :class:`Param`, ``state`` / ``constants`` of :class:`Field`, ``reads`` of known hooks and
@@ -785,6 +794,11 @@ def check_declarations(cls: type[Block], where: str) -> None:
         for k, p in decl.items():
             if not isinstance(k, str) or not k.isidentifier() or k.startswith("_"):
                 raise PluginError(f"{where}: {attr} name {k!r} is not an identifier (no leading _)")
+            if k in RESERVED_FIELDS:
+                raise PluginError(
+                    f"{where}: {attr} name {k!r} is reserved (a Python hook's record view uses "
+                    f"it); reserved: {', '.join(RESERVED_FIELDS)}"
+                )
             dtype = getattr(p, "dtype", "float64")
             if dtype not in DTYPES:
                 raise PluginError(f"{where}: {attr}.{k} dtype {dtype!r} is not one of {DTYPES}")
@@ -814,8 +828,14 @@ def check_declarations(cls: type[Block], where: str) -> None:
         if hook not in cls.hooks():
             raise PluginError(f"{where}: writes[{name!r}] = {hook!r} is not a hook it defines "
                               f"({', '.join(cls.hooks())})")  # fmt: skip
-    if issubclass(cls, Detector) and not isinstance(cls.residual_unit, str):
-        raise PluginError(f"{where}: residual_unit must be a string, e.g. 'N·m'")
+    if issubclass(cls, Detector):
+        unit = cls.residual_unit
+        # the unit labels figures and the CSV header ("residual.<joint> [unit]")
+        if not isinstance(unit, str) or not unit or any(c in unit for c in ',"[]\n'):
+            raise PluginError(
+                f'{where}: residual_unit {unit!r} must be a non-empty string without , " [ ] or '
+                "a line break, e.g. 'N·m' or 'rad'"
+            )
 
 
 def check_thresholds(block: Detector, n: int, where: str) -> np.ndarray:
@@ -842,9 +862,10 @@ def check_thresholds(block: Detector, n: int, where: str) -> np.ndarray:
 
 
 def block_name(block: Block | type[Block]) -> str:
-    """How messages name a block: its bundled kind, or its import path ``module:Class``."""
+    """How messages name a block: its bundled kind, or its import path ``module:Class`` (also
+    for a subclass of a bundled block: the kind is the class's own, not inherited)."""
     cls = block if isinstance(block, type) else type(block)
-    return cls.kind or f"{cls.__module__}:{cls.__qualname__}"
+    return cls.__dict__.get("kind") or f"{cls.__module__}:{cls.__qualname__}"
 
 
 def is_native(fn: Any) -> bool:

@@ -511,12 +511,18 @@ def coriolis_matrix(K, P, q, qd, out):
 def slotine_li(K, P, armature, g, q, qd, Q, Qd, out):
     """M(q) Q̇ + C(q, q̇) Q + G(q) [N·m] (n,), armature·Q̇ included, into ``out`` (one forward
     pass of the polarized recursion, one backward)."""
-    n = q.shape[0]
-    Rs, rs, Mo, f = workspace(n)
+    Rs, rs, Mo, f = workspace(q.shape[0])
+    slotine_li_at(K, P, armature, g, q, qd, Q, Qd, out, Rs, rs, Mo, f)
+
+
+@njit(cache=True)
+def slotine_li_at(K, P, armature, g, q, qd, Q, Qd, out, Rs, rs, Mo, f):
+    """:func:`slotine_li` with its scratch given (:func:`workspace`: Rs (n, 3, 3), rs (n, 3),
+    Mo (n, 12), f (1, 6)): no allocation, for a control law's tick."""
     _kinematics(K, q, Rs, rs)
     _forward(K, Rs, rs, g[0], g[1], g[2], qd, Q, Qd, Mo)
     _backward(K, Rs, rs, P, Mo, f, out)
-    for j in range(n):
+    for j in range(q.shape[0]):
         out[j] += armature[j] * Qd[j]
 
 

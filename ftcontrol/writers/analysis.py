@@ -171,7 +171,8 @@ class CampaignResults:
         if self.fault_type(row) is None:
             kind = row.get("in.controller_kind") or (self.base.get("controller") or {}).get("kind")
             return str(kind or "nominal")
-        enabled = (self.base.get("reconfiguration") or {}).get("enabled", True)
+        table = self.base.get("supervisor") or self.base.get("reconfiguration") or {}
+        enabled = table.get("enabled", True)  # [supervisor]; before it, [reconfiguration]
         return "fault_tolerant" if enabled else "classic"
 
     def redundancy(self, row: dict[str, Any]) -> str | None:

@@ -23,7 +23,8 @@ Files written by :func:`write_comparison` (:data:`COMPARE_FILES`):
 - ``compare_joints.png``: per joint, the desired q_des (once), each run's q_ref where it
   differs from q_des ("desired after the fault") and each run's q [rad];
 - ``compare_torques.png``: per joint, each run's applied torque and the ±limit [N·m];
-- ``comparison.md``: one column per run, one row per metric (:func:`comparison_rows`).
+- ``comparison.md``: one column per run, one row per metric (:func:`comparison_rows`), then
+  one line per run naming the blocks that ran (:func:`blocks_lines`).
 """
 
 from __future__ import annotations
@@ -74,6 +75,7 @@ from ftcontrol.writers.plots import (
 __all__ = [
     "COMPARE_FILES",
     "RUN_STYLES",
+    "blocks_lines",
     "check_comparable",
     "comparison_rows",
     "comparison_table",
@@ -1031,6 +1033,21 @@ def _fault_rows(result: SimResult, fm: dict[str, Any]) -> dict[str, str]:
     return rows
 
 
+def _reconfiguration_switch(result: SimResult) -> bool | None:
+    """The supervisor's ``enabled`` switch: of the block that ran (``result.blocks``), else
+    of the scenario's ``[supervisor]`` (or, in an older result, ``[reconfiguration]``)
+    table; None when the supervisor has no such switch."""
+    tables = [
+        (result.blocks.get("supervisor") or {}).get("params"),
+        (result.scenario.get("supervisor") or {}).get("params"),
+        result.scenario.get("reconfiguration"),
+    ]
+    for table in tables:
+        if isinstance(table, dict):
+            return bool(table["enabled"]) if "enabled" in table else None
+    return None
+
+
 def comparison_rows(result: SimResult, metrics: dict[str, Any] | None = None) -> dict[str, str]:
     """The rows of one run's column: row label → cell text.
 
@@ -1049,10 +1066,10 @@ def comparison_rows(result: SimResult, metrics: dict[str, Any] | None = None) ->
     for key, label in _RUN_ROWS[:1]:
         if _get(metrics, key) is not None:
             rows[label] = _fmt(_get(metrics, key))
-    reconf = result.scenario.get("reconfiguration")
-    if isinstance(reconf, dict) and "enabled" in reconf:
-        enabled = _fmt(bool(reconf["enabled"]))
-        if reconf["enabled"] and not result.events_of("reconfiguration"):
+    switch = _reconfiguration_switch(result)
+    if switch is not None:
+        enabled = _fmt(switch)
+        if switch and not result.events_of("reconfiguration"):
             enabled += " (not used: no fault)" if not result.faults else " (not used)"
         rows["reconfiguration enabled"] = enabled
     for key, label in _RUN_ROWS[1:]:
@@ -1096,6 +1113,26 @@ def comparison_table(results: Sequence[SimResult], labels: Sequence[str]) -> str
     for key in keys:
         cells = [_cell(col.get(key, "—")) for col in columns]
         lines.append(f"| {_cell(key)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+#: The deciding roles, in the order :func:`blocks_lines` names them.
+_ROLES = ("controller", "detector", "supervisor")
+
+
+def blocks_lines(results: Sequence[SimResult], labels: Sequence[str]) -> str:
+    """One Markdown list line per run naming the blocks that ran (``SimResult.blocks``):
+    ``- ft: controller `adaptive`, detector `momentum`, supervisor `reconfigure```; a run
+    saved before the blocks were recorded says so."""
+    lines = []
+    for lab, r in zip(labels, results, strict=True):
+        named = [
+            f"{role} `{r.blocks[role].get('kind', '?')}`"
+            for role in _ROLES
+            if isinstance(r.blocks.get(role), dict)
+        ]
+        what = ", ".join(named) if named else "not recorded (a result saved before they were)"
+        lines.append(f"- {_cell(str(lab))}: {what}")
     return "\n".join(lines) + "\n"
 
 
@@ -1154,6 +1191,8 @@ def write_comparison(
         + "\nPost-fault rows are over t ≥ the first fault; delays are from the fault injected "
         "to the detector's detection and diagnosis of the same joint; a false alarm is a "
         "detection on a joint with no fault on it.\n"
+        + "\n## Blocks that ran\n\n"
+        + blocks_lines(results, labels)
     )
     keep(table)
     return written

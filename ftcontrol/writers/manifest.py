@@ -131,30 +131,48 @@ def write_atomically(
     out: Path, path: Path, write: Callable[[Path], Any], hashed: bool = True
 ) -> Path:
     """``write(part)`` to ``<path>.part``, then rename it to ``path`` (in ``out``) and record
-    it: a command killed meanwhile leaves the previous file or none, never a truncated one,
-    and the ``.part`` it leaves is recorded as ftcontrol's (``--overwrite`` removes it).
+    it: a command killed meanwhile leaves the previous file or none, never a truncated one.
+
+    Both names are recorded before anything is written, ``path`` without a hash until it is
+    whole: a command killed (or interrupted) anywhere, between the rename and the record
+    too, leaves whatever is there ftcontrol's, which ``--overwrite`` removes. A ``write`` that
+    raises leaves the record as it was.
 
     Raises:
         ConfigError: ``<path>.part`` is there and is not ftcontrol's (a user's file).
     """
     part = path.with_name(path.name + ".part")
-    key = _key(out, part)
-    if part.exists() and key not in read(out):
+    key, final = _key(out, part), _key(out, path)
+    files = read(out)
+    if part.exists() and key not in files:
         raise ConfigError(
             f"{str(part)!r} is not ftcontrol's (not listed in {MANIFEST}), and ftcontrol writes "
             f"{path.name} through it: move it away, or choose another directory"
         )
-    record(out, [part], hashed=False)  # before it exists: a kill leaves it ours
+    before = files.get(final, _ABSENT)
+    _write(out, files | {key: None, final: None})
     try:
         write(part)
     except BaseException:
         part.unlink(missing_ok=True)
-        forget(out, [key])
+        files = read(out)
+        files.pop(key, None)
+        if before is _ABSENT:
+            files.pop(final, None)
+        else:
+            files[final] = before
+        _write(out, files)
         raise
     os.replace(part, path)
-    forget(out, [key])
-    record(out, [path], hashed=hashed)
+    files = read(out)
+    files.pop(key, None)
+    files[final] = _digest(path) if hashed else None
+    _write(out, files)
     return path
+
+
+#: No entry in the record (``None`` is an entry without a hash).
+_ABSENT = object()
 
 
 @dataclass(frozen=True)

@@ -856,7 +856,8 @@ def _diagnoses_of(result: SimResult, joint: int) -> list[tuple[dict, bool]]:
 
 
 def figure_residuals(result: SimResult) -> Figure:
-    """The fault detector: per joint, its residual ρ and the thresholds ±θ [N·m] over t [s].
+    """The fault detector: per joint, its residual ρ and the thresholds ±θ over t [s], in
+    the detector's unit (``result.residual_unit``: [N·m] for the bundled one).
 
     The detections and diagnoses of ``result.diagnoses`` are marked on the residual of their
     joint with their kind's marker (a false alarm's as a false alarm; the type diagnosed is in
@@ -873,6 +874,7 @@ def figure_residuals(result: SimResult) -> Figure:
     residual = np.asarray(result.residual, dtype=float)
     has_residual = residual.shape == (len(t), n)
     thresholds = np.asarray(result.thresholds, dtype=float)
+    unit = result.residual_unit
     for i, ax in enumerate(axes):
         if has_residual:
             ax.plot(t, residual[:, i], color="tab:blue", linewidth=1.4, label="residual ρ")
@@ -894,11 +896,11 @@ def figure_residuals(result: SimResult) -> Figure:
         ]
         title = result.joint_names[i]
         if np.isfinite(theta):
-            title += f"  (threshold ±{theta:.3g} N·m)"
+            title += f"  (threshold ±{theta:.3g} {unit})"
         if found:
             title += "  — diagnosed: " + ", ".join(found)
         ax.set_title(title, fontsize="medium")
-        ax.set_ylabel("residual ρ [N·m]")
+        ax.set_ylabel(f"residual ρ [{unit}]")
         _set_time_limits(ax, t)
     if len(axes) > 1:
         panel_letters(axes)

@@ -17,8 +17,9 @@ Entities (``<joint>`` runs over ``result.joint_names``, ``<param>`` over ``resul
 - ``cartesian/x``, ``cartesian/x_des``, likewise ``y`` (and ``z`` for a spatial arm): the
   tool's position and its path [mm];
 - ``fdi/<joint>/residual``, ``fdi/<joint>/threshold_upper``, ``fdi/<joint>/threshold_lower``:
-  the fault detector's residual and its constant ±threshold [N·m] (the thresholds only when
-  finite: a run without detector has none);
+  the fault detector's residual and its constant ±threshold, in the detector's unit
+  (``result.residual_unit``, [N·m] for the bundled one; in the series' names and the view's)
+  (the thresholds only when finite: a run without detector has none);
 - ``parameters/<param>/estimate``, ``parameters/<param>/true``: adapted parameter and its true
   value (link masses [kg]);
 - ``arm/geometry/<body>/<geom>``: the model's visible geoms (groups 0–2: boxes, spheres,
@@ -212,16 +213,18 @@ def _send_band(
     *,
     name: str,
     color: _RGBA,
+    unit: str = "",
 ) -> None:
     """A constant ±``bound`` pair as ``{entity}_upper`` and ``{entity}_lower``, thin lines, at
-    the first and the last time only (``time``: those two)."""
+    the first and the last time only (``time``: those two); ``unit`` ends their names."""
+    suffix = f" [{unit}]" if unit else ""
     for side, sign in (("upper", 1.0), ("lower", -1.0)):
         _send_scalar(
             rec,
             f"{entity}_{side}",
             time,
             np.full(num_rows, sign * bound),
-            name=f"{name} {side}",
+            name=f"{name} {side}{suffix}",
             color=color,
             width=1.0,
         )
@@ -229,7 +232,8 @@ def _send_band(
 
 def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn) -> None:
     """Joint angles and references, torques and limits, Cartesian error, parameters and the
-    fault detector's residuals and thresholds, every row."""
+    fault detector's residuals and thresholds (named with ``result.residual_unit``), every
+    row."""
     num_rows = len(result.t)
     shape = (num_rows, result.n)
     # a constant needs two rows, the first and the last time, not one per step
@@ -271,7 +275,7 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
                 f"fdi/{joint}/residual",
                 time,
                 result.residual[:, i],
-                name=f"{joint} residual",
+                name=f"{joint} residual [{result.residual_unit}]",
                 color=hue,
             )
         if np.isfinite(thresholds[i]):
@@ -283,6 +287,7 @@ def _send_series(rec: rr.RecordingStream, result: SimResult, time: rr.TimeColumn
                 float(thresholds[i]),
                 name=f"{joint} threshold",
                 color=_THRESHOLD_COLOR,
+                unit=result.residual_unit,
             )
         base = f"torques/{joint}"
         _send_scalar(
@@ -582,7 +587,8 @@ def make_blueprint(result: SimResult, scene: Scene | None = None) -> rrb.Bluepri
 
     Time-series views, one unit each: joint angles and speeds, one torque view per joint
     (commanded, applied, limits), the path error and the tool's position [mm], the drives'
-    saturation flags, the fault detector (``fdi/**``: residuals and thresholds), parameters.
+    saturation flags, the fault detector (``fdi/**``: residuals and thresholds, in
+    ``result.residual_unit``), parameters.
     The time panel shows ``sim_time``. The 3D view looks at the middle of the drawn arm
     (``scene``; the origin without one) from the front and above.
     """
@@ -641,7 +647,7 @@ def make_blueprint(result: SimResult, scene: Scene | None = None) -> rrb.Bluepri
                 contents=[f"/torques/{j}/saturated" for j in joints],
             ),
         ),
-        rrb.TimeSeriesView(origin="fdi", name="Fault detector residuals [N·m]"),
+        rrb.TimeSeriesView(origin="fdi", name=f"Fault detector residuals [{result.residual_unit}]"),
         rrb.TimeSeriesView(origin="parameters", name="Parameters [kg]"),
     )
     left = rrb.Vertical(

@@ -12,6 +12,8 @@ the same figures, in less wall time.
 from __future__ import annotations
 
 import multiprocessing
+import os
+import signal
 import time
 import warnings
 from collections.abc import Callable
@@ -68,12 +70,46 @@ def _warm(modules: tuple[str, ...]) -> None:
         fig.savefig(io.BytesIO(), format="png")
 
 
+def _child_signals() -> None:
+    """In a forked child: Ctrl-C is the parent's to handle (a terminal sends it to the whole
+    process group; the parent then shuts the child down, and a child's KeyboardInterrupt
+    would print a traceback), SIGTERM ends it at once, and the parent's wakeup fd
+    (``ftcontrol.cli``'s watchdog) is not written by the child's signals."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.set_wakeup_fd(-1)
+
+
+def figure_part(name: str) -> str:
+    """The name a figure is drawn to before its rename: ``figures/joints.part.png`` (the
+    suffix stays the format's, which the plotting reads)."""
+    stem, dot, fmt = name.rpartition(".")
+    return f"{stem}.part{dot}{fmt}"
+
+
 def _draw(result: SimResult, out_dir: Path, names: tuple[str, ...], fmt: str, dpi: float):
     """Draw the named figures (:data:`~ftcontrol.writers.formats.RUN_FIGURES`) into
-    ``out_dir``."""
-    from ftcontrol.writers.plots import write_figures
+    ``out_dir``, each to :func:`figure_part`'s name and then renamed: a run killed meanwhile
+    leaves no truncated figure."""
+    from ftcontrol.result import check_result
+    from ftcontrol.writers.formats import check_format
+    from ftcontrol.writers.plots import FIGURES
 
-    return write_figures(result, out_dir, fmt, dpi, only=names)
+    check_result(result, "write_figures", min_rows=1)
+    check_format(fmt, dpi)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name in names:
+        path = out_dir / f"{name}.{fmt}"
+        part = out_dir / figure_part(path.name)
+        try:
+            FIGURES[name](result, part, dpi)
+            os.replace(part, path)
+        except BaseException:
+            part.unlink(missing_ok=True)
+            raise
+        paths.append(path)
+    return paths
 
 
 def _record(result: SimResult, path: Path) -> Path | None:
@@ -84,6 +120,7 @@ def _record(result: SimResult, path: Path) -> Path | None:
 
 def _stream(conn: Any, result: SimResult, spawn: bool, connect: str | None, timeout: float):
     """In a child: stream ``result`` to the viewer(s), then send back None or the error."""
+    _child_signals()
     try:
         _stream_here(result, spawn, connect, timeout)
     except BaseException as exc:
@@ -189,7 +226,9 @@ class OutputWorkers:
             # here); the children only import and draw, without BLAS threads or locks held
             warnings.simplefilter("ignore", DeprecationWarning)
             for modules in warm:
-                pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+                pool = ProcessPoolExecutor(
+                    max_workers=1, mp_context=ctx, initializer=_child_signals
+                )
                 pool.submit(_warm, modules)
                 self.pools.append(pool)
 
@@ -237,14 +276,24 @@ def write_run(
     figures and the file recording are written by them, concurrently with the data files.
     The stream to a viewer (``spawn``, ``connect``) goes from a child process of its own,
     ended after ``viewer_timeout`` seconds [s] (:class:`ViewerStream`); the file is written
-    apart from it, whole whatever the viewer does.
+    apart from it, whole whatever the viewer does. A result without rows (a run that failed
+    at its first step) has no figures, recording or stream: ``report`` gets one line saying
+    so, and the data files are written all the same.
+
+    Every file is written under a temporary name and renamed when whole, both names
+    recorded in ``out``'s manifest first: a run killed or interrupted at any point leaves
+    whole files and ``.part`` files, all of them ftcontrol's (``--overwrite`` removes them).
 
     Returns:
         The files written, in the order above.
+
+    Raises:
+        OutputError: A figure, the recording or the stream failed (the message names what is
+            missing and what was written).
     """
     from ftcontrol.metrics import write_metrics
     from ftcontrol.scenario import dump_toml
-    from ftcontrol.writers.formats import DPI
+    from ftcontrol.writers.formats import DPI, RUN_FIGURES
     from ftcontrol.writers.timeseries import write_timeseries_csv, write_timeseries_parquet
 
     def step(what: str) -> None:
@@ -256,13 +305,26 @@ def write_run(
     dpi = dpi or DPI
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
+    if len(result.t) == 0:  # nothing to draw or replay: say so once, write the data files
+        wanted = {
+            "figures/": figures,
+            "recording.rrd": rerun,
+            "the stream to the rerun viewer": spawn or connect is not None,
+        }
+        skipped = [what for what, on in wanted.items() if on]
+        if skipped and report is not None:
+            report(
+                f"skipping {', '.join(skipped)}: the result has no rows (the run stopped at "
+                "its first step)"
+            )
+        figures = rerun = spawn = False
+        connect = None
 
-    def keep(*paths: Path) -> None:  # recorded as each is whole: --overwrite may remove it
-        written.extend(paths)
-        manifest.record(out, paths)
+    def claim(*names: str) -> None:  # recorded before they exist: a kill leaves them ours
+        manifest.record(out, [out / n for n in names], hashed=False)
 
-    def part(name: str) -> None:  # a .part written outside atomically: recorded first
-        manifest.record(out, [out / f"{name}.part"], hashed=False)
+    def release(*names: str) -> None:  # what is not there (renamed, removed) is not listed
+        manifest.forget(out, [n for n in names if not (out / n).exists()])
 
     if scenario_data is not None:
         text = dump_toml(scenario_data)
@@ -270,38 +332,49 @@ def write_run(
     step("result.npz")  # the whole result first: what was computed is kept
     written.append(atomically(out, out / "result.npz", lambda p: _save_npz(result, p)))
     pool = workers if workers is not None and workers.enabled else None
-    record_here = rerun and pool is None
     stream = None
     if spawn or connect is not None:  # first: its child forks before this process uses rerun
         step(f"the stream to the rerun viewer (in a child process, at most {viewer_timeout:g} s)")
         stream = ViewerStream(result, spawn=spawn, connect=connect, timeout=viewer_timeout)
-    # tasks for the workers, each figure one, handed out as workers come free (their costs
-    # differ by 4x); the one that imported rerun starts with the recording
-    queue: list[tuple[str, Callable[..., Any], tuple[Any, ...]]] = []
-    if pool is not None and figures:
-        from ftcontrol.writers.formats import RUN_FIGURES
-
-        step(f"figures/*.{fig_format} (in 2 worker processes)")
+    # the figures and the recording, each a task: (what, its files' names, function, args);
+    # each figure one, handed out to the workers as they come free (their costs differ by
+    # 4x); the worker that imported rerun starts with the recording
+    tasks: list[tuple[str, tuple[str, ...], Callable[..., Any], tuple[Any, ...]]] = []
+    if figures:
         for name in RUN_FIGURES:
+            what = f"figures/{name}.{fig_format}"
             args = (result, out / "figures", (name,), fig_format, dpi)
-            queue.append((f"figures/{name}.{fig_format}", _draw, args))
-    if rerun:
-        part("recording.rrd")  # rerun writes recording.rrd.part, then renames it
-    if pool is not None and rerun:
-        step("recording.rrd (in a worker process)")
-        queue.insert(
-            min(1, len(queue)), ("recording.rrd", _record, (result, out / "recording.rrd"))
-        )
-    running: dict[Future, tuple[int, str]] = {}
-    order = [what for what, _, _ in queue]
+            tasks.append((what, (what, figure_part(what)), _draw, args))
+    if rerun:  # rerun writes recording.rrd.part, then renames it
+        rec = ("recording.rrd", ("recording.rrd", "recording.rrd.part"), _record,
+               (result, out / "recording.rrd"))  # fmt: skip
+        tasks.insert(min(1, len(tasks)) if pool is not None else len(tasks), rec)
+    for _, names, _, _ in tasks:
+        claim(*names)
+    failures: list[tuple[str, BaseException]] = []
+    done: dict[str, list[Path]] = {}
+
+    def finished(what: str, names: tuple[str, ...], paths: Any) -> None:
+        done[what] = [p for p in (paths if isinstance(paths, list) else [paths]) if p]
+        manifest.record(out, done[what])  # now, hashed: a run killed later leaves it ours
+        release(*names)
+
+    running: dict[Future, tuple[int, str, tuple[str, ...]]] = {}
+    order = [what for what, _, _, _ in tasks]
+    queue = list(tasks) if pool is not None else []
 
     def hand_out(k: int) -> None:
         if queue and pool is not None:
-            what, fn, args = queue.pop(0)
-            running[pool.submit(k, fn, *args)] = (k, what)
+            what, names, fn, args = queue.pop(0)
+            running[pool.submit(k, fn, *args)] = (k, what, names)
 
-    for k in range(2 if pool is not None else 0):
-        hand_out(k)
+    if pool is not None:
+        if figures:
+            step(f"figures/*.{fig_format} (in 2 worker processes)")
+        if rerun:
+            step("recording.rrd (in a worker process)")
+        for k in range(2):
+            hand_out(k)
     step("metrics.json")
     written.append(atomically(out, out / "metrics.json", lambda p: write_metrics(result, p)))
     step("timeseries.parquet")
@@ -311,37 +384,31 @@ def write_run(
         step("timeseries.csv")
         csv_path = out / "timeseries.csv"
         written.append(atomically(out, csv_path, lambda p: write_timeseries_csv(result, p)))
-    if figures and pool is None:
-        from ftcontrol.writers.plots import write_figures
-
-        step(f"figures/*.{fig_format}")
-        keep(*write_figures(result, out / "figures", fig_format, dpi))
-    failures: list[tuple[str, BaseException]] = []
-    if record_here:
-        from ftcontrol.writers.rerun_writer import write_recording
-
-        step("recording.rrd")
-        try:
-            keep(write_recording(result, out / "recording.rrd"))
-        except RuntimeError as exc:  # rerun disabled (RERUN=off)
-            failures.append(("recording.rrd", exc))
-    done: dict[str, list[Path]] = {}
+    if pool is None:
+        if figures:
+            step(f"figures/*.{fig_format}")
+        for what, names, fn, args in tasks:
+            if fn is _record:
+                step("recording.rrd")
+            try:
+                finished(what, names, fn(*args))
+            except (RuntimeError, ValueError, OSError) as exc:  # e.g. rerun disabled (RERUN=off)
+                failures.append((what, exc))
+                release(*names)
     while running:
-        finished, _ = wait(running, return_when=FIRST_COMPLETED)
-        for future in finished:
-            k, what = running.pop(future)
+        ready, _ = wait(running, return_when=FIRST_COMPLETED)
+        for future in ready:
+            k, what, names = running.pop(future)
             try:
                 paths = future.result()
             except Exception as exc:  # reported below, with what is missing
                 failures.append((what, exc))
+                release(*names)
             else:
-                done[what] = [p for p in (paths if isinstance(paths, list) else [paths]) if p]
-                manifest.record(out, done[what])  # now: a run killed later leaves it ours
+                finished(what, names, paths)
             hand_out(k)
     for what in order:  # in a fixed order, whichever worker finished first
         written.extend(done.get(what, []))
-    if rerun:
-        manifest.forget(out, ["recording.rrd.part"])  # renamed, or removed on failure
     if stream is not None:
         if stream.pending():
             step(f"waiting for the rerun viewer to take the data (at most {stream.left():.0f} s)")

@@ -3,8 +3,12 @@ Parquet (:func:`write_timeseries_parquet`, the run's default) or CSV (on request
 
 Parquet: plain column names (``q.joint1``: the field, a dot, the joint's name), float64
 exact, flags as booleans; every field carries its unit and a description in its metadata
-(``unit``, ``description``), the file the scenario, arm and time step
-(:func:`read_timeseries_parquet` returns them).
+(``unit``, ``description``), the file the scenario, arm, time step and the residual's unit
+(:func:`read_timeseries_parquet` returns the columns and units).
+
+The ``residual.*`` columns are in the unit the run's detector declares
+(:attr:`SimResult.residual_unit <ftcontrol.result.SimResult>`, "N·m" for the bundled one).
+A run without rows (a block failed in its first step) gives the header and no rows.
 
 CSV: the first line is the header (no comment character, so spreadsheets and
 ``pandas.read_csv`` read it as column names); every name carries its unit in brackets, e.g.
@@ -51,6 +55,7 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
     "saturated": ("", "the drive at its peak torque or its bus voltage"),
     "phi_hat": ("kg", "the controller's estimate of the link mass"),
     "q_ref": ("rad", "the reference the controller tracks (replanned after a fault)"),
+    # the unit of a run is its detector's (SimResult.residual_unit): this is the bundled one's
     "residual": ("N·m", "the fault detector's residual, less its baseline"),
     "reachable": ("", "the path's target is reachable with the locked joints"),
 }
@@ -69,6 +74,21 @@ def _check_name(name: str) -> str:
     if any(c in name for c in ',"\n\r'):
         raise ValueError(f"name {name!r} contains a character that breaks the CSV header")
     return name
+
+
+def _unit(result: SimResult, key: str) -> str:
+    """The unit of a :data:`FIELD_DOCS` key in ``result``: the residual's is its detector's.
+
+    Raises:
+        ValueError: The residual's unit contains a character that breaks the CSV header.
+    """
+    if key == "residual":
+        unit = str(result.residual_unit)
+        if any(c in unit for c in ',"[]\n\r'):
+            raise ValueError(f"residual unit {unit!r} contains a character that breaks the CSV "
+                             "header (a comma, quote, bracket or newline)")  # fmt: skip
+        return unit
+    return FIELD_DOCS[key][0]
 
 
 def _ascii(unit: str) -> str:
@@ -138,8 +158,8 @@ def timeseries_columns(result: SimResult) -> dict[str, np.ndarray]:
     ``qdd_des.<j> [rad/s2]``; ``x.x [m]``, ``x.y [m]`` (and ``x.z``), ``x_des.x [m]``,
     ``x_des.y [m]``; per joint ``tau_cmd.<j> [N m]``, ``tau_applied.<j> [N m]``,
     ``saturated.<j>`` (bool); per parameter ``phi_hat.<p> [kg]``; per joint ``q_ref.<j> [rad]``
-    (the reference tracked) and ``residual.<j> [N m]`` (the fault detector's); ``reachable``
-    (bool).
+    (the reference tracked) and ``residual.<j> [<unit>]`` (the fault detector's, in its
+    ``residual_unit``: ``[N m]`` for the bundled one); ``reachable`` (bool).
 
     Raises:
         ValueError: A series does not have len(t) rows or the expected width, a name contains
@@ -147,7 +167,7 @@ def timeseries_columns(result: SimResult) -> dict[str, np.ndarray]:
     """
     out = {}
     for name, key, _, values in _series(result):
-        unit = FIELD_DOCS[key][0]
+        unit = _unit(result, key)
         out[f"{name} [{_ascii(unit)}]" if unit else name] = values
     return out
 
@@ -155,10 +175,11 @@ def timeseries_columns(result: SimResult) -> dict[str, np.ndarray]:
 def timeseries_fields(result: SimResult) -> list[tuple[str, str, str, np.ndarray]]:
     """The table's columns as (name, unit, description, (T,) values), in order: the names of
     :func:`timeseries_columns` without their bracketed units; the unit and description from
-    :data:`FIELD_DOCS` (a joint's, an axis' or a parameter's name added to it)."""
+    :data:`FIELD_DOCS` (a joint's, an axis' or a parameter's name added to it; the residual's
+    unit the result's ``residual_unit``)."""
     out = []
     for name, key, which, values in _series(result):
-        unit, doc = FIELD_DOCS[key]
+        unit, doc = _unit(result, key), FIELD_DOCS[key][1]
         if key in ("x", "x_des"):
             doc = f"{doc}, {which}"
         elif which:
@@ -170,7 +191,8 @@ def timeseries_fields(result: SimResult) -> list[tuple[str, str, str, np.ndarray
 def write_timeseries_parquet(result: SimResult, path: Path) -> Path:
     """Write the time series of ``result`` to ``path`` as Parquet: float64 columns (flags as
     booleans), each field's ``unit`` and ``description`` in its metadata, and the run's
-    ``scenario``, ``arm`` and ``timestep_s`` in the file's. Parent directories are created.
+    ``scenario``, ``arm``, ``timestep_s`` and ``residual_unit`` in the file's. Parent
+    directories are created.
 
     Returns:
         ``path``.
@@ -192,6 +214,7 @@ def write_timeseries_parquet(result: SimResult, path: Path) -> Path:
         "scenario": str(result.scenario.get("name", "")),
         "arm": result.arm_name,
         "timestep_s": repr(float(result.dt)),
+        "residual_unit": str(result.residual_unit),
     }
     table = pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
     pq.write_table(table, path, compression="zstd")
@@ -219,7 +242,8 @@ def write_timeseries_csv(result: SimResult, path: Path, digits: int = 10) -> Pat
     """Write the time series of ``result`` to ``path`` as CSV (columns: :func:`timeseries_columns`).
 
     Units: time [s], angles [rad], speeds [rad/s], accelerations [rad/s²], positions [m],
-    torques [N·m], masses [kg]; ``saturated.*`` is 0/1. Floats with ``digits`` significant
+    torques [N·m], masses [kg], residuals [the detector's ``residual_unit``]; ``saturated.*``
+    is 0/1. Floats with ``digits`` significant
     digits (17: every float64 exactly). Parent directories are created.
 
     Returns:
