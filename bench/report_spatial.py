@@ -158,8 +158,8 @@ def measure_run(path: Path, sds: dict[str, SerialDynamics] | None = None) -> Spa
     nan = float("nan")
     common = {
         "name": path.stem,
-        "task": sc.reconfiguration.task,
-        "classic": not sc.reconfiguration.enabled,
+        "task": sc.reference.task,
+        "classic": not sc.supervisor.params.get("enabled", True),
         "safe_stop": stop,
         "false_alarms": alarms,
         "saturated_ms": sat,

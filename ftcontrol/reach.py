@@ -20,7 +20,7 @@ from numba import njit
 
 #: Least reach margin [m] at which a point counts as reachable with a joint locked, by number
 #: of joints: for a 3R arm 5 mm inside the reduced workspace (the default
-#: ``reconfiguration.reach_margin``, inside which the controller follows the path unclamped);
+#: ``reference.reach_margin``, inside which the controller follows the path unclamped);
 #: a 2R arm with a locked joint is left with a circle of zero width, so within 5 mm of it.
 REACHABLE_MARGIN = {3: 0.005, 2: -0.005}
 

@@ -17,7 +17,6 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -503,15 +502,6 @@ class Scenario:
             raise ConfigError(f"duration must be a finite number > 0 [s], got {d!r}")
         if isinstance(s, bool) or not isinstance(s, int) or s < 0:
             raise ConfigError(f"seed must be an integer ≥ 0, got {s!r}")
-
-    @property
-    def reconfiguration(self) -> SimpleNamespace:
-        """The old ``[reconfiguration]`` view, read-only: the reference's keys and the
-        supervisor's parameters (``enabled`` true for a supervisor without that switch), for
-        code not yet moved to :attr:`supervisor` and :attr:`reference`."""
-        return SimpleNamespace(
-            **{"enabled": True, **self.supervisor.params, **asdict(self.reference)}
-        )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists, not arrays), for results and metrics files."""

@@ -157,7 +157,7 @@ def test_reconfigured_references_reproduce_the_cartesian_path(lock2) -> None:
     """After the blend, FK(q_ref) is x_d to round-off: the closed form is exact."""
     ft = lock2[1]
     t_sw = ft.events_of("reconfiguration")[0].t
-    blend = ft.scenario["reconfiguration"]["blend_time"]
+    blend = ft.scenario["reference"]["blend_time"]
     rows = ft.t > t_sw + blend + 0.002
     x_ref = forward_kinematics_batch(ft.link_lengths, ft.q_ref[rows])
     assert np.all(ft.reachable[rows])

@@ -379,8 +379,7 @@ def test_the_old_spelling_maps_every_key_to_its_table() -> None:
     new = sc.to_data()
     assert "reconfiguration" not in new and new["supervisor"]["stop_time"] == 0.3
     assert parse_scenario(new, "new").to_dict() | {"source": ""} == sc.to_dict() | {"source": ""}
-    # the old view, for code not yet moved (sim's start event reads it)
-    assert sc.reconfiguration.enabled is False and sc.reconfiguration.method == "jacobian"
+    assert sc.supervisor.params["enabled"] is False
 
 
 def test_the_old_and_the_new_spelling_run_bit_identically(tmp_path: Path) -> None:

@@ -9,7 +9,7 @@ brought to rest (a safe stop); once no joint is locked any more, CLIK on the who
 it back to the table along the path. It uses the nominal link lengths only.
 
 On a spatial arm (any serial chain, :mod:`ftcontrol.dynamics.serial`) the task is the tool
-point's 3D position (or, with ``reconfiguration.task = "pose"``, its 6D pose: the tool point and
+point's 3D position (or, with ``reference.task = "pose"``, its 6D pose: the tool point and
 the last link's orientation), and the reference after a lock is CLIK on the reduced Jacobian
 with the table's joint trajectory in the null space (the spare joints of a redundant arm stay
 near the planned motion, inside their ranges); the target counts as reachable while that
