@@ -201,7 +201,7 @@ def test_a_detector_without_thresholds_is_refused_when_built() -> None:
 
 class Recorder(Controller):
     """Records its clock, a keyword parameter (``lambda``, read as ``lambda_``) and a state
-    field named ``data`` (the attribute Numba reads a record's buffer from)."""
+    field (an accumulator)."""
 
     seen: ClassVar[list] = []
     params: ClassVar[dict[str, Param]] = {
@@ -209,23 +209,23 @@ class Recorder(Controller):
         "gain": Param("number", 3.0),
     }
     state: ClassVar[dict[str, Field]] = {
-        "data": Field(doc="a field named like a record's buffer"),
+        "acc": Field(doc="an accumulator"),
         "count": Field((), dtype="int64", init=10),
     }
 
     def compute(self, clock, inp, state, params, out) -> None:
         state.count = state.count + 1
-        state.data[:] = params.lambda_ * params.gain + state.data
+        state.acc[:] = params.lambda_ * params.gain + state.acc
         out.tau[:] = 0.0
         Recorder.seen.append((clock.step, clock.tick, clock.t, clock.period, clock.dt,
-                              state.count, state.data.copy()))  # fmt: skip
+                              state.count, state.acc.copy()))  # fmt: skip
 
 
 def test_a_hook_gets_its_clock_params_and_state_by_name() -> None:
     """Two physics steps a tick: the hook runs at even steps, its clock counts steps and ticks
     (t = k·dt), a keyword key is read as ``lambda_``, state keeps its value from tick to
     tick (starting at its ``init``). Bugs caught: a tick counted in steps, a state reset
-    every tick, a field named ``data`` hidden by the view's buffer."""
+    every tick."""
     Recorder.seen.clear()
     sc = _scenario(0.01, simulation={"timestep": 0.001, "control_period": 0.002})
     run(prepare(sc, controller=lambda nom: Recorder(nom, {"lambda": [1.0, 2.0, 3.0]})))
@@ -631,3 +631,19 @@ def test_the_key_is_of_the_code_imported_not_of_the_file_edited_since(tmp_path, 
         assert native.plugin_fingerprint("edited_plugin_xyz") != first
     finally:
         del sys.modules["edited_plugin_xyz"]
+
+
+def test_a_field_named_data_is_refused_naming_the_reserved_names() -> None:
+    """``data`` is the attribute Numba reads a Python hook's record view's buffer from: a
+    field of that name would be shadowed, so the declaration is refused."""
+    from ftcontrol.blocks import Field
+    from ftcontrol.blocks.protocol import check_declarations
+
+    class DataField(Controller):
+        state = {"data": Field()}  # noqa: RUF012
+
+        def compute(self, clock, inp, state, params, out) -> None:
+            out.tau[:] = 0.0
+
+    with pytest.raises(PluginError, match=r"state name 'data' is reserved.*reserved: data"):
+        check_declarations(DataField, "controller DataField")

@@ -418,11 +418,19 @@ def _copy_lines(c: Call, i: int) -> list[str]:
     return lines
 
 
+def _own(fn: Any) -> bool:
+    """A hook of ftcontrol's own bundled blocks (not a plug-in's)."""
+    return getattr(getattr(fn, "py_func", fn), "__module__", "").startswith("ftcontrol.")
+
+
 def _call_lines(d: Diagram, i: int, native: bool) -> list[str]:
     c = d.calls[i]
     fail = f"L[LP_STATUS_STEP] = k; L[LP_HOOK] = {i}"
     lines = _copy_lines(c, i)
-    if native:  # a value returned is refused too: the hook's outputs are in out
+    if native and _own(c.fn):  # ftcontrol's own hooks raise nothing: no try, whose landing
+        # pads cost about a third of the step's compile (10 of 31 s for the SCARA's)
+        lines += [f"H{i}(clk, in{i}, {c.role}_s, {c.role}_p, {c.role}_o)"]
+    elif native:  # a value returned is refused too: the hook's outputs are in out
         args = f"clk, in{i}, {c.role}_s, {c.role}_p, {c.role}_o"
         lines += ["try:", f"    _r{i} = H{i}({args})", "except Exception:",
                   f"    L[LP_STATUS] = STATUS_EXCEPTION; {fail}", "    return",
