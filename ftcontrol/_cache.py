@@ -23,8 +23,9 @@ from pathlib import Path
 _HERE = Path(__file__).resolve().parent
 _NAME = re.compile(r"^numba-[0-9a-f]{16}$")
 #: Sources (folders, files) that hold no compiled code and that no compiled code reads: the
-#: writers over a result and the command line. Left out of the fingerprint.
-NOT_COMPILED = ("writers", "cli.py")
+#: writers over a result, the command line and the benchmark (it runs scenarios; nothing
+#: compiled reads it). Left out of the fingerprint.
+NOT_COMPILED = ("writers", "cli.py", "benchmark")
 #: A cache of other code untouched this long is removed [s].
 STALE_AFTER_S = 7 * 24 * 3600.0
 

@@ -254,12 +254,15 @@ class RunSpec:
         run_id: Stable identifier (hash of the values and the seed).
         values: Axis name → value.
         scenario: The run's scenario, as data (``parse_scenario`` input).
+        runner: ``module:function`` that runs it and returns its row, in the worker (empty:
+            :func:`run_one`; the benchmark's paired runs name their own).
     """
 
     index: int
     run_id: str
     values: dict[str, Any]
     scenario: dict[str, Any]
+    runner: str = ""
 
 
 _DISTRIBUTIONS = "one of {uniform = [a, b]}, {integers = [a, b]}, {choice = [...]}"
@@ -939,8 +942,17 @@ def _ends_without_newline(path: Path) -> bool:
 
 
 def run_many(specs: list[RunSpec]) -> list[dict[str, Any]]:
-    """:func:`run_one` on each spec (one task carries a few runs: less overhead per run)."""
-    return [run_one(s) for s in specs]
+    """Each spec's runner (:func:`run_one` by default) on it, in turn (one task carries a few
+    runs: less overhead per run)."""
+    import importlib
+
+    def runner(spec: RunSpec) -> Callable[[RunSpec], dict[str, Any]]:
+        if not spec.runner:
+            return run_one
+        module, _, name = spec.runner.partition(":")
+        return getattr(importlib.import_module(module), name)
+
+    return [runner(s)(s) for s in specs]
 
 
 def warm(scenario: dict[str, Any]) -> None:
