@@ -63,15 +63,22 @@ STEADY_AFTER_S = 0.3
 ISOLATION_DEADLINE_S = 0.05
 
 
-def recovery_time(t: np.ndarray, err_mm: np.ndarray, t_fault: float, t_end: float | None = None
-                  ) -> float | None:  # fmt: skip
-    """Time from the fault [s] to the *last* entry of the error [mm] into
-    :data:`RECOVERY_BAND_MM`, after which it stays inside to ``t_end`` (default: the end of
-    the run); 0 when it never left. None when it is outside at ``t_end``, or entered less than
+def recovery_time(
+    t: np.ndarray,
+    err_mm: np.ndarray,
+    t_fault: float,
+    t_end: float | None = None,
+    band_mm: float | np.ndarray = RECOVERY_BAND_MM,
+) -> float | None:
+    """Time from the fault [s] to the *last* entry of the error [mm] (T,) into the band
+    ``band_mm`` [mm] (a number, or one per row (T,): the benchmark's band relative to a
+    fault-free run), after which it stays inside to ``t_end`` (default: the end of the run); 0
+    when it never left. None when it is outside at ``t_end``, or entered less than
     :data:`RECOVERY_DWELL_S` before it (not shown to stay)."""
     k = int(np.searchsorted(t, t_fault - 1e-12))
     e = len(t) if t_end is None else int(np.searchsorted(t, t_end - 1e-12))
-    inside = err_mm[k:e] <= RECOVERY_BAND_MM
+    band = np.broadcast_to(np.asarray(band_mm, dtype=float), np.shape(err_mm))
+    inside = err_mm[k:e] <= band[k:e]
     if len(inside) == 0 or not inside[-1]:
         return None
     out = np.flatnonzero(~inside)

@@ -20,7 +20,7 @@ from ftcontrol.benchmark.draws import (
     scenarios_dir,
 )
 from ftcontrol.benchmark.runs import benchmark_runs
-from ftcontrol.benchmark.score import score, score_table
+from ftcontrol.benchmark.score import score, score_onset, score_table, score_table_onset
 
 __all__ = [
     "BASES",
@@ -30,5 +30,7 @@ __all__ = [
     "draw_scenario",
     "scenarios_dir",
     "score",
+    "score_onset",
     "score_table",
+    "score_table_onset",
 ]
