@@ -308,17 +308,60 @@ def _campaign(path: str) -> Any:
         return load_results(Path(tmp) / "out")
 
 
-def fault_benchmark_table(timings: bool) -> str:
-    """``ftcontrol benchmark`` (the default 240 runs, seed 0): ``score_table`` without its
-    footer."""
-    from ftcontrol.benchmark import benchmark_runs, score, score_table
-    from ftcontrol.campaign import ResultTable, run_campaign
+def _leaderboard() -> dict[str, Any]:
+    """``bench/results/leaderboard.json``, recorded by ``bench/leaderboard.py`` (its 6 × 240
+    runs take too long to measure again here; ``tests/test_readme_tables.py`` checks that the
+    record is this commit's)."""
+    import leaderboard
 
-    with tempfile.TemporaryDirectory() as tmp:
-        run_campaign(benchmark_runs(), Path(tmp) / "bench")
-        rows = ResultTable(Path(tmp) / "bench").rows()
-    table = score_table(score(rows))
+    return leaderboard.load()
+
+
+def _table_only(table: str) -> str:
     return "\n".join(line for line in table.splitlines() if line.startswith("|"))
+
+
+def fault_benchmark_table(timings: bool) -> str:
+    """The bundled method's ``ftcontrol benchmark`` score (seed 0, 240 runs) from the
+    leaderboard's record: ``score_table`` without its footer."""
+    from ftcontrol.benchmark import score_table
+
+    (entry,) = [m for m in _leaderboard()["methods"] if m["name"] == "fault-tolerant"]
+    return _table_only(score_table(entry["score"]))
+
+
+def fault_benchmark_onset_table(timings: bool) -> str:
+    """The same runs by the old definitions (``score_onset``)."""
+    from ftcontrol.benchmark import score_table_onset
+
+    (entry,) = [m for m in _leaderboard()["methods"] if m["name"] == "fault-tolerant"]
+    return _table_only(score_table_onset(entry["score"]["onset"]))
+
+
+def leaderboard_table(timings: bool) -> str:
+    """One row per method of ``bench/leaderboard.py`` (same seed, same draws)."""
+    from ftcontrol.benchmark.score import _num
+
+    rec = _leaderboard()
+    lines = [
+        "| method | tracked / degraded / stopped rightly / needlessly / lost | accommodated "
+        "[%] | isolated ≤ 50 ms of visible [%] | of onset [%] | steady RMS median / p95 [mm] "
+        "| within goal [%] | recovered [%] | false alarms / run | fault-free runs with an alarm |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in rec["methods"]:
+        o = m["score"]["overall"]
+        c = o["outcomes"]
+        lines.append(
+            f"| {m['name']} | {c['tracked']} / {c['degraded']} / {c['stopped_rightly']} / "
+            f"{c['stopped_needlessly']} / {c['lost']} | {_num(o['accommodated_pct'], '.0f')} | "
+            f"{_num(o['isolated_visible_pct'], '.0f')} | {_num(o['isolated_onset_pct'], '.0f')} "
+            f"| {_num(o['steady_rms_median_mm'], '.2f')} / {_num(o['steady_rms_p95_mm'], '.1f')} "
+            f"| {_num(o['within_goal_pct'], '.0f')} | {_num(o['recovered_pct'], '.0f')} | "
+            f"{_num(o['false_alarms_per_run'], '.2f')} | {o['fault_free_runs_with_alarm']} of "
+            f"{o['fault_free_runs']} |"
+        )
+    return "\n".join(lines)
 
 
 _CONTROLLER = {"classic": "classic", "fault_tolerant": "fault-tolerant"}
@@ -427,7 +470,17 @@ TABLES: tuple[Table, ...] = (
     Table("perf_closed_loop", "bench_closed_loop.py::measure", perf_closed_loop_table, timing=True),
     Table("perf_plugin", "bench_plugin.py::measure", perf_plugin_table, timing=True),
     Table("lock_scenarios", "report_faults.py::lock_table", lock_scenarios_table),
-    Table("fault_benchmark", "ftcontrol.benchmark::score_table", fault_benchmark_table),
+    Table("leaderboard", "leaderboard.py (bench/results/leaderboard.json)", leaderboard_table),
+    Table(
+        "fault_benchmark",
+        "ftcontrol.benchmark::score_table (bench/results/leaderboard.json)",
+        fault_benchmark_table,
+    ),
+    Table(
+        "fault_benchmark_onset",
+        "ftcontrol.benchmark::score_table_onset (bench/results/leaderboard.json)",
+        fault_benchmark_onset_table,
+    ),
     Table("fault_cases", "report_faults.py::fault_table", fault_cases_table),
     Table("detectability", "detectability.py::table", detectability_table),
     Table("spatial_verify", "report_spatial.py::verify_table", spatial_verify_table),

@@ -45,8 +45,20 @@ def available_models() -> list[str]:
     return sorted(p.parent.name for p in models_dir().glob("*/scene.xml"))
 
 
+def plain_models() -> list[str]:
+    """Names of the bundled *plain* arm files: folders of ``models/`` without a ``scene.xml``
+    that hold ``<name>/<name>.xml``, an arm as model collections ship it (no drives), loaded
+    through a scenario's ``[equip]`` table."""
+    return sorted(
+        p.name
+        for p in models_dir().iterdir()
+        if (p / f"{p.name}.xml").is_file() and not (p / "scene.xml").is_file()
+    )
+
+
 def resolve_model_path(name_or_path: str | Path) -> Path:
-    """The MJCF file for a bundled model name, or an existing file path.
+    """The MJCF file for a bundled model name (:func:`available_models`, or a plain arm's:
+    :func:`plain_models`), or an existing file path.
 
     Raises:
         UnknownModelError: Neither a bundled model nor an existing file; lists the models.
@@ -54,12 +66,14 @@ def resolve_model_path(name_or_path: str | Path) -> Path:
     text = str(name_or_path)
     if text in available_models():
         return models_dir() / text / "scene.xml"
+    if text in plain_models():
+        return models_dir() / text / f"{text}.xml"
     path = Path(text).expanduser()
     if path.is_file():
         return path.resolve()
     if path.is_dir() and (path / "scene.xml").is_file():
         return (path / "scene.xml").resolve()
-    raise UnknownModelError(text, available_models())
+    raise UnknownModelError(text, available_models(), plain_models())
 
 
 def compile_model(path: Path) -> mujoco.MjModel:

@@ -674,6 +674,20 @@ RESULT_COLUMNS: dict[str, tuple[str, str]] = {
     "fault_x_m": ("m", "tool position at the fault, x"),
     "fault_y_m": ("m", "tool position at the fault, y"),
     "fault_z_m": ("m", "tool position at the fault, z (empty: a planar arm)"),
+    # the blocks that ran (SimResult.blocks): <role>_kind beside the axis' in.<role>_kind, the
+    # parameters as JSON text like faults_json (a dot would name a joint, parameter or axis)
+    **{
+        f"{role}_{what}": ("", doc.format(role=role))
+        for role in ("controller", "detector", "supervisor")
+        for what, doc in (
+            ("kind", "the {role} that ran: a bundled kind or a plug-in's import path"),
+            (
+                "params_json",
+                "the {role}'s parameters as it ran them, as JSON (sorted keys; a vector's "
+                "broadcast to the joints; empty: not recorded)",
+            ),
+        )
+    },
 }
 
 
@@ -692,6 +706,15 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
     """The metrics of one run as flat columns (units in the names)."""
     joints = tuple(result.joint_names)
     row: dict[str, Any] = {}
+    # which blocks ran, with what: a kind axis' value alone does not say a [blocks] table's
+    # parameters (and a bundled block's defaults are in no campaign file)
+    for role in ("controller", "detector", "supervisor"):
+        entry = (getattr(result, "blocks", None) or {}).get(role)
+        ran = isinstance(entry, Mapping)
+        row[f"{role}_kind"] = str(entry.get("kind")) if ran else None
+        row[f"{role}_params_json"] = (
+            json.dumps(entry.get("params") or {}, sort_keys=True) if ran else None
+        )
     for key in ("cartesian_rms_error_mm", "cartesian_max_error_mm"):
         row[key] = metrics["tracking"].get(key)
     row["final_cartesian_rms_error_mm"] = metrics["final_window"].get("cartesian_rms_error_mm")
@@ -762,6 +785,12 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Run one campaign run and return its row; never raises (a failure is a row too)."""
+    return run_with_result(spec)[0]
+
+
+def run_with_result(spec: RunSpec) -> tuple[dict[str, Any], Any]:
+    """:func:`run_one`, and the run's :class:`ftcontrol.result.SimResult` (None when it
+    failed before its first step); never raises."""
     from ftcontrol.blocks.protocol import PluginError
     from ftcontrol.errors import SimulationDiverged
     from ftcontrol.metrics import compute_metrics
@@ -771,6 +800,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     row: dict[str, Any] = {"run_id": spec.run_id, "index": spec.index}
     row |= {f"in.{k}": v for k, v in spec.values.items()}
     start = time.perf_counter()
+    result = None
     try:
         sc = parse_scenario(spec.scenario, f"run {spec.index}")
         try:
@@ -791,7 +821,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
     row["wall_time_s"] = time.perf_counter() - start
-    return row
+    return row, result
 
 
 # -- the table ------------------------------------------------------------------------------

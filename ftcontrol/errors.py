@@ -18,12 +18,14 @@ class FtcontrolError(Exception):
 class UnknownModelError(FtcontrolError):
     """A model name that is neither a bundled model nor an existing file."""
 
-    def __init__(self, name: str, available: Iterable[str]) -> None:
+    def __init__(self, name: str, available: Iterable[str], plain: Iterable[str] = ()) -> None:
         self.name = name
         self.available = sorted(available)
+        plain = sorted(plain)
         super().__init__(
             f"unknown model {name!r}: not a bundled model and not an existing file. "
-            f"Bundled models: {', '.join(self.available)}."
+            f"Bundled models: {', '.join(self.available)}"
+            + (f"; plain arm files (with an [equip] table): {', '.join(plain)}." if plain else ".")
         )
 
 

@@ -528,13 +528,14 @@ class Scenario:
         def given(table: dict[str, Any]) -> dict[str, Any]:
             return {k: v for k, v in table.items() if v is not None}
 
-        from ftcontrol.arm import available_models, resolve_model_path
+        from ftcontrol.arm import available_models, plain_models, resolve_model_path
 
         d = self.to_dict()
         out: dict[str, Any] = {
             k: d[k] for k in ("name", "description", "model", "duration", "seed")
         }
-        if self.model not in available_models():  # a file: absolute, so the data runs anywhere
+        if self.model not in (*available_models(), *plain_models()):  # a file: absolute, so
+            # the data runs anywhere
             out["model"] = str(resolve_model_path(self.model))
         out["initial_offset"] = d["initial_offset"]
         out["simulation"] = given(d["simulation"])

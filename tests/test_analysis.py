@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -14,11 +16,13 @@ import pyarrow.parquet as pq
 import pytest
 from matplotlib.axes import Axes
 from matplotlib.collections import PathCollection
+from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
+from matplotlib.patches import PathPatch
 from matplotlib.text import Text
 
 import ftcontrol
-from ftcontrol.campaign import load_campaign, run_campaign
+from ftcontrol.campaign import BLOCKS_KEY, load_campaign, run_campaign
 from ftcontrol.reach import REACHABLE_MARGIN, reach_margin
 from ftcontrol.writers.analysis import (
     ANALYSIS_FILES,
@@ -554,3 +558,119 @@ def test_the_analysis_figures_are_titled_and_lettered(locks: Path) -> None:
         for ax in fig.axes:
             for label in (ax.get_xlabel(), ax.get_ylabel()):
                 assert not label or re.search(r"\[[^\]]+\]", label), label  # [unit]
+
+
+# --- plug-ins beside the bundled blocks: kind axes and [blocks] tables ---------------------------
+
+SLIDING, STALL = "examples.controllers:SlidingMode", "examples.detectors:StallDetector"
+#: Two controllers × two detectors, a plug-in of each with its parameters in a [blocks] table,
+#: locks of joints 2 and 3 at 0.5 s: 8 runs, 2 per pair of kinds.
+KINDS = f"""
+[fixed]
+fault_type = "lock"
+fault_time = 0.5
+
+[grid]
+controller_kind = ["adaptive", "{SLIDING}"]
+detector_kind = ["momentum", "{STALL}"]
+fault_joint = [2, 3]
+
+[blocks."{SLIDING}"]
+lambda = 20.0
+k = [8.0, 4.0, 0.5]
+kv = [50.0, 25.0, 4.0]
+
+[blocks."{STALL}"]
+confirm = 8
+"""
+#: The pairs of kinds, in the order of the campaign's grid.
+PAIRS = [(c, d) for c in ("adaptive", SLIDING) for d in ("momentum", STALL)]
+
+
+@pytest.fixture(scope="module")
+def kinds(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """:data:`KINDS` run for real (1 s SCARA runs): its output directory."""
+    return _campaign(tmp_path_factory.mktemp("kinds"), KINDS, "kinds")
+
+
+def _pair(row: dict[str, Any]) -> tuple[str, str]:
+    return row["in.controller_kind"], row["in.detector_kind"]
+
+
+def test_a_campaign_of_kinds_has_a_summary_row_per_pair_of_kinds(kinds: Path) -> None:
+    """Catches kind axes pooled into one row (the 24 runs of examples/detectors_vs_bundled.toml
+    were one row) or grouped by one of them alone, and rows that name a pair but hold another's
+    runs: a row per (controller kind, detector kind) in the grid's order, its run count and
+    median post-fault error those of its pair's rows in results.parquet (read here with
+    pyarrow); the fault joint (the sample the medians are over) adds no row."""
+    rows = pq.read_table(kinds / "results.parquet").to_pylist()
+    counts = Counter(_pair(r) for r in rows)
+    assert sorted(counts) == sorted(PAIRS) and set(counts.values()) == {2}
+    summary = summary_table(load_results(kinds))  # summary.md's, and what the CLI prints
+    head = next(ln for ln in summary.splitlines() if ln.startswith("|"))
+    titles = [c.strip() for c in head.strip("|").split("|")]
+    assert titles[:5] == ["fault type", "controller", "controller_kind", "detector_kind", "runs"]
+    rms = titles.index("median post-fault RMS [mm]")
+    table = _table_rows(summary)
+    assert [r[:5] for r in table] == [
+        ["lock", "fault_tolerant", c, d, str(counts[c, d])] for c, d in PAIRS
+    ]
+    for r in table:
+        mine = [x["after_cartesian_rms_error_mm"] for x in rows if _pair(x) == (r[2], r[3])]
+        assert r[rms] == format(float(np.median(mine)), ".3g"), r[:4]
+    # the medians differ between pairs: rows of pooled runs would not match them all
+    assert len({r[rms] for r in table}) > 1
+
+
+def test_a_campaign_with_blocks_tables_keeps_its_maps(kinds: Path, tmp_path: Path) -> None:
+    """Catches the maps dropped for a campaign with [blocks."<kind>"] tables: campaign.json's
+    base scenario keeps them under BLOCKS_KEY, and the analysis re-parsed that base as it is
+    ("Maps skipped: ... unknown key '__blocks__'"). The maps are written, and the fault
+    tolerance map's joint 2 and 3 panels show those joints' lock runs of every pair of kinds,
+    at the tool's position when the joint locked."""
+    meta = json.loads((kinds / "campaign.json").read_text())
+    assert set(meta["base_scenario"][BLOCKS_KEY]) == {SLIDING, STALL}  # what the test is about
+    written = write_analysis(kinds, tmp_path / "a")
+    assert [p.name for p in written] == list(ANALYSIS_FILES)
+    for path in written[:2]:
+        assert path.read_bytes()[:8] == PNG_SIGNATURE
+    summary = written[-1].read_text()
+    assert "skipped" not in summary and BLOCKS_KEY not in summary
+    assert "controller_kind ∈ ['adaptive', 'examples.controllers:SlidingMode']" in summary
+    cr = load_results(kinds)
+    geo = _geometry(cr)
+    assert not isinstance(geo, str), geo
+    fmap = [a for a in figure_fault_tolerance_map(cr, geo).axes if a.get_label() != "<colorbar>"]
+    rows = pq.read_table(kinds / "results.parquet").to_pylist()
+    for j in (1, 2, 3):
+        mine = [r for r in rows if r["in.fault_joint"] == j]
+        assert {_pair(r) for r in mine} == (set(PAIRS) if j > 1 else set())
+        assert _points(fmap[j - 1]) == sorted(
+            (round(r["fault_x_m"], 9), round(r["fault_y_m"], 9)) for r in mine
+        ), j
+        assert fmap[j - 1].get_title().startswith(f"joint {j} locks")
+        assert f"{len(mine)} lock runs shown" in fmap[j - 1].get_title()
+
+
+def test_the_box_plots_have_a_box_per_pair_of_kinds(kinds: Path) -> None:
+    """Catches boxes keyed by the controller alone (the four pairs' runs in one box, or drawn
+    over each other): in the post-fault error panel a box per pair, in a colour of its own
+    that the legend names by the pair's kinds, and each box's dots the post-fault errors of
+    that pair's runs (results.parquet)."""
+    fig = figure_distributions(load_results(kinds))
+    (legend,) = fig.legends
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert labels == [f"controller_kind = {c}, detector_kind = {d}" for c, d in PAIRS]
+    handles = legend.legend_handles
+    pair_of = {to_rgb(h.get_facecolor()): p for h, p in zip(handles, PAIRS, strict=True)}
+    assert len(pair_of) == 4  # four colours
+    (ax,) = [a for a in _panels(fig) if a.get_title().startswith("post-fault RMS error")]
+    assert len([p for p in ax.patches if isinstance(p, PathPatch)]) == 4  # the boxes
+    rows = pq.read_table(kinds / "results.parquet").to_pylist()
+    dots = [c for c in ax.collections if isinstance(c, PathCollection)]
+    assert len(dots) == 4
+    for c in dots:
+        pair = pair_of[to_rgb(c.get_facecolor()[0])]
+        want = sorted(round(r["after_cartesian_rms_error_mm"], 9) for r in rows if _pair(r) == pair)
+        assert sorted(round(float(y), 9) for _, y in c.get_offsets()) == want, pair
+    assert "by fault type, controller_kind and detector_kind" in fig.get_suptitle()

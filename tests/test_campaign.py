@@ -865,3 +865,46 @@ def test_a_supervisor_or_blocks_table_in_error_is_named(
 ) -> None:
     with pytest.raises(ftcontrol.ConfigError, match=message):
         load_campaign(_files(tmp_path, body))
+
+
+# -- the blocks that ran, in the table -----------------------------------------------------------
+
+STALL = "examples.detectors:StallDetector"
+
+
+def test_the_table_names_the_blocks_each_run_ran_with_their_parameters(tmp_path: Path) -> None:
+    """Catches results.parquet not saying what ran: a kind axis' value alone lacks the
+    parameters of its [blocks] table and the bundled blocks' defaults, which no campaign file
+    holds. Per run and role: the kind that ran, and its parameters as JSON text with sorted
+    keys (the plug-in's from the [blocks] table, its other ones the declaration's defaults;
+    the bundled controller's gains from the base scenario), each column described."""
+    import tomllib
+
+    body = (
+        ONE_LOCK + f'[grid]\ndetector_kind = ["momentum", "{STALL}"]\n'
+        f'[blocks."{STALL}"]\nconfirm = 8\nstop = 0.0002\n'
+    )
+    report = run_campaign(load_campaign(_files(tmp_path, body)), tmp_path / "out", jobs=1)
+    assert report.failed == 0
+    table = pq.read_table(tmp_path / "out" / "results.parquet")
+    by_kind = {r["in.detector_kind"]: r for r in table.to_pylist()}
+    assert set(by_kind) == {"momentum", STALL}
+    stall, momentum = by_kind[STALL], by_kind["momentum"]
+    assert stall["detector_kind"] == STALL
+    assert momentum["detector_kind"] == "momentum"
+    params = json.loads(stall["detector_params_json"])
+    assert params == {"confirm": 8, "stop": 0.0002, "window": 0.01, "fraction": 0.1}
+    assert "observer_gain" in json.loads(momentum["detector_params_json"])  # its own
+    base = tomllib.loads((ROOT / "scenarios" / "scara_nominal.toml").read_text())["controller"]
+    for r in by_kind.values():
+        assert r["controller_kind"] == "adaptive"
+        assert json.loads(r["controller_params_json"])["kv"] == base["kv"]
+        assert r["supervisor_kind"] == "reconfigure"
+        assert json.loads(r["supervisor_params_json"])["enabled"] is True
+        for role in ("controller", "detector", "supervisor"):
+            text = r[f"{role}_params_json"]
+            assert text == json.dumps(json.loads(text), sort_keys=True)  # sorted keys
+    for role in ("controller", "detector", "supervisor"):
+        for what in ("kind", "params_json"):
+            meta = table.schema.field(f"{role}_{what}").metadata
+            assert role in meta[b"description"].decode(), (role, what)

@@ -608,3 +608,70 @@ def test_log_error_axis_labels_ticks_as_plain_numbers() -> None:
     for text in shown:
         assert "10^" not in text and "times" not in text and "×" not in text, text
         float(text)  # a plain number: 0.1, 1, 10, 4
+
+
+# --- which blocks ran ---------------------------------------------------------------------------
+
+PYTHON_PD = "examples.controllers:PythonPD"
+
+
+@pytest.fixture(scope="module")
+def pd_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real 0.6 s run of the planar arm under a plug-in controller (examples/controllers.py:
+    PythonPD, plain Python: nothing to compile), joint 2 locking at 0.4 s: its directory."""
+    tmp = tmp_path_factory.mktemp("pd")
+    text = (
+        _scenario(tmp, "planar_lock_pd", LOCK)
+        .read_text()
+        .replace("duration = 1.0", "duration = 0.6")
+    )
+    head, rest = text.split("[controller]\n")
+    _, tail = rest.split("[sensors]\n")  # the adaptive law's table, replaced whole
+    controller = f'[controller]\nkind = "{PYTHON_PD}"\nkp = [400.0, 150.0]\nkd = [40.0, 12.0]\n\n'
+    path = tmp / "pd.toml"
+    path.write_text(head + controller + "[sensors]\n" + tail)
+    res = cli("run", str(path), "--out", str(tmp / "pd"), "--no-rerun", "--no-figures")
+    assert res.returncode == 0, res.stderr
+    return tmp / "pd"
+
+
+def _md_row(table: str, label: str) -> list[str]:
+    """The cells of the row ``label`` of a Markdown table, after its label."""
+    (line,) = [ln for ln in table.splitlines() if ln.startswith(f"| {label} |")]
+    return [c.strip() for c in line.strip("|").split("|")][1:]
+
+
+def test_cli_compare_names_the_blocks_and_their_parameters(
+    runs: dict[str, Path], pd_run: Path, tmp_path: Path
+) -> None:
+    """Catches a comparison that does not say what ran: its table names each run's controller,
+    detector and supervisor (a plug-in by its import path, not the scenario's bundled kind)
+    and their parameters as they ran: the plug-in's gains from its scenario file, the adaptive
+    law's from planar_2dof_nominal.toml, the classic run's supervisor switched off (by its old
+    [reconfiguration] table), the detector's defaults no scenario file sets."""
+    out = tmp_path / "cmp"
+    res = cli("compare", str(runs["ft"]), str(runs["classic"]), str(pd_run), "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    table = (out / "comparison.md").read_text()
+    assert f"| controller | adaptive | adaptive | {PYTHON_PD} |" in res.stdout  # printed too
+    assert _md_row(table, "controller") == ["adaptive", "adaptive", PYTHON_PD]
+    assert _md_row(table, "detector") == ["momentum"] * 3
+    assert _md_row(table, "supervisor") == ["reconfigure"] * 3
+    ft, classic, pd = _md_row(table, "controller parameters")
+    assert pd == "kp = [400, 150]; kd = [40, 12]"
+    assert "lambda = [20, 20]" in ft and "kv = [25, 5]" in ft and ft == classic
+    enabled = [s.split(";")[0] for s in _md_row(table, "supervisor parameters")]
+    assert enabled == ["enabled = true", "enabled = false", "enabled = true"]
+    detectors = _md_row(table, "detector parameters")
+    assert all("observer_gain = 50" in d for d in detectors), detectors
+    rows = [ln.split(" | ")[0].lstrip("| ") for ln in table.splitlines() if ln.startswith("| ")]
+    k = rows.index("scenario")
+    assert rows[k + 1 : k + 8] == [  # after the scenario, before the metrics
+        "controller",
+        "controller parameters",
+        "detector",
+        "detector parameters",
+        "supervisor",
+        "supervisor parameters",
+        "reconfiguration enabled",
+    ]

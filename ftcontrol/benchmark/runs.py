@@ -22,13 +22,13 @@ import hashlib
 import json
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ftcontrol.benchmark.draws import DEFAULT_RUNS, draw_scenario
+from ftcontrol.benchmark.draws import DEFAULT_RUNS, arm_bases, draw_scenario
 from ftcontrol.campaign import BLOCKS_KEY, Campaign, RunSpec, build_scenario, run_with_result
 from ftcontrol.errors import ConfigError
 
@@ -42,6 +42,7 @@ def benchmark_runs(
     supervisor: str | None = None,
     classic: bool = False,
     blocks: Mapping[str, Mapping[str, Any]] | None = None,
+    arms: Sequence[str] | None = None,
 ) -> Campaign:
     """The benchmark's runs as a campaign (for :func:`ftcontrol.campaign.run_campaign`).
 
@@ -53,6 +54,8 @@ def benchmark_runs(
             the kind's defaults).
         classic: Score the classic controller (no reconfiguration).
         blocks: Parameter tables by kind.
+        arms: Draw only these arms (labels of :data:`ftcontrol.benchmark.draws.BASES`, their
+            shares rescaled); None: every arm.
 
     Raises:
         ConfigError: A bad count, kind or parameter table; every run's scenario is validated.
@@ -63,6 +66,7 @@ def benchmark_runs(
         raise ConfigError(f"--runs must be a whole number ≥ 1, got {runs!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"--seed must be a whole number ≥ 0, got {seed!r}")
+    arm_bases(arms)  # a bad arm refused before anything is drawn
     values: dict[str, Any] = {}
     if controller is not None:
         values["controller_kind"] = controller
@@ -74,7 +78,7 @@ def benchmark_runs(
     tables = {k: dict(v) for k, v in (blocks or {}).items()}
     used: set[str] = set()
     for i in range(runs):
-        data, drawn = draw_scenario(seed, i)
+        data, drawn = draw_scenario(seed, i, arms)
         data["seed"] = int(np.random.SeedSequence([seed, i]).generate_state(1)[0] % 2**31)
         data[BLOCKS_KEY] = copy.deepcopy(tables)
         scenario = build_scenario(data, values)
@@ -96,6 +100,7 @@ def benchmark_runs(
         except ConfigError as exc:
             raise ConfigError(f"benchmark run {i}: {exc}") from None
         run_values = {f"bench.{k}": v for k, v in drawn.items()} | values | {"classic": classic}
+        run_values["bench.arms"] = ",".join(arm_bases(arms))  # a folder of other arms differs
         run_id = hashlib.sha1(json.dumps(scenario, sort_keys=True).encode()).hexdigest()[:12]
         specs.append(RunSpec(i, run_id, run_values, scenario, PAIR_RUNNER))
     unused = sorted(set(tables) - used)

@@ -379,7 +379,7 @@ def score(rows: list[dict[str, Any]]) -> dict[str, Any]:
 def _num(x: Any, spec: str) -> str:
     if x is None:
         return "–"
-    if isinstance(x, float) and math.isinf(x):
+    if x == "inf" or (isinstance(x, float) and math.isinf(x)):
         return "∞"
     return format(x, spec)
 
@@ -418,3 +418,18 @@ def score_table(s: Mapping[str, Any], label: str = "") -> str:
         f"{o['fault_free_runs']}."
     )
     return "\n".join(lines) + "\n" + foot + "\n"
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, float) and math.isinf(x):
+        return "inf" if x > 0 else "-inf"  # strict JSON has no ∞
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    return x
+
+
+def to_json(s: Mapping[str, Any]) -> str:
+    """A score (or anything holding one) as strict JSON: ∞ written as the string ``"inf"``."""
+    return json.dumps(_plain(s), indent=2, allow_nan=False) + "\n"

@@ -13,12 +13,16 @@
   fraction of the rest of the path that stayed reachable (bottom), on the nominal joint
   trajectories q_j(t): which lock angles hurt, and when the arm passes through them;
 * ``distributions.png`` — per fault type × controller (× redundancy), the two controllers side
-  by side in the same colours throughout, a panel per measure the runs have: detection delay
-  and recovery time (runs whose fault happened), post-fault RMS error (without faults: the
-  whole run's), the share of the path the locked arm still reaches (lock runs) and, in a
-  campaign without faults, the time the most saturated drive was saturated; a measure no run
-  has is left out (the figure shrinks);
-* ``summary.md`` — one row per group with the counts, rates, medians and percentiles.
+  by side in the same colours throughout (with other axes that vary, a box per combination of
+  their values, e.g. per controller_kind × detector_kind, a colour each), a panel per measure
+  the runs have: detection delay and recovery time (runs whose fault happened), post-fault RMS
+  error (without faults: the whole run's), the share of the path the locked arm still reaches
+  (lock runs) and, in a campaign without faults, the time the most saturated drive was
+  saturated; a measure no run has is left out (the figure shrinks);
+* ``summary.md`` — one row per group with the counts, rates, medians and percentiles: per
+  fault type, controller, redundancy (with that axis) and value of every other axis that varies
+  across the runs (controller_kind, detector_kind, supervisor_kind, gain_scale...; not the
+  fault's joint, time and seed, nor a ``[random]`` axis: the sample the rates are over).
 
 The maps need lock runs of a planar 2- or 3-joint arm; without them they are skipped and
 ``summary.md`` says why (as it says why ``distributions.png`` is, when every run failed).
@@ -108,6 +112,12 @@ MAP_GRID = 200
 MAP_ANGLES = 90
 
 _GROUP_COLUMNS = ("fault type", "controller", "redundancy")
+#: Axes that never add a group of their own: the first three have their columns above; a run's
+#: fault joint, fault time and seed are where and when its fault hit, the sample the rates and
+#: medians are over (the maps show them one by one).
+_NOT_GROUPED = frozenset(
+    {"fault_type", "controller", "redundancy", "fault_joint", "fault_time", "seed"}
+)
 
 
 # --- the data ---------------------------------------------------------------------------------
@@ -121,18 +131,23 @@ class CampaignResults:
         directory: The directory read.
         meta: ``campaign.json`` (name, signature, runs, source, axes, base_scenario).
         rows: One dict per run of ``results.parquet``, in run order.
+        axes: Every axis the campaign names or its rows have (``in.<axis>`` columns).
+        group_axes: The axes beyond fault type, controller and redundancy that the summary and
+            the box plots group by (:meth:`_group_axes`).
     """
 
     directory: Path
     meta: dict[str, Any]
     rows: list[dict[str, Any]]
     axes: set[str] = field(init=False)
+    group_axes: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
         ax = self.meta.get("axes", {})
         names = {k for part in ("fixed", "grid", "random") for k in (ax.get(part) or {})}
         names |= {k[3:] for r in self.rows for k in r if k.startswith("in.")}
         self.axes = names
+        self.group_axes = self._group_axes()
 
     @property
     def name(self) -> str:
@@ -180,21 +195,75 @@ class CampaignResults:
         value = row.get("in.redundancy")
         return None if value is None else str(value)
 
+    def _group_axes(self) -> tuple[str, ...]:
+        """:attr:`group_axes`: the other axes whose value varies across the runs
+        (``controller_kind``, ``detector_kind``, ``gain_scale``...): each adds a column to the
+        summary and a box to the box plots. Not a ``[random]`` axis (a draw per run: the
+        sample, as the fault's joint, time and seed are); the kind axes first, then in the
+        campaign module's order."""
+        from ftcontrol.campaign import AXES, KIND_AXES
+
+        random = set((self.meta.get("axes") or {}).get("random") or {})
+        varying = [
+            a
+            for a in self.axes - _NOT_GROUPED - random
+            if len({_cell_value(r.get(f"in.{a}")) for r in self.rows}) > 1
+        ]
+        order = [*KIND_AXES, *AXES]
+        return tuple(sorted(varying, key=lambda a: (order.index(a) if a in order else 99, a)))
+
+    @property
+    def group_columns(self) -> tuple[str, ...]:
+        """The names of :meth:`group`'s parts: the summary's first columns."""
+        base = _GROUP_COLUMNS if self.has_groups_of_redundancy else _GROUP_COLUMNS[:2]
+        return (*base, *self.group_axes)
+
     def group(self, row: dict[str, Any]) -> tuple[str, ...]:
-        """(fault type, controller[, redundancy]): the rows of the summary and the boxes."""
+        """(fault type, controller[, redundancy], *the values of :attr:`group_axes`): the rows
+        of the summary and the boxes."""
         key = (self.fault_type(row) or "none", self.controller(row))
         if "redundancy" in self.axes:
             key += (self.redundancy(row) or "paper",)
-        return key
+        return key + tuple(_cell_value(row.get(f"in.{a}")) for a in self.group_axes)
 
     def groups(self) -> dict[tuple[str, ...], list[dict[str, Any]]]:
         """The rows by :meth:`group`, groups sorted (controllers and redundancies as listed in
-        the campaign module: classic first, paper first)."""
+        the campaign module: classic first, paper first; another axis' values as its grid
+        lists them)."""
         order = {"classic": 0, "fault_tolerant": 1, "paper": 0}
+        grid = (self.meta.get("axes") or {}).get("grid") or {}
+        listed = [[_cell_value(v) for v in grid.get(a) or []] for a in self.group_axes]
+        n = len(self.group_columns) - len(self.group_axes)
+
+        def rank(key: tuple[str, ...]) -> list[tuple[int, str]]:
+            head = [(order.get(v, 9), v) for v in key[:n]]
+            return head + [
+                (values.index(v) if v in values else len(values), v)
+                for v, values in zip(key[n:], listed, strict=True)
+            ]
+
         out: dict[tuple[str, ...], list[dict[str, Any]]] = {}
         for r in self.rows:
             out.setdefault(self.group(r), []).append(r)
-        return dict(sorted(out.items(), key=lambda kv: [(order.get(v, 9), v) for v in kv[0]]))
+        return dict(sorted(out.items(), key=lambda kv: rank(kv[0])))
+
+    def variant(self, key: tuple[str, ...]) -> tuple[str, ...]:
+        """What ran in the group ``key`` (of :meth:`group`): its controller and the values of
+        :attr:`group_axes` (a box of its own, in a colour of its own)."""
+        return (key[1], *key[len(key) - len(self.group_axes) :])
+
+    def variant_label(self, variant: tuple[str, ...], sep: str = ", ") -> str:
+        """``fault-tolerant controller``; with other axes their values, ``controller_kind =
+        adaptive, detector_kind = momentum`` (joined by ``sep``), after the controller only
+        where it varies and is not the controller_kind's value (a fault-free run's)."""
+        if not self.group_axes:
+            return controller_label(variant[0])
+        values = dict(zip(self.group_axes, variant[1:], strict=True))
+        parts = [f"{a} = {v}" for a, v in values.items()]
+        ctrls = {self.controller(r) for r in self.rows}
+        if len(ctrls) > 1 and variant[0] != values.get("controller_kind"):
+            parts.insert(0, controller_label(variant[0]))
+        return sep.join(parts)
 
     @property
     def has_groups_of_redundancy(self) -> bool:
@@ -232,6 +301,11 @@ def load_results(campaign_dir: Path) -> CampaignResults:
     rows = read_table(d / "results.parquet", ANALYSIS_COLUMNS)
     rows.sort(key=lambda r: r.get("index") or 0)
     return CampaignResults(d, meta, rows)
+
+
+def _cell_value(value: Any) -> str:
+    """An axis' value as a group key and a cell: ``—`` where a row has none."""
+    return "—" if value is None else str(value)
 
 
 def _ok(row: dict[str, Any]) -> bool:
@@ -272,7 +346,7 @@ def summary_rows(cr: CampaignResults) -> list[dict[str, Any]]:
         faulty = [r for r in rows if _is_fault_run(r)]
         rec = _values(faulty, "recovery_time_s")
         rms = _values(faulty, "after_cartesian_rms_error_mm")
-        item: dict[str, Any] = dict(zip(_GROUP_COLUMNS, key, strict=False))
+        item: dict[str, Any] = dict(zip(cr.group_columns, key, strict=True))
         item |= {
             "runs": len(rows),
             "failed": sum(r.get("status") != "ok" for r in rows),
@@ -327,7 +401,7 @@ def _fmt(value: Any, spec: str) -> str:
 
 def summary_table(cr: CampaignResults) -> str:
     """The Markdown table of :func:`summary_rows`."""
-    keys = [c for c in _GROUP_COLUMNS if c != "redundancy" or cr.has_groups_of_redundancy]
+    keys = list(cr.group_columns)
     head = [*keys, *(title for _, title, _ in _SUMMARY_COLUMNS)]
     lines = [
         "| " + " | ".join(head) + " |",
@@ -404,11 +478,15 @@ class _Geometry:
 def _geometry(cr: CampaignResults) -> _Geometry | str:
     """The arm and nominal trajectories of the campaign, or why there are none."""
     from ftcontrol import load_arm
+    from ftcontrol.campaign import build_scenario
     from ftcontrol.kinematics import forward_kinematics_batch
     from ftcontrol.scenario import parse_scenario
 
+    # campaign.json keeps the base with the campaign's [blocks."<kind>"] tables under
+    # campaign.BLOCKS_KEY, no scenario key: build_scenario takes them out, as for every run
+    base = build_scenario(cr.base, {})
     try:
-        sc = parse_scenario(cr.base, f"{cr.name} base scenario")
+        sc = parse_scenario(base, f"{cr.name} base scenario")
         arm = load_arm(sc.model, equip=sc.equip)
     except FtcontrolError as exc:
         return f"the base scenario's arm cannot be loaded ({exc})"
@@ -429,11 +507,7 @@ def _geometry(cr: CampaignResults) -> _Geometry | str:
         )
     qs: dict[str, np.ndarray] = {}
     for v in variants:
-        data = cr.base
-        if v == "fault_tolerant":
-            from ftcontrol.campaign import build_scenario
-
-            data = build_scenario(cr.base, {"redundancy": v})
+        data = base if v != "fault_tolerant" else build_scenario(cr.base, {"redundancy": v})
         try:
             tc = parse_scenario(data, f"{cr.name} ({v})").trajectory
             traj = build_trajectory(tc.kind, tc.spec, arm)
@@ -514,20 +588,23 @@ SPATIAL = "a spatial arm: no planar reach geometry"
 def figure_lock_time_map(cr: CampaignResults, n: int) -> Figure:
     """``fault_tolerance_map.png`` of a spatial arm: which joint locking when is tolerated.
 
-    One panel per controller: each lock run at (fault time [s], joint), coloured by its
-    post-fault RMS error [mm] (log scale, shared); a run the fault-tolerant controller ended in
-    a safe stop (the path out of the reduced arm's reach) is a black cross.
+    One panel per controller (and value of the other grouped axes,
+    :attr:`CampaignResults.group_axes`: a panel per kind): each lock run at (fault time [s],
+    joint), coloured by its post-fault RMS error [mm] (log scale, shared); a run the
+    fault-tolerant controller ended in a safe stop (the path out of the reduced arm's reach) is
+    a black cross.
     """
-    ctrls = sorted({cr.controller(r) for r in cr.rows}, key=lambda c: (c != "classic", c))
-    fig = _figure(5.2 * len(ctrls) + 1.6, 0.45 * n + 3.0)
-    axes = fig.subplots(1, len(ctrls), sharey=True, squeeze=False)[0]
+    variants = sorted(dict.fromkeys(cr.variant(k) for k in cr.groups()), key=_variant_order)
+    fig = _figure(5.2 * len(variants) + 1.6, 0.45 * n + 3.0 + 0.3 * len(cr.group_axes))
+    axes = fig.subplots(1, len(variants), sharey=True, squeeze=False)[0]
     runs = [r for r in cr.rows if cr.fault_type(r) == "lock" and _is_fault_run(r)]
     rms = [v for v in _values(runs, "after_cartesian_rms_error_mm") if v > 0]
     norm = LogNorm(min(rms), max(max(rms), 1.01 * min(rms))) if rms else None
     points = None
     rng = np.random.default_rng(0)  # a little vertical jitter: runs at one joint stay apart
-    for ax, ctrl in zip(axes, ctrls, strict=True):
-        mine = [r for r in runs if cr.controller(r) == ctrl]
+    for ax, variant in zip(axes, variants, strict=True):
+        mine = [r for r in runs if cr.variant(cr.group(r)) == variant]
+        label = cr.variant_label(variant, sep="\n")  # a line per part: the panel is narrow
         stopped = [r for r in mine if r.get("safe_stop_s") is not None]
         shown = [
             r
@@ -558,7 +635,7 @@ def figure_lock_time_map(cr: CampaignResults, n: int) -> Figure:
             )
             ax.legend(loc="upper right", fontsize="small")
         ax.set_title(
-            f"{controller_label(ctrl)}: {len(mine)} lock runs" + (
+            f"{label}: {len(mine)} lock runs" + (
                 f", {len(stopped)} safe stops" if stopped else ""
             ),
             fontsize="medium",
@@ -907,22 +984,30 @@ class _Box:
     x: float
     controller: str
     rows: list[dict[str, Any]]
+    variant: tuple[str, ...] = ()  # CampaignResults.variant: its colour and legend entry
+    width: float = 0.3
+
+
+def _variant_order(v: tuple[str, ...]) -> tuple[bool, str]:
+    return v[0] != "classic", v[0]
 
 
 def _layout_boxes(cr: CampaignResults) -> tuple[list[_Box], list[tuple[float, str]]]:
-    """Box positions: one cluster per (fault type[, redundancy]), controllers side by side."""
-    clusters: dict[tuple[str, ...], dict[str, list[dict[str, Any]]]] = {}
+    """Box positions: one cluster per (fault type[, redundancy]), a box per controller (and
+    value of the other grouped axes, :attr:`CampaignResults.group_axes`) side by side."""
+    clusters: dict[tuple[str, ...], dict[tuple[str, ...], list[dict[str, Any]]]] = {}
+    n = 3 if cr.has_groups_of_redundancy else 2
     for key, rows in cr.groups().items():
-        ctrl = key[1]
-        ckey = (key[0], *key[2:])
-        clusters.setdefault(ckey, {})[ctrl] = rows
+        ckey = (key[0], *key[2:n])
+        clusters.setdefault(ckey, {})[cr.variant(key)] = rows
     boxes: list[_Box] = []
     ticks: list[tuple[float, str]] = []
-    width = 0.4
-    for i, (ckey, by_ctrl) in enumerate(clusters.items()):
-        ctrls = sorted(by_ctrl, key=lambda c: (c != "classic", c))
-        for k, ctrl in enumerate(ctrls):
-            boxes.append(_Box(i + (k - (len(ctrls) - 1) / 2) * width, ctrl, by_ctrl[ctrl]))
+    for i, (ckey, by_variant) in enumerate(clusters.items()):
+        variants = sorted(by_variant, key=_variant_order)  # stable: the groups' order within
+        step = min(0.4, 0.9 / len(variants))  # a cluster's boxes within its unit of the x axis
+        for k, v in enumerate(variants):
+            x = i + (k - (len(variants) - 1) / 2) * step
+            boxes.append(_Box(x, v[0], by_variant[v], v, 0.75 * step))
         label = ckey[0] if ckey[0] != "none" else "no fault"
         if len(ckey) > 1:
             label += "\n" + REDUNDANCY_LABELS.get(ckey[1], ckey[1])
@@ -930,18 +1015,33 @@ def _layout_boxes(cr: CampaignResults) -> tuple[list[_Box], list[tuple[float, st
     return boxes, ticks
 
 
+#: Colours of the boxes when other axes than the controller make them (a box per kind).
+_VARIANT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown",
+                   "tab:olive", "tab:cyan", "tab:pink", "tab:red", "tab:gray")  # fmt: skip
+
+
+def variant_colors(cr: CampaignResults, variants: Sequence[tuple[str, ...]]) -> dict[Any, str]:
+    """A colour per variant of ``variants`` (:meth:`CampaignResults.variant`): the
+    controller's (:func:`controller_colors`) while the controller alone makes the boxes, else
+    one of :data:`_VARIANT_COLORS` each, in order."""
+    if not cr.group_axes:
+        by_ctrl = controller_colors(v[0] for v in variants)
+        return {v: by_ctrl[v[0]] for v in variants}
+    return {v: _VARIANT_COLORS[k % len(_VARIANT_COLORS)] for k, v in enumerate(variants)}
+
+
 def _draw_boxes(
-    ax: Axes, boxes: list[_Box], values: list[list[float]], colors: dict[str, str]
+    ax: Axes, boxes: list[_Box], values: list[list[float]], colors: dict[Any, str]
 ) -> None:
     rng = np.random.default_rng(0)
     for box, vals in zip(boxes, values, strict=True):
-        color = colors.get(box.controller, "tab:gray")
+        color = colors.get(box.variant, "tab:gray")
         if not vals:
             continue
         ax.boxplot(
             [vals],
             positions=[box.x],
-            widths=0.3,
+            widths=box.width,
             whis=(0, 100),
             showfliers=False,
             patch_artist=True,
@@ -951,7 +1051,7 @@ def _draw_boxes(
             capprops={"color": color},
             manage_ticks=False,
         )
-        jitter = rng.uniform(-0.07, 0.07, len(vals))
+        jitter = rng.uniform(-0.23, 0.23, len(vals)) * box.width  # within the box
         ax.scatter(
             box.x + jitter, vals, s=16, color=color, edgecolors="black", linewidths=0.4, zorder=3
         )
@@ -981,7 +1081,7 @@ def _saturation(rows: Sequence[dict[str, Any]]) -> tuple[list[float], list[str]]
 
 
 def _distribution_panels(
-    cr: CampaignResults, boxes: list[_Box], colors: dict[str, str]
+    cr: CampaignResults, boxes: list[_Box], colors: dict[Any, str]
 ) -> list[_Panel]:
     """The panels of ``distributions.png`` that have data, in order: detection delay and
     recovery time (runs whose fault happened), post-fault RMS error (or, without faults, the
@@ -992,7 +1092,7 @@ def _distribution_panels(
     panels: list[_Panel] = []
 
     def text_color(b: _Box) -> str:
-        return colors.get(b.controller, "black")
+        return colors.get(b.variant, "black")
 
     if any(faulty):
 
@@ -1069,10 +1169,12 @@ def _distribution_panels(
                 ax.set_yscale("log")
                 plain_log_ticks(ax.yaxis)
             tr = blended_transform_factory(ax.transData, ax.transAxes)
-            by_cluster: dict[float, dict[str, list[float]]] = {}
+            by_cluster: dict[float, dict[str, list[list[float]]]] = {}
             for b, v in zip(boxes, rms, strict=True):
-                by_cluster.setdefault(float(round(b.x)), {})[b.controller] = v
-            for center, d in by_cluster.items():
+                by_cluster.setdefault(float(round(b.x)), {}).setdefault(b.controller, []).append(v)
+            for center, by_ctrl in by_cluster.items():
+                # the ratio of one box to one other: not among boxes of several kinds each
+                d = {c: vs[0] for c, vs in by_ctrl.items() if len(vs) == 1}
                 if key != "cartesian_rms_error_mm" and d.get("classic") and d.get("fault_tolerant"):
                     ratio = np.median(d["classic"]) / np.median(d["fault_tolerant"])
                     how = "lower" if ratio >= 1 else "higher"
@@ -1137,13 +1239,15 @@ def figure_distributions(cr: CampaignResults) -> Figure:
         ValueError: No run has a value to show (every run failed).
     """
     boxes, ticks = _layout_boxes(cr)
-    ctrls = sorted(dict.fromkeys(b.controller for b in boxes), key=lambda c: (c != "classic", c))
-    colors = controller_colors(ctrls)
+    variants = list(dict.fromkeys(b.variant for b in boxes))
+    if not cr.group_axes:  # a box per controller: classic first, as ever
+        variants.sort(key=_variant_order)
+    colors = variant_colors(cr, variants)
     panels = _distribution_panels(cr, boxes, colors)
     if not panels:
         raise ValueError(f"no run of {cr.name} has metrics to show (all failed?)")
     rows, cols = _GRIDS.get(len(panels), (math.ceil(len(panels) / 3), 3))
-    width = cols * max(5.0, 1.9 * len(ticks) + 1.0)
+    width = cols * max(5.0, 1.9 * len(ticks) + 1.0, 0.6 * len(boxes) + 1.0)
     fig = _figure(width, 4.2 * rows + 1.0)
     grid = fig.subplots(rows, cols, squeeze=False)
     axes = list(grid.flat)
@@ -1157,11 +1261,21 @@ def figure_distributions(cr: CampaignResults) -> Figure:
         ax.set_xlim(-0.6, len(ticks) - 0.4)
     if len(axes) > 1:
         panel_letters(axes)
-    handles = [Patch(facecolor=colors[c], alpha=0.6, label=controller_label(c)) for c in ctrls]
-    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
+    handles = [Patch(facecolor=colors[v], alpha=0.6, label=cr.variant_label(v)) for v in variants]
+    # as many columns as the figure's width holds (a plug-in's import path is long)
+    longest = max(len(h.get_label()) for h in handles)
+    ncols = max(1, min(len(handles), int(width / (0.085 * longest + 0.7))))
+    if not cr.group_axes:  # a controller's label each: one row, as ever
+        ncols = len(handles)
+    fig.legend(handles=handles, loc="outside lower center", ncols=ncols)
+    by = (
+        ["fault type"]
+        + (["redundancy"] if cr.has_groups_of_redundancy else [])
+        + list(cr.group_axes)
+    )
     fig.suptitle(
-        f"Outcome distributions — {cr.name}\n{len(cr.rows)} runs by fault type"
-        + (" and redundancy" if cr.has_groups_of_redundancy else "")
+        f"Outcome distributions — {cr.name}\n{len(cr.rows)} runs by "
+        + (", ".join(by[:-1]) + " and " + by[-1] if len(by) > 1 else by[0])
         + " (boxes: quartiles and median, whiskers: range, dots: runs)"
     )
     return fig

@@ -23,8 +23,9 @@ Files written by :func:`write_comparison` (:data:`COMPARE_FILES`):
 - ``compare_joints.png``: per joint, the desired q_des (once), each run's q_ref where it
   differs from q_des ("desired after the fault") and each run's q [rad];
 - ``compare_torques.png``: per joint, each run's applied torque and the ±limit [N·m];
-- ``comparison.md``: one column per run, one row per metric (:func:`comparison_rows`), then
-  one line per run naming the blocks that ran (:func:`blocks_lines`).
+- ``comparison.md``: one column per run, one row per metric (:func:`comparison_rows`: first the
+  blocks that ran, each's kind and parameters), then one line per run naming the blocks that
+  ran (:func:`blocks_lines`).
 """
 
 from __future__ import annotations
@@ -1048,11 +1049,41 @@ def _reconfiguration_switch(result: SimResult) -> bool | None:
     return None
 
 
+def _param_text(value: Any) -> str:
+    """A block parameter's value as a scenario file writes it: ``20``, ``[8, 4, 0.5]``,
+    ``true``; ``—`` for none (a value the block derives itself, e.g. the thresholds)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_param_text(v) for v in value) + "]"
+    if isinstance(value, float) and math.isfinite(value):
+        return format(value, ".12g")
+    return _fmt(value)
+
+
+def _blocks_rows(result: SimResult) -> dict[str, str]:
+    """Per deciding role that ``result.blocks`` records: its kind (``controller``: a bundled
+    kind or a plug-in's ``module:Class``) and its parameters as it ran them (``controller
+    parameters``: ``kp = [100, 100, 100]; kv = ...``, or ``none``)."""
+    rows: dict[str, str] = {}
+    for role in _ROLES:
+        entry = result.blocks.get(role)
+        if not isinstance(entry, dict):
+            continue
+        rows[role] = str(entry.get("kind", "?"))
+        params = entry.get("params") or {}
+        text = "; ".join(f"{k} = {_param_text(v)}" for k, v in params.items())
+        rows[f"{role} parameters"] = text or "none"
+    return rows
+
+
 def comparison_rows(result: SimResult, metrics: dict[str, Any] | None = None) -> dict[str, str]:
     """The rows of one run's column: row label → cell text.
 
     From ``metrics`` (:func:`ftcontrol.metrics.compute_metrics` of ``result`` when None): the
-    scenario and controller, whether reconfiguration was on, whether the run completed, the
+    scenario; the blocks that ran (``result.blocks``: the controller, detector and supervisor,
+    each's kind and parameters; a result saved before they were recorded: the scenario's
+    controller kind); whether reconfiguration was on, whether the run completed, the
     Cartesian RMS and max error, the RMS over the last 20 %; then the fault rows (fault,
     detection and diagnosis delays, false alarms, reconfiguration, post-fault Cartesian error,
     recovery, post-fault torques) from the metrics' ``faults`` section, or, if they have none,
@@ -1063,9 +1094,12 @@ def comparison_rows(result: SimResult, metrics: dict[str, Any] | None = None) ->
 
         metrics = compute_metrics(result)
     rows: dict[str, str] = {"scenario": str(result.scenario.get("name") or result.arm_name)}
-    for key, label in _RUN_ROWS[:1]:
-        if _get(metrics, key) is not None:
-            rows[label] = _fmt(_get(metrics, key))
+    blocks = _blocks_rows(result)
+    if "controller" not in blocks:  # a result saved before the blocks were recorded
+        for key, label in _RUN_ROWS[:1]:
+            if _get(metrics, key) is not None:
+                rows[label] = _fmt(_get(metrics, key))
+    rows.update(blocks)
     switch = _reconfiguration_switch(result)
     if switch is not None:
         enabled = _fmt(switch)
