@@ -1035,6 +1035,7 @@ def _meta(c: Campaign) -> dict[str, Any]:
     return {
         "name": c.name,
         "signature": c.signature,
+        "seed": c.seed,
         "code": code_fingerprint(),
         "runs": len(c.runs),
         "source": c.source,

@@ -572,17 +572,77 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
 
 
 def _cmd_benchmark(args: argparse.Namespace) -> int:
-    import json
 
-    from ftcontrol.benchmark import benchmark_runs, score, score_table
+    from ftcontrol.benchmark import (
+        DEFAULT_RUNS,
+        benchmark_runs,
+        score,
+        score_table,
+        score_table_onset,
+        stats,
+    )
+    from ftcontrol.benchmark.score import to_json
     from ftcontrol.campaign import CampaignProgress, ResultTable, run_campaign
     from ftcontrol.writers import manifest
 
+    if args.compare is not None:  # two finished benchmarks compared: nothing runs
+        given = [
+            opt
+            for opt, value in (
+                ("--runs", args.runs),
+                ("--seed", args.seed),
+                ("--controller", args.controller),
+                ("--detector", args.detector),
+                ("--supervisor", args.supervisor),
+                ("--params", args.params),
+                ("--jobs", args.jobs),
+                ("--arms", args.arms),
+                ("--classic", args.classic or None),
+            )
+            if value is not None
+        ]
+        if given:
+            raise ConfigError(
+                f"--compare runs no benchmark (it compares the folders' own runs): "
+                f"{', '.join(given)} {'does' if len(given) == 1 else 'do'} not apply"
+            )
+        if args.overwrite and args.out is None:
+            raise ConfigError("--overwrite: with --compare it applies to --out; give --out DIR")
+        writes = ["compare.md", "compare.json"]
+        out_dir = None if args.out is None else Path(args.out)
+        clear = [] if out_dir is None else _check_out_dir(out_dir, args.overwrite, writes)
+        cmp = stats.compare_folders(*args.compare)  # refused folders: before any resample
+        table = stats.comparison_table(cmp)
+        if out_dir is not None:
+            _clear(out_dir, clear)
+            out_dir.mkdir(parents=True, exist_ok=True)
+            (out_dir / "compare.md").write_text(table, encoding="utf-8")
+            (out_dir / "compare.json").write_text(to_json(cmp.to_dict()), encoding="utf-8")
+            manifest.record(out_dir, [out_dir / n for n in writes])  # --overwrite removes them
+        print(table, end="")
+        widths = stats.interval_summary(cmp)
+        print(f"\n{widths}")
+        if cmp.runs < stats.MIN_RUNS:
+            print(
+                f"ftcontrol benchmark: warning: only {cmp.runs} paired runs (the statistics "
+                f"need {stats.MIN_RUNS}); {widths}",
+                file=sys.stderr,
+            )
+        if out_dir is not None:
+            print(f"  {out_dir / 'compare.md'}, {out_dir / 'compare.json'}")
+        return 0
+    if args.out is None:
+        raise ConfigError(
+            "give --out DIR to run the benchmark, or --compare DIR_A DIR_B to compare two "
+            "benchmark folders"
+        )
+    runs = DEFAULT_RUNS if args.runs is None else args.runs
+    seed = 0 if args.seed is None else args.seed
     _check_pool_options(args)
-    if args.seed < 0:
-        raise ConfigError(f"--seed {args.seed}: a seed is an integer ≥ 0")
-    if not 1 <= args.runs <= MAX_BENCHMARK_RUNS:
-        raise ConfigError(f"--runs {args.runs}: give 1 to {MAX_BENCHMARK_RUNS} runs")
+    if seed < 0:
+        raise ConfigError(f"--seed {seed}: a seed is an integer ≥ 0")
+    if not 1 <= runs <= MAX_BENCHMARK_RUNS:
+        raise ConfigError(f"--runs {runs}: give 1 to {MAX_BENCHMARK_RUNS} runs")
     check_writable_dir(Path(args.out))
     blocks = {}
     if args.params is not None:
@@ -597,14 +657,19 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
         if not isinstance(blocks, dict) or set(data) - {"blocks"}:
             raise ConfigError(f'--params {path}: only [blocks."<kind>"] tables are allowed')
     campaign = benchmark_runs(
-        args.seed,
-        args.runs,
+        seed,
+        runs,
         controller=args.controller,
         detector=args.detector,
+        supervisor=args.supervisor,
         classic=args.classic,
         blocks=blocks,
+        arms=None if args.arms is None else [a.strip() for a in args.arms.split(",")],
     )
     out = Path(args.out)
+    few = stats.few_runs_warning(runs)
+    if few is not None:  # said before the runs start: the user may rather run more
+        print(f"ftcontrol benchmark: {few}", file=sys.stderr)
     progress = CampaignProgress(len(campaign.runs))
     try:
         report = run_campaign(
@@ -618,17 +683,24 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
         )
         return interrupt_status(exc)
     progress.close()
-    s = score(ResultTable(out).rows())
+    # the seed recorded beside the score: --compare checks it (campaign.json has none)
+    s = {"seed": seed, **score(ResultTable(out).rows())}
     label = " ".join(
         x
         for x in (
             args.controller or "adaptive",
             "(classic)" if args.classic else "(fault-tolerant)",
             args.detector or "momentum",
+            args.supervisor or "",
         )
+        if x
     )
-    table = score_table(s, label)
-    (out / "score.json").write_text(json.dumps(s, indent=2) + "\n", encoding="utf-8")
+    table = score_table(s, label) + (
+        "\nThe same runs by the old definitions (faults after a stop left out, isolation from "
+        "the onset, recovery into 1 mm, RMS over the runs that did not stop):\n\n"
+        + score_table_onset(s["onset"], label)
+    )
+    (out / "score.json").write_text(to_json(s), encoding="utf-8")  # ∞ as "inf": strict JSON
     (out / "score.md").write_text(table, encoding="utf-8")
     manifest.record(out, [out / "score.json", out / "score.md"])  # --overwrite removes them
     print(table, end="")
@@ -836,17 +908,44 @@ def build_parser() -> argparse.ArgumentParser:
         help="score a controller and a detector on the randomised fault benchmark",
         description="Run the fault benchmark (ftcontrol.benchmark: seeded random faults of "
         "every type, trajectories, initial mass errors, payloads, noise and control periods, "
-        "and fault-free runs) and write DIR/results.parquet, DIR/score.json and DIR/score.md "
-        "(isolation accuracy, detection delays, false alarms, post-fault RMS, recovery, safe "
-        "stops). Running it again resumes.",
+        "and fault-free runs, on the planar and the spatial arms), each faulty draw paired with "
+        "the same draw without its faults, and write DIR/results.parquet, DIR/score.json and "
+        "DIR/score.md (each run's outcome: tracked, degraded, stopped rightly or needlessly, "
+        "lost; every fault's accommodation and isolation from when it became visible; false "
+        "alarms, steady error, recovery; and the old definitions beside). Running it again "
+        "resumes. With --compare DIR_A DIR_B nothing runs: two "
+        "benchmark folders of the same seed and runs (two methods on the same draws) are "
+        "compared run by run, every figure's difference B − A with its paired bootstrap 95 % "
+        "interval (printed; with --out also written to compare.md and compare.json).",
     )
-    p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--runs", type=int, default=240, help="number of runs (240)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the draws (0)")
+    p.add_argument(
+        "--out", help="output directory (required unless --compare; with it: where to write)"
+    )
+    p.add_argument(
+        "--compare",
+        nargs=2,
+        metavar=("DIR_A", "DIR_B"),
+        help="compare two benchmark folders (--out of this command) of the same seed and runs "
+        "instead of running one",
+    )
+    p.add_argument(
+        "--runs",
+        type=int,
+        help="number of runs (240; fewer than 200 are warned of: too coarse to tell methods "
+        "apart, ftcontrol.benchmark.stats.MIN_RUNS)",
+    )
+    p.add_argument("--seed", type=int, help="seed of the draws (0)")
     p.add_argument("--controller", metavar="KIND", help="controller kind or module:Class")
     p.add_argument("--detector", metavar="KIND", help="detector kind or module:Class")
+    p.add_argument("--supervisor", metavar="KIND", help="supervisor kind or module:Class")
     p.add_argument("--classic", action="store_true", help="no reconfiguration")
     p.add_argument("--params", metavar="FILE", help='TOML with [blocks."<kind>"] parameter tables')
+    p.add_argument(
+        "--arms",
+        metavar="A,B,...",
+        help="draw only these arms (comma-separated labels of ftcontrol.benchmark.BASES, their "
+        "shares rescaled; default: every arm)",
+    )
     p.add_argument("--jobs", type=int, help="local processes (default: every core)")
     p.add_argument(
         "--overwrite",

@@ -251,3 +251,23 @@ def test_a_paired_row_says_its_outcome_and_its_twin(twin_cache: Path) -> None:
     row = run_pair(RunSpec(7, "z", {}, data, PAIR_RUNNER))
     assert row["status"] == "ok" and row["outcome"] in OUTCOMES
     assert row["twin_status"] == "ok" and row["twin_cached"] is False
+
+
+def test_a_run_that_ended_early_still_scores_every_injected_fault() -> None:
+    """A run that failed before its first step (or diverged before a fault) lists no entry
+    for the faults it did not reach; the pair lists every injected one, not accommodated,
+    and the score counts them (apart from the faults that never showed)."""
+    from ftcontrol.benchmark.runs import pair_columns
+
+    injected = [{"joint": 2, "type": "lock", "time": 1.2},
+                {"joint": 1, "type": "stuck", "time": 0.6, "torque": 3.0}]  # fmt: skip
+    row = {"index": 0, "status": "failed", "faults_json": "[]", "in.bench.model": "scara_3dof"}
+    cols = pair_columns(row, None, [], injected)
+    faults = json.loads(cols["faults_json"])
+    assert [f["type"] for f in faults] == ["stuck", "lock"]  # in time order
+    assert not any(f["reached"] or f["accommodated"] or f["detectable"] for f in faults)
+    assert cols["outcome"] == "lost"
+    s = score([row | cols])
+    o = s["overall"]
+    assert (o["faults"], o["unreached"], o["never_detectable"]) == (2, 2, 0)
+    assert o["accommodated_pct"] == 0 and o["outcomes"]["lost"] == 1

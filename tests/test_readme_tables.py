@@ -141,3 +141,30 @@ def test_the_command_line_exits_1_with_the_diff(tmp_path: Path) -> None:
     assert "+| false alarms of the fault detector | 0 |" in done.stdout
     bad = subprocess.run([*run, "--check", "--only", "nope"], capture_output=True, text=True)
     assert bad.returncode == 2 and "unknown table" in bad.stderr
+
+
+def test_the_leaderboard_record_is_this_commits_and_scores_every_fault() -> None:
+    """The README's benchmark tables are rendered from ``bench/results/leaderboard.json``
+    (its runs take too long to measure again here): the record must come from this commit's
+    code, models, scenarios and examples (``bench/leaderboard.py`` run again after any change
+    to them), on the default seed and run count, every method of the script in it; and in
+    each method's score the outcomes add up to the runs and every fault is counted."""
+    import leaderboard
+
+    from ftcontrol.benchmark import DEFAULT_RUNS
+
+    rec = leaderboard.load()
+    assert rec["provenance"] == leaderboard.provenance(), (
+        "bench/results/leaderboard.json was recorded by other code: run "
+        "`.venv/bin/python bench/leaderboard.py`, then `bench/readme_tables.py --write`"
+    )
+    assert (rec["seed"], rec["runs"]) == (0, DEFAULT_RUNS)
+    assert [m["name"] for m in rec["methods"]] == [m.name for m in leaderboard.METHODS]
+    for m in rec["methods"]:
+        s = m["score"]
+        assert s["runs"] == DEFAULT_RUNS, m["name"]
+        assert sum(s["overall"]["outcomes"].values()) == DEFAULT_RUNS, m["name"]
+        assert sum(b["runs"] for b in s["by_arm"].values()) == DEFAULT_RUNS, m["name"]
+        faults = s["overall"]["faults"]
+        assert sum(b["faults"] for b in s["by_type"].values()) == faults, m["name"]
+        assert s["overall"]["never_detectable"] == len(s["never_detectable"]), m["name"]

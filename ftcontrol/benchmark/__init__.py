@@ -12,6 +12,7 @@ supervisor, each faulty draw paired with the same draw without its faults.
   with bootstrap confidence intervals.
 """
 
+from ftcontrol.benchmark import stats
 from ftcontrol.benchmark.draws import (
     BASES,
     DEFAULT_RUNS,
@@ -33,4 +34,5 @@ __all__ = [
     "score_onset",
     "score_table",
     "score_table_onset",
+    "stats",
 ]

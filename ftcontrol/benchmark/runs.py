@@ -210,7 +210,12 @@ def _running_max(x: np.ndarray, half: int) -> np.ndarray:
     return sliding_window_view(padded, 2 * half + 1).max(axis=1)
 
 
-def pair_columns(row: Mapping[str, Any], result: Any, refs: list[dict[str, Any]]) -> dict[str, Any]:
+def pair_columns(
+    row: Mapping[str, Any],
+    result: Any,
+    refs: list[dict[str, Any]],
+    injected: list[Mapping[str, Any]],
+) -> dict[str, Any]:
     """The paired columns of a benchmark run (see :data:`PAIR_COLUMNS`), and its faults'
     entries (``faults_json``) with their visibility and accommodation.
 
@@ -218,6 +223,8 @@ def pair_columns(row: Mapping[str, Any], result: Any, refs: list[dict[str, Any]]
         row: The run's row (:func:`ftcontrol.campaign.result_row`).
         result: Its :class:`ftcontrol.result.SimResult` (None: it failed before its first step).
         refs: Its reference runs (:func:`reference_run`), one per fault in time order.
+        injected: Its scenario's faults (the data: joints from 1), every one scored, those
+            the run did not reach (it ended before them) too.
     """
     from ftcontrol.arm import load_arm
     from ftcontrol.benchmark.draws import ISOLATION_DEADLINE_S, RMS_GOAL_MM
@@ -225,25 +232,37 @@ def pair_columns(row: Mapping[str, Any], result: Any, refs: list[dict[str, Any]]
     from ftcontrol.metrics import RECOVERY_BAND_MM, recovery_time
 
     out: dict[str, Any] = dict.fromkeys(PAIR_COLUMNS)
-    faults = json.loads(row.get("faults_json") or "[]")
+    # every injected fault, in time order: the row lists only those the run reached
+    listed = {(f["joint"], f["type"], round(float(f["time"]), 9)): f
+              for f in json.loads(row.get("faults_json") or "[]")}  # fmt: skip
+    faults = []
+    for f in sorted(injected, key=lambda f: float(f["time"])):
+        key = (int(f["joint"]), str(f["type"]), round(float(f["time"]), 9))
+        entry = listed.get(key)
+        if entry is None:  # the run ended (diverged, failed) before it
+            entry = {"joint": key[0], "type": key[1], "time": key[2], "reached": False,
+                     "after_safe_stop": False, "diagnosed_type": None, "correct": False,
+                     "isolated": False, "detection_delay_s": None,
+                     "diagnosis_delay_s": None}  # fmt: skip
+        else:
+            entry = dict(entry) | {"reached": True}
+        entry |= {"visible_at_s": None, "detectable": False, "isolated_from_visible": False,
+                  "diagnosis_delay_from_visible_s": None}  # fmt: skip
+        faults.append(entry)
     scenario = result.scenario if result is not None else {}
     ok = row.get("status") == "ok" and result is not None and len(result.t) > 1
     if result is not None and len(result.t):
         arm = load_arm(scenario["model"], equip=scenario.get("equip"))
         floor = reading_floor(scenario, arm)
         out["reading_floor_rad"] = float(np.max(floor))
-        truth = sorted(result.faults, key=lambda f: float(f["time"]))
-        order = sorted(range(len(faults)), key=lambda i: float(faults[i]["time"]))
-        for rank, i in enumerate(order):
-            f, ref = faults[i], refs[rank]
-            tv = visible_at(result.t, result.q_meas, ref["t"], ref["y"], truth[rank]["time"], floor)
+        for f, ref in zip(faults, refs, strict=True):
+            if not f["reached"]:
+                continue
+            tv = visible_at(result.t, result.q_meas, ref["t"], ref["y"], f["time"], floor)
             f["visible_at_s"] = tv
             f["detectable"] = tv is not None
             delay = f.get("diagnosis_delay_s")
-            if tv is None or delay is None:
-                f["diagnosis_delay_from_visible_s"] = None
-                f["isolated_from_visible"] = False
-            else:
+            if tv is not None and delay is not None:
                 d = delay - (tv - f["time"])
                 f["diagnosis_delay_from_visible_s"] = d
                 f["isolated_from_visible"] = bool(f["correct"]) and d <= ISOLATION_DEADLINE_S + 1e-9
@@ -318,8 +337,9 @@ PAIR_COLUMNS: dict[str, tuple[str, str]] = {
     "faults_json": (
         "",
         "the faults injected and what became of them, as JSON (joints from 1), with "
-        "visible_at_s, detectable, diagnosis_delay_from_visible_s, isolated_from_visible, "
-        "accommodated",
+        "reached (false: the run ended before it), visible_at_s, detectable, "
+        "diagnosis_delay_from_visible_s, isolated_from_visible, accommodated; every injected "
+        "fault",
     ),
 }
 
@@ -335,7 +355,7 @@ def run_pair(spec: RunSpec) -> dict[str, Any]:
     try:
         n_faults = len(spec.scenario.get("faults", []))
         refs = [reference_run(spec.scenario, i) for i in range(n_faults)]
-        row |= pair_columns(row, result, refs)
+        row |= pair_columns(row, result, refs, list(spec.scenario.get("faults", [])))
     except Exception as exc:  # the pair's scoring failed: say so in the row, keep the run
         row["status"] = "failed"
         row["outcome"] = "lost"

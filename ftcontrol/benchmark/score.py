@@ -308,6 +308,12 @@ def groups(rows: list[dict[str, Any]]) -> dict[str, tuple[list[dict[str, Any]], 
     return out
 
 
+def _never_visible(f: Mapping[str, Any]) -> bool:
+    """A fault the run reached that never showed in the readings (one the run did not reach,
+    ended before it, is not one)."""
+    return f.get("reached", True) and not f.get("detectable")
+
+
 def _block(rs: list[dict[str, Any]], kind: str | None) -> dict[str, Any]:
     faults = [f for r in rs for f in faults_of(r, kind)]
     counts = {o: sum(1 for r in rs if outcome(r) == o) for o in OUTCOMES}
@@ -317,7 +323,8 @@ def _block(rs: list[dict[str, Any]], kind: str | None) -> dict[str, Any]:
         "outcomes": counts,
         "faults": len(faults),
         "detectable": sum(1 for f in faults if f.get("detectable")),
-        "never_detectable": sum(1 for f in faults if not f.get("detectable")),
+        "never_detectable": sum(1 for f in faults if _never_visible(f)),
+        "unreached": sum(1 for f in faults if not f.get("reached", True)),
         "missed": sum(1 for f in faults if f.get("diagnosed_type") is None),
         "fault_free_runs": sum(1 for r in rs if not faults_of(r)),
         "fault_free_runs_with_alarm": sum(
@@ -347,7 +354,8 @@ def score(rows: list[dict[str, Any]]) -> dict[str, Any]:
         ``runs``, ``failed`` (status not ok: lost), ``definitions`` (what each figure
         counts), ``overall``, ``by_type`` (each fault type, and ``none``: the fault-free
         runs), ``by_arm``: each with ``runs``, ``outcomes`` (counts that add up to the runs),
-        ``faults``, ``detectable``, ``never_detectable``, ``missed`` and every
+        ``faults``, ``detectable``, ``never_detectable``, ``unreached`` (faults after the run
+        ended early: counted, not accommodated), ``missed`` and every
         :data:`MEASURES` figure; ``never_detectable``: those faults (index, arm, type, joint,
         time [s]); ``onset``: :func:`score_onset` of the same rows (the old definitions).
     """
@@ -370,7 +378,7 @@ def score(rows: list[dict[str, Any]]) -> dict[str, Any]:
         }
         for r in rows
         for f in faults_of(r)
-        if not f.get("detectable")
+        if _never_visible(f)
     ]
     out["onset"] = score_onset(rows)
     return out
