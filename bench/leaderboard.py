@@ -108,16 +108,21 @@ def measure(
     jobs: int | None = None,
     only: Sequence[str] | None = None,
     say: Any = print,
+    keep: Path | None = None,
 ) -> dict[str, Any]:
-    """Every method's score (those named in ``only``, else all), as the record holds it."""
+    """Every method's score (those named in ``only``, else all), as the record holds it;
+    ``keep``: leave each method's benchmark folder there (``<keep>/<index>``, for
+    ``ftcontrol benchmark --compare``) instead of in a temporary folder."""
     chosen = [m for m in METHODS if not only or m.name in only]
     unknown = sorted(set(only or ()) - {m.name for m in METHODS})
     if unknown:
         raise SystemExit(f"--only {unknown[0]!r}: not a method; one of {[m.name for m in METHODS]}")
     record: dict[str, Any] = {"seed": seed, "runs": runs, "provenance": provenance(), "methods": []}
     with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp) if keep is None else keep
         for m in chosen:
-            got = run_method(m, seed, runs, Path(tmp) / str(len(record["methods"])), jobs)
+            folder = root / str(METHODS.index(m))
+            got = run_method(m, seed, runs, folder, jobs)
             say(f"{m.name}: {runs} runs in {got['wall_time_s']:.0f} s")
             record["methods"].append({"name": m.name, "what": m.what, "kwargs": m.kwargs} | got)
     return record
@@ -135,10 +140,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=None)
     ap.add_argument("--only", action="append", metavar="NAME", help="only this method")
     ap.add_argument("--record", type=Path, default=RECORD, help="where to write the record")
+    ap.add_argument("--keep", type=Path, help="keep each method's folder in KEEP/<index>")
     a = ap.parse_args(argv)
     from ftcontrol.benchmark.score import to_json
 
-    record = measure(a.seed, a.runs, a.jobs, a.only)
+    record = measure(a.seed, a.runs, a.jobs, a.only, keep=a.keep)
     if a.only and a.record.exists():  # keep the other methods' entries
         old = load(a.record)
         if (old["seed"], old["runs"], old["provenance"]) == (a.seed, a.runs, record["provenance"]):
