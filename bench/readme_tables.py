@@ -248,6 +248,13 @@ def detectability_table(timings: bool) -> str:
     return detectability.table()
 
 
+def dead_joint_table(timings: bool) -> str:
+    """``bench/dead_joint.py::table``: dead joints on the spatial and equipped arms."""
+    import dead_joint
+
+    return dead_joint.table()
+
+
 def spatial_verify_table(timings: bool) -> str:
     """``bench/report_spatial.py::verify_table``: the serial chain's verify errors."""
     import report_spatial
@@ -346,8 +353,9 @@ def leaderboard_table(timings: bool) -> str:
     lines = [
         "| method | tracked / degraded / stopped rightly / needlessly / lost | accommodated "
         "[%] | isolated ≤ 50 ms of visible [%] | of onset [%] | steady RMS median / p95 [mm] "
-        "| within goal [%] | recovered [%] | false alarms / run | fault-free runs with an alarm |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| within goal [%] | recovered [%] | dead joints held [%] | false alarms / run | "
+        "fault-free runs with an alarm |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m in rec["methods"]:
         o = m["score"]["overall"]
@@ -358,6 +366,7 @@ def leaderboard_table(timings: bool) -> str:
             f"{_num(o['isolated_visible_pct'], '.0f')} | {_num(o['isolated_onset_pct'], '.0f')} "
             f"| {_num(o['steady_rms_median_mm'], '.2f')} / {_num(o['steady_rms_p95_mm'], '.1f')} "
             f"| {_num(o['within_goal_pct'], '.0f')} | {_num(o['recovered_pct'], '.0f')} | "
+            f"{_num(o.get('dead_joint_held_pct'), '.0f')} | "
             f"{_num(o['false_alarms_per_run'], '.2f')} | {o['fault_free_runs_with_alarm']} of "
             f"{o['fault_free_runs']} |"
         )
@@ -483,6 +492,7 @@ TABLES: tuple[Table, ...] = (
     ),
     Table("fault_cases", "report_faults.py::fault_table", fault_cases_table),
     Table("detectability", "detectability.py::table", detectability_table),
+    Table("dead_joint", "dead_joint.py::table", dead_joint_table),
     Table("spatial_verify", "report_spatial.py::verify_table", spatial_verify_table),
     Table("spatial_runs", "report_spatial.py::scenario_table", spatial_runs_table),
     Table("lock_sweep", "ftcontrol.writers.analysis::summary_rows", lock_sweep_table),

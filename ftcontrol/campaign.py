@@ -647,6 +647,21 @@ RESULT_COLUMNS: dict[str, tuple[str, str]] = {
     "faults_json": ("", "the faults injected and what became of them, as JSON (joints from 1)"),
     "diagnoses_withdrawn": ("", "diagnoses the detector withdrew"),
     "safe_stop_s": ("s", "when the supervisor's safe stop began (empty: none)"),
+    "dead_joint_stray_rad": (
+        "rad",
+        "largest stray from its plan of a joint whose drive was lost (free swing, stuck) "
+        "until it was held (ftcontrol.metrics.joint_hold; empty: no such fault)",
+    ),
+    "dead_joint_held_after_s": (
+        "s",
+        "longest delay from such a fault to its joint being held (empty: none such, or one "
+        "never held)",
+    ),
+    "dead_joints_fell": (
+        "",
+        "such joints that strayed beyond 0.05 rad of their plan before they were held "
+        "(ftcontrol.metrics.joint_hold)",
+    ),
     "steady_reachable_fraction": ("", "part of the steady window the target was reachable"),
     "detected": ("", "the first fault was detected"),
     "detection_delay_s": ("s", "from the first fault to its detection"),
@@ -664,6 +679,11 @@ RESULT_COLUMNS: dict[str, tuple[str, str]] = {
         "",
         "part of the time after the first fault the target was out of reach of the arm "
         "with its held joints",
+    ),
+    "off_path_s": (
+        "s",
+        "time the target was out of reach after the first fault, to the end or a safe stop "
+        "(the arm waited off the path)",
     ),
     "after_torque_peak_nm": ("N·m", "largest |applied torque| of the joint after the fault"),
     "locked_arm_reach_fraction": (
@@ -737,6 +757,11 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
     )
     stop = f.get("safe_stop") if f else None
     row["safe_stop_s"] = stop["started_s"] if stop else None
+    dead = [e for e in f.get("faults", []) if e.get("stray_rad") is not None]
+    row["dead_joint_stray_rad"] = max((e["stray_rad"] for e in dead), default=None)
+    held = [e["held_after_s"] for e in dead]
+    row["dead_joint_held_after_s"] = max(held) if held and None not in held else None
+    row["dead_joints_fell"] = sum(bool(e.get("fell")) for e in dead)
     row["steady_reachable_fraction"] = f.get("steady", {}).get("reachable_fraction") if f else None
     row["detected"] = first is not None
     row["detection_delay_s"] = first["detection_delay_s"] if first else None
@@ -753,6 +778,7 @@ def result_row(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
     row["after_unreachable_fraction"] = (
         f.get("after", {}).get("unreachable_fraction") if f else None
     )
+    row["off_path_s"] = f.get("after", {}).get("off_path_s") if f else None
     peaks = f.get("after", {}).get("torque_peak_nm") if f else None
     _flatten("after_torque_peak_nm", peaks if peaks else [None] * len(joints), row, joints)
     # where the fault hit: the locked angle and the tool's position then (fault maps), and

@@ -110,6 +110,64 @@ def safe_stop_metrics(r: SimResult) -> dict[str, Any] | None:
     }
 
 
+#: Fault types that leave a joint without a working drive: it must be held (a lock holds itself).
+DRIVE_LOST = ("free_swing", "stuck")
+#: A joint is *held* once its true angle stays within this of where it came to rest [rad].
+HELD_TOLERANCE_RAD = 1e-3
+#: A dead joint has *left its plan* once its true angle is this far from the desired one [rad].
+LEFT_PLAN_RAD = 0.005
+#: The goal for a dead joint: at most this far from its plan [rad] (beyond it: it *fell*),
+#: held within this of leaving it [s].
+DEAD_STRAY_RAD = 0.05
+DEAD_HOLD_S = 0.1
+
+
+def joint_hold(r: SimResult, joint: int, time: float) -> dict[str, float | None]:
+    """What joint ``joint`` (an index from 0, as in :class:`SimResult`) did after losing its
+    drive at ``time`` [s], from the plant's truth (its true angle q against the desired
+    trajectory q_des, the plan before any re-planning):
+
+    * ``held_after_s``: the delay to the instant from which its angle stays within
+      :data:`HELD_TOLERANCE_RAD` of that instant's to the end (None: it never settles, or
+      settles less than 50 ms before the end, too late to tell);
+    * ``stray_rad``: the largest |q − q_des| from the fault to that instant (to the end if
+      never held): how far it strayed from its plan before it was held;
+    * ``left_plan_after_s``: the delay to the first instant |q − q_des| exceeded
+      :data:`LEFT_PLAN_RAD` (None: never, before it was held: a joint carrying no load
+      coasts along its plan, and nothing can see that its drive died);
+    * ``fell``: it strayed more than :data:`DEAD_STRAY_RAD` from its plan before it was held
+      (a joint that coasts along its plan is not falling, however late it is held);
+    * ``held_late``: it left its plan and was held more than :data:`DEAD_HOLD_S` after that,
+      or never.
+    """
+    k = int(np.searchsorted(r.t, time - 1e-12))
+    q = r.q[k:, joint]
+    if len(q) == 0:
+        return {"held_after_s": None, "stray_rad": None, "left_plan_after_s": None,
+                "fell": None, "held_late": None}  # fmt: skip
+    # held from the first row i whose angle's range over q[i:] is within the tolerance
+    hi = np.maximum.accumulate(q[::-1])[::-1]  # max of q[i:]
+    lo = np.minimum.accumulate(q[::-1])[::-1]
+    still = np.flatnonzero((hi - lo) <= HELD_TOLERANCE_RAD)
+    held = None
+    if len(still) and r.t[-1] - r.t[k + int(still[0])] >= 0.05 - 1e-9:
+        held = int(still[0])
+    stop = len(q) if held is None else held + 1
+    off = np.abs(q[:stop] - r.q_des[k : k + stop, joint])
+    left = np.flatnonzero(off > LEFT_PLAN_RAD)
+    stray = float(np.max(off))
+    held_s = None if held is None else float(r.t[k + held] - time)
+    left_s = float(r.t[k + int(left[0])] - time) if len(left) else None
+    late = left_s is not None and (held_s is None or held_s - left_s > DEAD_HOLD_S + 1e-9)
+    return {
+        "held_after_s": held_s,
+        "stray_rad": stray,
+        "left_plan_after_s": left_s,
+        "fell": bool(stray > DEAD_STRAY_RAD),
+        "held_late": bool(late),
+    }
+
+
 def fault_metrics(r: SimResult) -> dict[str, Any]:
     """What the faults did and what the detector and the supervisor made of them.
 
@@ -119,7 +177,8 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
         * ``injected`` (the truth) and ``faults``: per injected fault, the first diagnosis
           of its joint detected at or after it — its type, whether it is right, the detection
           and diagnosis delays, and ``isolated`` (right joint and type within
-          :data:`ISOLATION_DEADLINE_S`);
+          :data:`ISOLATION_DEADLINE_S`); for a drive lost (:data:`DRIVE_LOST`) also how far
+          the joint strayed and when it was held (:func:`joint_hold`);
         * ``diagnoses``: every diagnosis made (withdrawn ones included), each marked
           ``false_alarm`` when its joint had no fault at its detection, ``correct`` when it
           names the joint's last fault;
@@ -129,7 +188,9 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
           or to a safe stop, over the rows whose target the arm could reach
           (``steady_reachable_fraction`` of that window);
         * ``recovery_time_s`` (:func:`recovery_time` after the last fault, to the end or the
-          safe stop), ``after.unreachable_fraction`` (rows after the first fault) and
+          safe stop), ``after.unreachable_fraction`` (rows after the first fault),
+          ``after.off_path_s`` (the time [s] the target was out of reach from the first fault
+          to the end or the safe stop: the time the arm waited off the path) and
           ``safe_stop`` (:func:`safe_stop_metrics`).
     """
     if not r.faults and not r.diagnoses:
@@ -183,6 +244,8 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
                 "detection_delay_s": first["detected_at"] - f["time"],
                 "diagnosis_delay_s": delay,
             }
+        if f["type"] in DRIVE_LOST:
+            entry |= joint_hold(r, f["joint"], f["time"])
         per_fault.append(entry)
     missed = [f for f in per_fault if f["diagnosed_type"] is None and not f["after_safe_stop"]]
     out: dict[str, Any] = {
@@ -219,7 +282,10 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
             | {
                 "unreachable_fraction": (
                     float(np.mean(~r.reachable[k:])) if len(r.reachable) > k else 0.0
-                )
+                ),
+                # time the target was out of reach before a stop (the reference waits at the
+                # boundary of the reach; after a stop the arm is at rest, off the path by design)
+                "off_path_s": float(np.count_nonzero(~r.reachable[k:b])) * r.dt,
             },
             "recovery_band_mm": RECOVERY_BAND_MM,
             "recovery_dwell_s": RECOVERY_DWELL_S,

@@ -34,7 +34,12 @@ from ftcontrol.blocks.protocol import (
     block_name,
     check_thresholds,
 )
-from ftcontrol.blocks.reference import TaskReference, build_trajectory, reference_state
+from ftcontrol.blocks.reference import (
+    TaskReference,
+    build_trajectory,
+    path_samples,
+    reference_state,
+)
 from ftcontrol.blocks.sensors import SpeedEstimator, encoder_state
 from ftcontrol.drives import DriveParams
 from ftcontrol.dynamics.serial import SerialChain, serial_chain, tool_path, tool_pose_path
@@ -252,7 +257,9 @@ def prepare(scenario: Scenario, *, controller: BlockArg = None, detector: BlockA
     )
     blocks = {
         "estimator": SpeedEstimator(nominal, {}),
-        "reference": TaskReference(nominal, (ref_f, ref_i)),
+        "reference": TaskReference(
+            nominal, (ref_f, ref_i), path_samples(table, n, dt, spatial=not planar)
+        ),
         "controller": controller,
         "detector": detector,
         "supervisor": supervisor,

@@ -346,17 +346,18 @@ def test_the_analysis_records_what_it_writes_and_never_writes_over_a_users_file(
 
 
 def test_a_spatial_arms_lock_campaign_gets_a_lock_time_map(tmp_path: Path) -> None:
-    """The 7-DOF arm: joint 6 (tolerated) and joint 1 (its loss ends in a safe stop) locking
-    at 0.6 s, fault-tolerant: the map shows each run at (lock time, joint), the safe stop as a
-    cross; the planar reach maps are skipped with the reason."""
+    """The 7-DOF arm with the pose task: joint 1 (tolerated: the arm waits while the pose is
+    out of reach, then rejoins it) and joint 4 (the pose stays out of reach for good: a safe
+    stop) locking at 0.6 s, fault-tolerant: the map shows each run at (lock time, joint), the
+    safe stop as a cross; the planar reach maps are skipped with the reason."""
     scenarios = Path(__file__).parents[1] / "scenarios"
     (tmp_path / "base.toml").write_text(
         f'extends = "{(scenarios / "panda_nominal.toml").as_posix()}"\nduration = 1.6\n'
-        "[reconfiguration]\nenabled = true\n"
+        '[reconfiguration]\nenabled = true\ntask = "pose"\n'
     )
     (tmp_path / "camp.toml").write_text(
         'name = "panda_tiny"\nbase = "base.toml"\nseed = 2\n[fixed]\nfault_type = "lock"\n'
-        "[grid]\nfault_joint = [1, 6]\nfault_time = [0.6]\n"
+        "[grid]\nfault_joint = [1, 4]\nfault_time = [0.6]\n"
     )
     report = run_campaign(load_campaign(tmp_path / "camp.toml"), tmp_path / "out", jobs=1)
     assert report.failed == 0
@@ -375,7 +376,7 @@ def test_a_spatial_arms_lock_campaign_gets_a_lock_time_map(tmp_path: Path) -> No
     stopped = sorted((r["in.fault_time"], r["in.fault_joint"]) for r in rows if r["safe_stop_s"])
     kept = sorted((r["in.fault_time"], r["in.fault_joint"]) for r in rows if not r["safe_stop_s"])
     assert stopped and kept
-    assert {j for _, j in stopped} == {1} and {j for _, j in kept} == {6}
+    assert {j for _, j in stopped} == {4} and {j for _, j in kept} == {1}
     pts = sorted((round(x, 9), round(y)) for x, y in _points_raw(ax))
     assert pts == sorted([(round(t, 9), j) for t, j in stopped + kept])
 

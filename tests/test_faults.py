@@ -197,21 +197,22 @@ def _first_unreachable(r: ftcontrol.result.SimResult) -> float:
     return float(r.t[np.flatnonzero(~r.reachable)[0]])
 
 
-def test_a_path_out_of_reach_ends_in_a_safe_stop_within_the_limits() -> None:
-    """Joint 1 locked at 0.5 s: the path leaves the reduced arm's annulus at 0.617 s; the
-    supervisor stops after stop_after (0.05 s) out of reach, the arm comes to rest and every
-    brake then holds it (measured: at rest 0.275 s after the stop began, the drives of joints 2
-    and 3 saturated 0.7 % of the halt; bounds about 1.6× and 3×)."""
+def test_a_path_out_of_reach_for_a_while_is_waited_for() -> None:
+    """Joint 1 locked at 0.5 s: the path leaves the reduced arm's annulus at 0.617 s and comes
+    back later; the supervisor does not stop (the reference's look-ahead sees it return), the
+    arm waits at the boundary and rejoins the path (measured: 0.45 s off the path, 2.5 mm
+    steady RMS over the reachable rows, the rejoin bridges included). Where the path never
+    comes back: tests/test_rejoin.py."""
     r = simulate(load_scenario(SCENARIOS / "scara_lock1_ft.toml"))
-    stop = compute_metrics(r)["faults"]["safe_stop"]
-    assert stop is not None and r.events_of("safe_stop")
+    m = compute_metrics(r)["faults"]
+    assert m["safe_stop"] is None and not r.events_of("safe_stop")
     t_out = _first_unreachable(r)
-    assert t_out < stop["started_s"] <= t_out + 0.05 + 0.002
-    assert stop["at_rest_s"] is not None and stop["halt_s"] < 0.45
-    assert max(stop["saturated_fraction"]) < 0.02
-    a = int(np.searchsorted(r.t, stop["at_rest_s"])) + 20
-    assert np.all(np.abs(r.qd[a:]) < 1e-3)  # held by the brakes, not by a drive
-    assert np.all(r.tau_cmd[a:] == 0.0)  # no drive pushes against a brake
+    assert 0.6 < t_out < 0.65
+    k = int(np.searchsorted(r.t, 0.5))
+    off = np.count_nonzero(~r.reachable[k:]) * r.dt
+    assert m["after"]["off_path_s"] == pytest.approx(off) and 0.2 < off < 1.0
+    assert m["steady"]["cartesian_rms_error_mm"] < 4.0
+    assert m["false_alarms"] == 0
 
 
 def test_a_second_lock_is_caught_and_accommodated() -> None:

@@ -16,6 +16,7 @@ import pytest
 import ftcontrol
 from ftcontrol.blocks import reference as rf
 from ftcontrol.dynamics.serial import SerialDynamics
+from ftcontrol.metrics import compute_metrics
 from ftcontrol.scenario import load_scenario, merge, parse_scenario
 from ftcontrol.sim import prepare, simulate, tool_positions
 
@@ -207,16 +208,18 @@ def test_a_locked_joint_of_the_7dof_arm_is_isolated_and_the_path_kept(lock6) -> 
     assert np.all(ft.reachable[after])
 
 
-def test_a_lock_that_leaves_the_path_out_of_reach_ends_in_a_safe_stop() -> None:
-    """Joint 1 (the base) locks: the other six cannot follow the path within their speed
-    limits; the reference reports it unreachable, the arm stops safely, and the braked arm,
-    which the brakes hold against gravity, raises no false alarm."""
+def test_a_base_lock_waits_while_the_path_is_out_of_reach() -> None:
+    """Joint 1 (the base) locks: for a while the other six cannot follow the path within
+    their speed limits (the reference reports it unreachable), but the path comes back into
+    the locked arm's reach: the arm waits instead of stopping, raises no false alarm, and
+    tracks the path where it can (measured: 0.85 s off the path, 1.06 mm steady RMS over the
+    reachable rows)."""
     r = _run("panda_lock1_ft")
-    (stop,) = _events(r, "safe_stop")
-    assert 1.5 < stop.t < 2.5
-    assert not [e for e in _events(r, "detection") if e.t > stop.t]
-    assert not np.all(r.reachable[r.t > 1.6])
-    assert np.abs(r.qd[-1]).max() < 0.01  # at rest
+    assert not _events(r, "safe_stop")
+    assert not np.all(r.reachable[r.t > 1.6]) and np.any(r.reachable[r.t > 1.6])
+    m = compute_metrics(r)["faults"]
+    assert m["false_alarms"] == 0 and 0.3 < m["after"]["off_path_s"] < 2.0
+    assert m["steady"]["cartesian_rms_error_mm"] < 2.0
 
 
 def test_the_6dof_arm_keeps_its_path_after_a_shoulder_lock() -> None:

@@ -23,8 +23,11 @@ evidence no larger than the encoder's own floor (a guess, or a false alarm that 
 land on the faulty joint). The floor is per sample: a filter averaging many noisy samples
 could in principle resolve less than 3σ, never less than the count of a noise-free encoder.
 
-**A needed stop.** A safe stop is *needed* when the rest of the desired tool path, from the
-stop on, leaves the set the arm can reach with its held joints: those a fault leaves without
+**A needed stop.** A safe stop is *needed* when no stretch of the rest of the desired tool
+path, from the stop on, stays for :data:`REJOIN_MIN_S` in the set the arm can reach with its
+held joints (a path that leaves that set for a while and comes back can be waited for at its
+boundary and rejoined; stopping then gives the rest of the task up): the held joints are those
+a fault leaves without
 a working drive or reading (:data:`MUST_HOLD`: a lock holds itself; a free-swinging or stuck
 drive and a frozen encoder leave a joint that nothing can servo, so continuing means braking
 it), and those whose brake the supervisor engaged on a joint that truly had a fault. A
@@ -47,6 +50,9 @@ import numpy as np
 MUST_HOLD = ("lock", "free_swing", "stuck", "encoder_frozen")
 #: A path point counts as out of reach beyond this distance of the arm's best [m].
 REACH_TOLERANCE_M = 0.002
+#: A stretch of the path that stays in reach this long [s] can be waited for and rejoined: a
+#: stop is needed only when none of the rest of the path is such a stretch.
+REJOIN_MIN_S = 0.2
 #: The desired path is checked at this spacing after a stop [s].
 PATH_SAMPLE_S = 0.02
 #: Noise standard deviations a reading's difference must exceed, besides one count.
@@ -175,18 +181,32 @@ class ToolReach:
     ) -> tuple[bool, float]:
         """Whether every target [m] (K, dims) is within :data:`REACH_TOLERANCE_M` of the tool
         with the ``held`` joints at their angles in ``q0`` [rad] (n,), and the largest
-        distance left [m]. Warm-started from point to point; a point missed from there gets
-        :data:`IK_RESTARTS` restarts from seeded random angles within the ranges."""
+        distance left [m] (:meth:`reach_errors`)."""
+        errs = self.reach_errors(q0, held, targets, seed)
+        worst = float(errs.max()) if len(errs) else 0.0
+        return worst <= REACH_TOLERANCE_M, worst
+
+    def reach_errors(
+        self,
+        q0: np.ndarray,
+        held: Sequence[int],
+        targets: np.ndarray,
+        seed: int = 0,
+    ) -> np.ndarray:
+        """The distance [m] (K,) the tool is left from each target [m] (K, dims) with the
+        ``held`` joints at their angles in ``q0`` [rad] (n,). Warm-started from point to
+        point; a point missed from there gets :data:`IK_RESTARTS` restarts from seeded random
+        angles within the ranges."""
         free = np.array([j for j in range(self.n) if j not in set(held)], dtype=int)
         if len(free) == 0:
-            worst = max((float(np.linalg.norm(self.tool(q0) - x)) for x in targets), default=0.0)
-            return worst <= REACH_TOLERANCE_M, worst
+            tip = self.tool(q0)
+            return np.array([float(np.linalg.norm(tip - x)) for x in targets])
         rng = np.random.default_rng(seed)
         lo = np.where(np.isfinite(self.lo), self.lo, -np.pi)
         hi = np.where(np.isfinite(self.hi), self.hi, np.pi)
         q = np.asarray(q0, dtype=float).copy()
-        worst = 0.0
-        for x in targets:
+        errs = np.zeros(len(targets))
+        for i, x in enumerate(targets):
             q_new, err = self._solve(q, free, x)
             for _ in range(IK_RESTARTS if err > REACH_TOLERANCE_M else 0):
                 start = q.copy()
@@ -196,15 +216,16 @@ class ToolReach:
                     q_new, err = q_try, e_try
                 if err <= REACH_TOLERANCE_M:
                     break
-            worst = max(worst, err)
+            errs[i] = err
             q = q_new
-        return worst <= REACH_TOLERANCE_M, worst
+        return errs
 
 
 def stop_needed(result: Any, t_stop: float, arm: Any) -> tuple[bool, float, list[int]]:
-    """Whether the path from ``t_stop`` [s] on left what the arm with its held joints reaches
-    (:func:`held_joints`, at their true angles then): (needed, largest distance left [m],
-    held joints)."""
+    """Whether nothing of the path from ``t_stop`` [s] on is within what the arm with its
+    held joints reaches (:func:`held_joints`, at their true angles then): a path that leaves
+    the reach for a while and comes back can be waited for and rejoined. (needed, largest
+    distance left [m], held joints)."""
     held = held_joints(result, t_stop)
     k = min(int(np.searchsorted(result.t, t_stop - 1e-12)), len(result.t) - 1)
     dt = float(result.t[1] - result.t[0]) if len(result.t) > 1 else PATH_SAMPLE_S
@@ -212,5 +233,37 @@ def stop_needed(result: Any, t_stop: float, arm: Any) -> tuple[bool, float, list
     # the desired path to the end of the scenario, not to the end of the (stopped) rows
     targets = np.asarray(result.x_des)[k::every]
     reach = ToolReach(arm, planar=np.shape(result.x)[1] == 2)
-    ok, worst = reach.path_reach(np.asarray(result.q[k]), held, targets, seed=int(result.seed))
-    return (not ok), worst, held
+    errs = reach.reach_errors(np.asarray(result.q[k]), held, targets, seed=int(result.seed))
+    worst = float(errs.max()) if len(errs) else 0.0
+    longest = _longest_run(errs <= REACH_TOLERANCE_M)
+    span = (longest - 1) * PATH_SAMPLE_S  # [s] from its first sample to its last
+    return longest == 0 or span < REJOIN_MIN_S - 1e-9, worst, held
+
+
+def _longest_run(mask: np.ndarray) -> int:
+    """The most consecutive True entries of ``mask``."""
+    best = run = 0
+    for m in mask:
+        run = run + 1 if m else 0
+        best = max(best, run)
+    return best
+
+
+def path_in_reach(result: Any, t_from: float, arm: Any) -> tuple[np.ndarray | None, list[int]]:
+    """Which rows of ``result`` from ``t_from`` [s] on had their desired tool point within
+    what the arm reaches with the joints held in truth at the end of the run
+    (:func:`held_joints`, at their true angles then), (rows,) bool, each row judged by the
+    path sample (every :data:`PATH_SAMPLE_S`) at or before it; None when no joint is held
+    (every row is in reach). And the held joints."""
+    t_end = float(result.t[-1]) if len(result.t) else 0.0
+    held = held_joints(result, t_end)
+    if not held:
+        return None, held
+    k = min(int(np.searchsorted(result.t, t_from - 1e-12)), len(result.t) - 1)
+    dt = float(result.t[1] - result.t[0]) if len(result.t) > 1 else PATH_SAMPLE_S
+    every = max(1, round(PATH_SAMPLE_S / dt))
+    targets = np.asarray(result.x_des)[k : len(result.t) : every]
+    reach = ToolReach(arm, planar=np.shape(result.x)[1] == 2)
+    errs = reach.reach_errors(np.asarray(result.q[-1]), held, targets, seed=int(result.seed))
+    rows = len(result.t) - k
+    return np.repeat(errs <= REACH_TOLERANCE_M, every)[:rows], held

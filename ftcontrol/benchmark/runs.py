@@ -228,7 +228,7 @@ def pair_columns(
     """
     from ftcontrol.arm import load_arm
     from ftcontrol.benchmark.draws import ISOLATION_DEADLINE_S, RMS_GOAL_MM
-    from ftcontrol.benchmark.oracle import reading_floor, stop_needed, visible_at
+    from ftcontrol.benchmark.oracle import path_in_reach, reading_floor, stop_needed, visible_at
     from ftcontrol.metrics import RECOVERY_BAND_MM, recovery_time
 
     out: dict[str, Any] = dict.fromkeys(PAIR_COLUMNS)
@@ -284,13 +284,18 @@ def pair_columns(
         t_last = max((float(f["time"]) for f in result.faults), default=None)
         start = FAULT_FREE_STEADY_FROM_S if t_last is None else t_last + STEADY_AFTER_S
         a = int(np.searchsorted(t, start - 1e-12))
-        out["steady_rms_mm"] = _rms(err[a:])
+        # rows whose target the arm with its held joints cannot reach are not tracking: the
+        # arm waits at the boundary of its reach (the truth's reach, as for a needed stop)
+        inside, _ = path_in_reach(result, float(t[a]), arm) if a < len(t) else (None, [])
+        keep = np.ones(len(t) - a, dtype=bool) if inside is None else inside
+        out["off_path_truth_s"] = float(np.count_nonzero(~keep)) * float(result.dt)
+        out["steady_rms_mm"] = _rms(err[a:][keep])
         goal = RMS_GOAL_MM
         usable = twin is not None and twin["status"] == "ok" and len(twin["t"]) == len(t)
         if usable:
             half = round(TWIN_WINDOW_S / float(t[1] - t[0]))
             e_twin = _running_max(np.asarray(twin["err_mm"]), half)
-            out["twin_steady_rms_mm"] = _rms(np.asarray(twin["err_mm"])[a:])
+            out["twin_steady_rms_mm"] = _rms(np.asarray(twin["err_mm"])[a:][keep])
             goal = max(RMS_GOAL_MM, TWIN_FACTOR * (out["twin_steady_rms_mm"] or 0.0))
             band = np.maximum(RECOVERY_BAND_MM, TWIN_FACTOR * e_twin)
             out["recovery_rel_s"] = recovery_time(t, err, t_last, None, band)
@@ -313,8 +318,14 @@ PAIR_COLUMNS: dict[str, tuple[str, str]] = {
     "outcome": ("", "the run's outcome: " + ", ".join(OUTCOMES)),
     "steady_rms_mm": (
         "mm",
-        "RMS tool-path error from 0.3 s after the last fault to the end, every row (a "
-        f"fault-free run: from {FAULT_FREE_STEADY_FROM_S} s); empty after a stop",
+        "RMS tool-path error from 0.3 s after the last fault to the end, every row whose "
+        "target the arm with the joints held in truth reaches (a fault-free run: every row "
+        f"from {FAULT_FREE_STEADY_FROM_S} s); empty after a stop",
+    ),
+    "off_path_truth_s": (
+        "s",
+        "no stop: the time in that window the target was out of the truth's reach (the rows "
+        "left out of steady_rms_mm)",
     ),
     "twin_steady_rms_mm": ("mm", "the same window's RMS error of the fault-free twin"),
     "goal_mm": ("mm", "the run's goal: max(2 mm, 1.5 × the twin's steady RMS error)"),
@@ -326,8 +337,8 @@ PAIR_COLUMNS: dict[str, tuple[str, str]] = {
     "recovered_rel": ("", "recovery_rel_s was reached"),
     "stop_needed": (
         "",
-        "after a safe stop: the rest of the path left what the arm with its held joints "
-        "reaches (the truth: ftcontrol.benchmark.oracle)",
+        "after a safe stop: no point of the rest of the path is within what the arm with its "
+        "held joints reaches (the truth: ftcontrol.benchmark.oracle)",
     ),
     "stop_reach_gap_mm": ("mm", "after a safe stop: the farthest path point out of that reach"),
     "held_joints": ("", "after a safe stop: the joints held in truth (JSON, from 1)"),

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ftcontrol.benchmark.draws import RMS_GOAL_MM
+from ftcontrol.metrics import DEAD_STRAY_RAD
 from ftcontrol.scenario import FAULT_TYPES
 
 # -- the score --------------------------------------------------------------------------------
@@ -228,6 +229,14 @@ def _delay_visible(r: Mapping[str, Any], k: str | None) -> list[float]:
     ]
 
 
+def _drive_lost(r: Mapping[str, Any], k: str | None) -> list[dict[str, Any]]:
+    return [f for f in faults_of(r, k) if f.get("reached", True) and "stray_rad" in f]
+
+
+def _held_in_time(f: Mapping[str, Any]) -> bool:
+    return f.get("fell") is False
+
+
 def _steady(r: Mapping[str, Any], k: str | None) -> list[float]:
     if not _faulty_moving(r, k):
         return []
@@ -283,6 +292,12 @@ MEASURES: tuple[Measure, ...] = (
                 and r.get("recovery_time_s") is not None,
                 _faulty_moving(r, k)),
             "%", "of those runs, back for good within the fixed 1 mm band"),
+    Measure("dead_joint_held_pct", "share",
+            lambda r, k: _share(sum(_held_in_time(f) for f in _drive_lost(r, k)),
+                                len(_drive_lost(r, k))),
+            "%", f"faults that left a joint without its drive (free swing, stuck) after which "
+            f"it strayed ≤ {DEAD_STRAY_RAD} rad from its plan before it was held (the "
+            "plant's truth, ftcontrol.metrics.joint_hold)"),
     Measure("recovery_median_s", "median",
             lambda r, k: [float(r["recovery_rel_s"])] if _faulty_moving(r, k)
             and r.get("recovery_rel_s") is not None else [],
@@ -398,9 +413,9 @@ def score_table(s: Mapping[str, Any], label: str = "") -> str:
         "| runs of | runs | tracked / degraded / stopped rightly / needlessly / lost | faults "
         "(never visible) | accommodated [%] | isolated ≤ 50 ms of visible [%] | of onset [%] | "
         "delay from visible median / p95 [ms] | false alarms / run | steady RMS median / p95 "
-        "[mm] | within goal [%] | recovered [%] | within 1 mm [%] |"
+        "[mm] | within goal [%] | recovered [%] | within 1 mm [%] | dead joints held [%] |"
     )
-    lines = [head, "|" + "---|" * 13]
+    lines = [head, "|" + "---|" * 14]
     items = [*s["by_type"].items(), *((f"arm {k}", v) for k, v in s["by_arm"].items()),
              ("all", s["overall"])]  # fmt: skip
     for name, b in items:
@@ -415,7 +430,7 @@ def score_table(s: Mapping[str, Any], label: str = "") -> str:
             f"{_num(b['false_alarms_per_run'], '.2f')} | "
             f"{_num(b['steady_rms_median_mm'], '.2f')} / {_num(b['steady_rms_p95_mm'], '.1f')} | "
             f"{_num(b['within_goal_pct'], '.0f')} | {_num(b['recovered_pct'], '.0f')} | "
-            f"{_num(b['recovered_1mm_pct'], '.0f')} |"
+            f"{_num(b['recovered_1mm_pct'], '.0f')} | {_num(b['dead_joint_held_pct'], '.0f')} |"
         )
     title = f"{label}: " if label else ""
     o = s["overall"]

@@ -55,9 +55,11 @@ a stuck torque or a lost gain is renamed, refined or withdrawn on the evidence t
   joint j (d ∝ M e_j: a frozen reading shows as a momentum error on every joint through M); the
   best of the 2n fits wins.
 * a wrong speed with a bit-identical reading through the window is ``encoder_frozen`` (the
-  supervisor then brakes the joint and stops the arm);
-* a torque on a joint whose speed is near zero through the window (its mean) and at its end
-  is a ``lock``;
+  supervisor then brakes the joint and stops the arm); a wrong speed with a reading that moved
+  names no sensor fault, and the best torque hypothesis is classified instead;
+* a torque on a joint whose speed estimate is near zero (``stop_speed``) half-way through
+  the window and at its end is a ``lock`` (a joint that lost its drive while rising comes to
+  rest under gravity, but only for an instant: half a window earlier it was still moving);
 * otherwise :func:`classify_actuator`: the torque the joint got, τ_est = τ̂ + d (d undoing the
   observer's lag), against the torque the controller expected, τ̂: ``free_swing`` (it got almost
   none), else the better of two drive models, ``loss_of_effectiveness`` (τ_est = k τ̂) or
@@ -348,8 +350,9 @@ def _models(W, S, q, v, masses, dphi, added, links, tool):
     X_PSR,  # column 0: its sum Σλ Φ ρ/θ² [1/kg]
     C_PLAMBDA,  # column 0: forgetting factor of the payload estimate per tick (0: off)
     C_SERIAL,  # column 0: 1 for a spatial arm (the serial chain's model, gravity), 0 planar
+    D_VMID,  # the speed estimate half-way through the isolation window [rad/s]
     D_HIST,  # first of H_ROWS rows: ring buffer of the measured angle [rad]
-) = range(65)
+) = range(66)
 #: Length of the ring buffers of measured and reference angles (the longest stall window).
 H_ROWS = 16
 D_HREF = D_HIST + H_ROWS  # first of H_ROWS rows: ring buffer of the reference angle [rad]
@@ -539,9 +542,12 @@ def _detect(W, I, diag, k, tick, q, v, S):
     if W[C_SERIAL, 0] > 0.5:  # a spatial arm's M is built only while a window is open
         serial_mass_matrix(W, S, W[D_PHI], q, M)
     same = W[X_SAME]
+    mid = tick - I[DI_OPEN] == I[DI_WINDOW] // 2
     for j in range(n):
         if active[j] < 0.5:
             continue
+        if mid:
+            W[D_VMID, j] = v[j]
         _gather(W, D_NS, j, W[D_TAUHAT, j])
         if same[j] < 0.5:
             W[D_SAME, j] = 0.0
@@ -578,11 +584,23 @@ def _detect(W, I, diag, k, tick, q, v, S):
         if W[D_ESEN, j] < err:
             err, best, sensor = W[D_ESEN, j], j, True
     j = best
+    if sensor and W[D_SAME, j] < 0.5:
+        # a wrong speed is a frozen reading, and this one moved: the torque on a joint that
+        # fits best explains it instead (near the tip, where M e_j ≈ M_jj e_j, the two
+        # hypotheses look alike and a stuck wrist would otherwise be named nothing)
+        sensor = False
+        err = np.inf
+        for i in range(n):
+            if active[i] > 0.5 and W[D_EACT, i] < err:
+                err, j = W[D_EACT, i], i
     if sensor:
-        code = F_ENCODER_FROZEN if W[D_SAME, j] > 0.5 else F_UNKNOWN
+        code = F_ENCODER_FROZEN
         param = 0.0
     else:
-        stopped = abs(v[j]) < W[C_VSTOP, j]
+        # at rest half-way through the window and at its end: a joint that lost its drive
+        # while rising is slowed to rest by gravity, and passes through rest at a speed that
+        # changes by α T/2 over half a window; a locked one stays there
+        stopped = abs(v[j]) < W[C_VSTOP, j] and abs(W[D_VMID, j]) < W[C_VSTOP, j]
         code, param = classify_actuator(
             stopped,
             W[D_NS, j],
@@ -629,12 +647,32 @@ def _revise_actuator(W, I, diag, k, tick, n, j):
     command changes once the fault acts. Not contradicted, a lost gain is reviewed on the same
     evidence at every window once it spans ten: renamed stuck when that fits better, else its
     k̂ refined (the supervisor follows the refined k̂). Evidence of a drive that follows its
-    command again (k ≥ 0.9: an intermittent fault is over) withdraws the diagnosis."""
+    command again (k ≥ 0.9: an intermittent fault is over) withdraws the diagnosis. At the
+    drive's limit only one thing is told apart: a joint that gets almost none of the torque
+    for a window is renamed a free swing."""
     code = diag[j, DG_TYPE]
-    if abs(W[D_TAUHAT, j]) >= 0.98 * W[P_LIMIT, j]:
-        return  # the drive is at its limit: the torque it gets says nothing of k or c
-    _gather(W, D_RNS, j, W[D_TAUH, j])
     bad = DI_HEADER + DB_BAD * n + j
+    if abs(W[D_TAUHAT, j]) >= 0.98 * W[P_LIMIT, j]:
+        # the drive is at its limit: the torque it gets says nothing of k or c, but a joint
+        # that gets almost none of it for a window swings free (a lost gain's compensation
+        # drove the command to the limit, and nothing else would rename it)
+        # (ρ itself, not its lag undone: the difference of noisy readings that undoes it is
+        # too noisy tick by tick, and at a steady limit ρ has caught up)
+        got = W[D_TAUHAT, j] + W[D_RHO, j] - W[D_BASE, j]
+        if abs(got) < min(0.2 * abs(W[D_TAUHAT, j]), W[D_THETA, j]):
+            I[bad] += 1
+        else:
+            I[bad] = 0
+        if I[bad] >= I[DI_WINDOW] and code != F_FREE_SWING:
+            I[bad] = 0
+            diag[j, DG_TYPE] = F_FREE_SWING
+            diag[j, DG_PARAM] = 0.0
+            diag[j, DG_DIAGNOSED] = k  # a new diagnosis step: the supervisor brakes it
+            I[DI_HEADER + DB_SINCE * n + j] = tick
+            I[DI_RESTART] = 1
+            _settle(I, n, tick)
+        return
+    _gather(W, D_RNS, j, W[D_TAUH, j])
     if abs(W[D_RHO, j] - W[D_BASE, j]) > W[D_THEFF, j]:
         I[bad] += 1
     else:

@@ -320,6 +320,13 @@ SIGNALS: dict[str, Signal] = {
     "qd_ref": Signal(unit="rad/s", doc="its speed"),
     "qdd_ref": Signal(unit="rad/s²", doc="its acceleration"),
     "reachable": Signal((), "–", "1.0 while this tick's path target is reachable", 1.0),
+    "rejoin": Signal(
+        (),
+        "s",
+        "while the target is out of reach, the time until the path comes back into reach"
+        " (0 while reachable; −1: it never does, or the reference cannot tell)",
+        -1.0,
+    ),
     "task": Signal(
         ("3 * n + 6",),
         "mixed",
@@ -352,6 +359,7 @@ SIGNAL_WRITERS: dict[str, str] = {
     "qd_ref": "reference",
     "qdd_ref": "reference",
     "reachable": "reference",
+    "rejoin": "reference",
     "task": "task",
     "tau": "controller.compute",
     "tau_sent": "supervisor.allocate",
@@ -411,7 +419,7 @@ ROLE_HOOKS: dict[str, dict[str, HookSpec]] = {
     },
     "reference": {
         "step": HookSpec(
-            ("q_ref", "qd_ref", "qdd_ref", "reachable"), True, "this tick's reference"
+            ("q_ref", "qd_ref", "qdd_ref", "reachable", "rejoin"), True, "this tick's reference"
         ),
         "replan": HookSpec(
             ("q_ref", "qd_ref", "qdd_ref"), False, "after the supervisor: around held joints"

@@ -32,7 +32,7 @@ from ftcontrol.locked_ik import locked_joint2_ik, virtual_link
 
 
 @njit(cache=True)
-def _project_annulus(x, r_lo, r_hi):
+def project_annulus(x, r_lo, r_hi):
     """Nearest point of the annulus to x[0:2], its velocity and acceleration without the
     radial part when projected; writes x in place, returns True when x was reachable."""
     r = math.hypot(x[0], x[1])
@@ -71,7 +71,7 @@ def closed_form_lock2(l, theta2, sigma, margin, xd, q, qd, qdd, work):
     x = work[0:6]
     for i in range(6):
         x[i] = xd[i]
-    ok = _project_annulus(x, abs(lv - l[2]) + margin, lv + l[2] - margin)
+    ok = project_annulus(x, abs(lv - l[2]) + margin, lv + l[2] - margin)
     out = work[6:13]
     locked_joint2_ik(l[0], l[1], l[2], theta2, sigma, x[0], x[1], x[2], x[3], x[4], x[5], out)
     q[0], q[1], q[2] = out[0], theta2, out[1]
@@ -162,7 +162,7 @@ def clik_step(l, locked, q, qd, qdd, xd, kp, kd, damping, tc, work, posture=None
 
 
 @njit(cache=True)
-def _solve_spd(S, a, out):
+def solve_spd(S, a, out):
     """out = S⁻¹ a for a small symmetric positive definite S (m, m), by Cholesky."""
     m = S.shape[0]
     L = np.zeros((m, m))
@@ -357,7 +357,7 @@ def spatial_clik_step(
     for i in range(m):
         S[i, i] += lam * lam
     b = np.empty(m)
-    _solve_spd(S, a, b)
+    solve_spd(S, a, b)
     for j in range(n):
         if locked[j] < 0.5:
             acc = p[j]

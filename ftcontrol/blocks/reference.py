@@ -35,10 +35,17 @@ from numba import njit
 
 from ftcontrol.arm import Arm, load_arm
 from ftcontrol.blocks.protocol import Field, Nominal, Reference
-from ftcontrol.blocks.reconfigure import blend, clik_step, closed_form_lock2, spatial_clik_step
-from ftcontrol.dynamics.serial import SerialChain
+from ftcontrol.blocks.reconfigure import (
+    blend,
+    clik_step,
+    closed_form_lock2,
+    project_annulus,
+    solve_spd,
+    spatial_clik_step,
+)
+from ftcontrol.dynamics.serial import SerialChain, tool_pose
 from ftcontrol.errors import ConfigError
-from ftcontrol.reach import reach_margin
+from ftcontrol.reach import reach_margin, reduced_annulus
 from ftcontrol.trajectory import QuinticSpline, Sinusoids, Trajectory, minimum_jerk
 
 (
@@ -117,6 +124,176 @@ SPATIAL_SETTLE = 8.0
 HOLD_W = 1.0
 #: A safe stop comes to rest this far inside a limited joint's range [rad].
 STOP_MARGIN = 0.05
+#: The path the reference looks ahead along after a lock: this many samples of the task's
+#: target, uniform in time over the run (a 5 s run: one every 4.9 ms). Columns: the time [s],
+#: the tool point x_d [m] (3; a planar arm's third is 0), the orientation R_d (9, row-major;
+#: zeros on a planar arm), then the planned joint angles q_d [rad] (n).
+PATH_SAMPLES = 1024
+PATH_COLS = 13  # (+ n)
+#: A spatial arm's look-ahead: damped least-squares iterations on the free joints per path
+#: sample, warm-started from the previous sample's solution (the arm's state at the switch for
+#: the first), kept within the joint ranges, each step at most AHEAD_STEP [rad]; a sample not
+#: reached within AHEAD_ITERS gets up to AHEAD_RETRY more (while its error still falls by
+#: 1 µm an iteration) before it counts as out of reach.
+AHEAD_ITERS = 12
+#: A stretch of the path in reach for less than this [s] is not waited for (on a 2R arm with a
+#: lock the path only crosses the one circle the tool can still sweep).
+REJOIN_MIN_S = 0.2
+AHEAD_RETRY = 60
+AHEAD_DAMPING = 1e-3  # [m]
+AHEAD_STEP = 0.3
+
+
+def path_samples(table: np.ndarray, n: int, dt: float, spatial: bool) -> np.ndarray:
+    """The look-ahead path (:data:`PATH_SAMPLES`, :data:`PATH_COLS` + n) from the task table
+    (T, 3n + 6) planar or (T, 3n + 24) spatial, sampled at the physics step dt [s]."""
+    steps = table.shape[0]
+    k = np.unique(np.round(np.linspace(0, steps - 1, PATH_SAMPLES)).astype(int))
+    k = np.concatenate([k, np.full(PATH_SAMPLES - len(k), k[-1])])  # a short run: repeat the end
+    out = np.zeros((PATH_SAMPLES, PATH_COLS + n))
+    out[:, 0] = k * dt
+    out[:, PATH_COLS:] = table[k, :n]
+    dims = 3 if spatial else 2
+    out[:, 1 : 1 + dims] = table[k, 3 * n : 3 * n + dims]
+    if spatial:
+        out[:, 4:13] = table[k, 3 * n + 9 : 3 * n + 18]
+    return out
+
+
+@njit(cache=True)
+def path_index(path, t):
+    """The first look-ahead sample at or after time t [s] (the last one past the end)."""
+    K = path.shape[0]
+    span = path[K - 1, 0] - path[0, 0]
+    if K < 2 or span <= 0.0:
+        return K - 1
+    k = math.ceil((t - path[0, 0]) * (K - 1) / span - 1e-9)
+    return min(max(k, 0), K - 1)
+
+
+@njit(cache=True)
+def _ahead_solve(ref_f, K, tool, row, qs):
+    """Damped least squares on the free joints from ``qs`` [rad] (n,) (updated in place) to
+    the look-ahead sample ``row``: whether it ends within the reach margins."""
+    n = ref_f.shape[1]
+    pose = ref_f[RF_POSE, 0] > 0.5
+    m = 6 if pose else 3
+    lam2 = AHEAD_DAMPING**2
+    zero = np.zeros(n)
+    x = np.empty(3)
+    R = np.empty((3, 3))
+    J = np.empty((6, n))
+    a6 = np.empty(6)
+    e = np.zeros(6)
+    A = np.empty((6, 6))
+    y = np.empty(6)
+    perr = rerr = 0.0
+    prev = math.inf
+    last = AHEAD_ITERS + AHEAD_RETRY
+    for it in range(last + 1):
+        tool_pose(K, tool, qs, zero, x, R, J, a6)
+        perr = 0.0
+        for i in range(3):
+            e[i] = row[1 + i] - x[i]
+            perr += e[i] * e[i]
+        perr = math.sqrt(perr)
+        rerr = 0.0
+        if pose:  # e_o = ½ Σ_c R[:, c] × R_d[:, c]
+            e[3] = e[4] = e[5] = 0.0
+            for c in range(3):
+                a0, a1, a2 = R[0, c], R[1, c], R[2, c]
+                b0, b1, b2 = row[4 + c], row[7 + c], row[10 + c]
+                e[3] += 0.5 * (a1 * b2 - a2 * b1)
+                e[4] += 0.5 * (a2 * b0 - a0 * b2)
+                e[5] += 0.5 * (a0 * b1 - a1 * b0)
+            rerr = math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
+        near = perr <= ref_f[RF_MARGIN, 0] and (not pose or rerr <= ref_f[RF_ROTMARGIN, 0])
+        if it == last or (perr < 1e-5 and rerr < 1e-5) or (it >= AHEAD_ITERS and near):
+            return near
+        if it > AHEAD_ITERS and perr + rerr > prev - 1e-6:  # stalled [m + rad]
+            return near
+        prev = perr + rerr
+        # Δq = J_fᵀ (J_f J_fᵀ + λ² I)⁻¹ e on the free joints, each step capped
+        for r in range(m):
+            for c in range(m):
+                acc = lam2 if r == c else 0.0
+                for j in range(n):
+                    if ref_f[RF_MASK, j] < 0.5:
+                        acc += J[r, j] * J[c, j]
+                A[r, c] = acc
+        solve_spd(A[:m, :m], e[:m], y[:m])
+        for j in range(n):
+            if ref_f[RF_MASK, j] > 0.5:
+                continue
+            dq = 0.0
+            for r in range(m):
+                dq += J[r, j] * y[r]
+            dq = min(max(dq, -AHEAD_STEP), AHEAD_STEP)
+            qs[j] = min(max(qs[j] + dq, ref_f[RF_LO, j]), ref_f[RF_HI, j])
+    return False
+
+
+@njit(cache=True)
+def _spatial_reaches(ref_f, path, q, ok):
+    """A spatial arm's look-ahead: ok[k] = 1 where the tool point (and with the pose task the
+    orientation) of path sample k is reached by the free joints, within the reach margins;
+    ok[k] ≥ 0 marks the samples to judge, in order. Warm-started from ``q`` [rad] (n,), then
+    from sample to sample; a sample missed from there is tried again from its planned angles
+    (the locked joints where they are held), the branch the CLIK's posture pulls towards."""
+    n = ref_f.shape[1]
+    K = np.ascontiguousarray(ref_f[RF_K : RF_K + 17].T)
+    tool = np.ascontiguousarray(ref_f[RF_TOOL : RF_TOOL + 3, 0])
+    qs = q.copy()
+    for j in range(n):
+        if ref_f[RF_MASK, j] > 0.5:
+            qs[j] = ref_f[RF_LOCKED, j]
+    planned = np.empty(n)
+    for k in range(path.shape[0]):
+        if ok[k] < 0:
+            continue
+        good = _ahead_solve(ref_f, K, tool, path[k], qs)
+        if not good:
+            for j in range(n):
+                locked = ref_f[RF_MASK, j] > 0.5
+                planned[j] = ref_f[RF_LOCKED, j] if locked else path[k, PATH_COLS + j]
+            good = _ahead_solve(ref_f, K, tool, path[k], planned)
+            if good:
+                qs[:] = planned
+        ok[k] = 1 if good else 0
+
+
+@njit(cache=True)
+def look_ahead(ref_f, path, ahead, q, t):
+    """Judge the rest of the path for the arm with its locked joints, from time t [s] on:
+    ``ahead[k]`` the first sample ≥ k it reaches (−1: none later; samples before t: −1), on
+    a stretch that stays in reach for :data:`REJOIN_MIN_S` at least.
+    Planar arms by their geometry (:func:`planar_reach`, anywhere in reach: the margin kept
+    inside is the tracking's, not a reason to stop), spatial ones by damped least squares
+    from the arm's angles ``q`` [rad] (n,) (:func:`_spatial_reaches`)."""
+    K = path.shape[0]
+    k0 = path_index(path, t)
+    for k in range(K):
+        ahead[k] = -1 if k < k0 else 0
+    if ref_f[RF_SPATIAL, 0] > 0.5:
+        _spatial_reaches(ref_f, path, q, ahead)
+    else:
+        for k in range(k0, K):
+            ahead[k] = 1 if planar_reach(ref_f, path[k, 1:3], 0.0) else 0
+    a = -1
+    for k in range(k0, K + 1):  # drop the stretches in reach too short to rejoin
+        inside = k < K and ahead[k] == 1
+        if inside and a < 0:
+            a = k
+        elif not inside and a >= 0:
+            if path[k - 1, 0] - path[a, 0] < REJOIN_MIN_S:
+                for i in range(a, k):
+                    ahead[i] = 0
+            a = -1
+    nxt = -1
+    for k in range(K - 1, k0 - 1, -1):
+        if ahead[k] == 1:
+            nxt = k
+        ahead[k] = nxt
 
 
 def build_trajectory(kind: str, spec: dict, arm: Arm | None = None) -> Trajectory:
@@ -233,12 +410,19 @@ def reachable(ref_f, xd):
 
     Arms of other sizes have no geometry here: yes.
     """
-    n = ref_f.shape[1]
     if ref_f[RF_SPATIAL, 0] > 0.5:  # no geometry: the CLIK's task errors (reference_step)
         return (
             ref_f[RF_TASKERR, 0] <= ref_f[RF_MARGIN, 0]
             and ref_f[RF_ROTERR, 0] <= ref_f[RF_ROTMARGIN, 0]
         )
+    return planar_reach(ref_f, xd, ref_f[RF_MARGIN, 0])
+
+
+@njit(cache=True)
+def planar_reach(ref_f, xd, inside):
+    """:func:`reachable` for a planar arm, with the distance ``inside`` [m] a 3R arm with one
+    lock keeps inside its reduced annulus (:func:`look_ahead` asks for 0: in reach at all)."""
+    n = ref_f.shape[1]
     locked = 0
     free = -1
     for j in range(n):
@@ -254,7 +438,7 @@ def reachable(ref_f, xd):
         for j in range(n):
             if ref_f[RF_MASK, j] > 0.5:
                 lj = j
-        return reach_margin(ref_f[RF_L], lj, ref_f[RF_LOCKED, lj], xd[0], xd[1]) >= margin
+        return reach_margin(ref_f[RF_L], lj, ref_f[RF_LOCKED, lj], xd[0], xd[1]) >= inside
     if free < 0:
         return False
     # one free joint f: centre = its axis (the locked joints before it), radius = the rest
@@ -272,6 +456,29 @@ def reachable(ref_f, xd):
         rx += ref_f[RF_L, j] * math.cos(ang)
         ry += ref_f[RF_L, j] * math.sin(ang)
     return abs(math.hypot(xd[0] - cx, xd[1] - cy) - math.hypot(rx, ry)) <= margin
+
+
+@njit(cache=True)
+def _annulus_target(ref_f, xd):
+    """The CLIK's target for a 3R arm with one locked joint: x_d held inside the reduced
+    annulus by the margin (the nearest point there, its radial speed and acceleration
+    removed), so that while the path is out of reach the arm waits at the boundary of its
+    reach, short of the singular stretched or folded pose. x, y, ẋ, ẏ, ẍ, ÿ (6,)."""
+    lj = 0
+    for j in range(ref_f.shape[1]):
+        if ref_f[RF_MASK, j] > 0.5:
+            lj = j
+    cx, cy, r_in, r_out = reduced_annulus(ref_f[RF_L], lj, ref_f[RF_LOCKED, lj])
+    margin = ref_f[RF_MARGIN, 0]
+    x = np.empty(6)
+    for i in range(6):
+        x[i] = xd[i]
+    x[0] -= cx
+    x[1] -= cy
+    project_annulus(x, r_in + margin, r_out - margin)
+    x[0] += cx
+    x[1] += cy
+    return x
 
 
 @njit(cache=True)
@@ -375,13 +582,16 @@ def reference_step(tick, row, ref_f, ref_i):
         back = mode == MODE_RETURN  # the table's joint trajectory as the posture
         if not spatial:  # (a spatial arm's CLIK stepped above)
             work = np.empty(6 + 3 * n)
+            target = xd
+            if not back and n == 3 and ref_i[RI_NLOCKED] == 1:
+                target = _annulus_target(ref_f, xd)
             clik_step(
                 ref_f[RF_L],
                 ref_f[RF_MASK],
                 ref_f[RF_Q],
                 ref_f[RF_QD],
                 ref_f[RF_QDD],
-                xd,
+                target,
                 ref_f[RF_IKKP, 0],
                 ref_f[RF_IKKD, 0],
                 ref_f[RF_IKDAMP, 0],
@@ -517,10 +727,19 @@ def _publish(f, out):
 
 @njit(cache=True)
 def _step_hook(clock, inp, state, params, out):
-    """The ``step`` hook: :func:`reference_step` on this step's task row."""
-    ok = reference_step(clock.tick, inp.task[:], state.f[:], state.i[:])
-    _publish(state.f[:], out)
+    """The ``step`` hook: :func:`reference_step` on this step's task row, and while a joint is
+    locked and the target is out of reach, the time until the look-ahead (:func:`look_ahead`)
+    has the path back in reach (``rejoin``: −1 when it never is)."""
+    f, i = state.f[:], state.i[:]
+    ok = reference_step(clock.tick, inp.task[:], f, i)
+    rejoin = 0.0
+    if not ok and i[RI_NLOCKED] > 0 and i[RI_MODE] != MODE_STOP:
+        path = state.path[:]
+        a = state.ahead[path_index(path, clock.t)]
+        rejoin = -1.0 if a < 0 else max(path[a, 0] - clock.t, 0.0)
+    _publish(f, out)
     out.reachable = 1.0 if ok else 0.0
+    out.rejoin = rejoin
 
 
 @njit(cache=True)
@@ -532,6 +751,7 @@ def _replan_hook(clock, inp, state, params, out):
     f, i, seen = state.f[:], state.i[:], state.seen[:]
     n = f.shape[1]
     q, v, row, tick = inp.q[:], inp.v[:], inp.task[:], clock.tick
+    changed = False
     for j in range(n):
         h = inp.hold[j]
         if h != seen[j]:
@@ -540,6 +760,9 @@ def _replan_hook(clock, inp, state, params, out):
             if h >= 0.0:
                 add_lock(f, i, j, inp.hold_angle[j], q, v, tick, row)
             seen[j] = h
+            changed = True
+    if changed and i[RI_NLOCKED] > 0:  # the rest of the path, for the new locked set
+        look_ahead(f, state.path[:], state.ahead[:], q, clock.t)
     if inp.stop > 0.0 and state.stopped == 0:
         safe_stop(f, i, q, v, tick, inp.stop, state.lo[:], state.hi[:])
         state.stopped = 1
@@ -564,11 +787,28 @@ class TaskReference(Reference):
         "lo": Field(("n",), "rad", "a safe stop's lowest rest angle (range + 0.05)"),
         "hi": Field(("n",), "rad", "its highest"),
         "stopped": Field((), "–", "1: the safe stop has begun", "int64"),
+        "path": Field(
+            (PATH_SAMPLES, f"n + {PATH_COLS}"), "mixed", "the look-ahead path (path_samples)"
+        ),
+        "ahead": Field(
+            (PATH_SAMPLES,), "–", "the first sample ≥ k the arm reaches (−1: none)", "int64", -1
+        ),
     }
 
-    def __init__(self, nominal: Nominal, arrays: tuple[np.ndarray, np.ndarray]) -> None:
+    def __init__(
+        self,
+        nominal: Nominal,
+        arrays: tuple[np.ndarray, np.ndarray],
+        path: np.ndarray,
+    ) -> None:
+        """Args:
+        nominal: The nominal data sheets.
+        arrays: ``(ref_f, ref_i)`` of :func:`reference_state`.
+        path: The look-ahead path (:func:`path_samples`), (PATH_SAMPLES, PATH_COLS + n).
+        """
         super().__init__(nominal, {})
         self._f, self._i = arrays
+        self._path = path
         n = nominal.n
         rng = nominal.model.jnt_range[:n]
         limited = nominal.model.jnt_limited[:n].astype(bool)
@@ -578,3 +818,4 @@ class TaskReference(Reference):
     def setup(self, params: Any, state: Any) -> None:
         state["f"], state["i"] = self._f, self._i
         state["lo"], state["hi"] = self._lo, self._hi
+        state["path"] = self._path

@@ -4,8 +4,13 @@ Every diagnosis of the detector's table is acted on when it appears, followed wh
 parameter is refined, and undone when the detector withdraws it:
 
 * **lock** (any joint, any number of them): the joint's drive is given up and it is held
-  (``out.hold``: the reference re-plans around every held joint); withdrawn: the drive is given
-  back and the reference re-planned without it;
+  (``out.hold``: the reference re-plans around every held joint). On a joint that gravity can
+  move (:func:`gravity_moves`: an axis not vertical, or below one that is not) its brake is
+  commanded too: a joint that lost its drive at the top of its swing looks locked for a
+  moment, and without its drive it would fall; braking a joint that truly locked changes
+  nothing. A brake stays: a withdrawn or renamed diagnosis does not release it (while the
+  brake holds, nothing the controller sees tells whether the drive works). On a joint gravity
+  cannot move, withdrawn: the drive is given back and the reference re-planned without it;
 * **free swing**, **stuck**: the joint can no longer follow its command: its brake is commanded
   (the lock equality, engaged by the plant ``brake_delay`` later); from then on it is held like
   a lock;
@@ -16,8 +21,12 @@ parameter is refined, and undone when the detector withdraws it:
   commanded and the arm is brought to a **safe stop**;
 * **safe stop**, also when the task is no longer feasible — the path's target has stayed out
   of reach of the arm with its held joints for ``stop_after`` (two locks on a 3R arm, one on a
-  2R): every joint comes to rest along a quintic within ``stop_time`` (longer when a joint is
-  fast: peak deceleration ≤ ``stop_acceleration``), then every brake is commanded.
+  2R) with nothing of the path ahead back in reach (``rejoin`` is −1: the reference's
+  look-ahead found no reachable point left):
+  every joint comes to rest along a quintic within ``stop_time`` (longer when a joint is
+  fast: peak deceleration ≤ ``stop_acceleration``), then every brake is commanded. While
+  the path is out of reach only for a while (``rejoin`` ≥ 0), it waits: the reference
+  holds at the boundary of the reach and rejoins the path where it comes back.
 
 With ``enabled = false`` it does nothing: the classic controller. It acts on the diagnosis
 table, the measurements, the reference and the nominal data sheets only. What it does for each
@@ -67,8 +76,9 @@ from ftcontrol.blocks.protocol import (
     SU_HOLD_AT,  # tick from which the commanded brake holds (−1: none)
     SU_MODE,  # ACC_* of the joint
     SU_BRAKE,  # 1: brake commanded
+    SU_GRAVITY,  # 1: gravity can move the joint (a lock diagnosis brakes it)
     SU_ROWS,
-) = range(8)
+) = range(9)
 (
     SI_ENABLED,  # reconfigure at all
     SI_BRAKE_TICKS,  # control ticks from a brake command until it surely holds
@@ -182,6 +192,8 @@ def _on_diagnosis(clock, inp, state, params, out):
                 _hold(out, j, tick, q[j])
             S[SU_MODE, j] = ACC_HELD
             I[SI_RESTART] = 1
+            if S[SU_GRAVITY, j] > 0.5:
+                S[SU_BRAKE, j] = 1.0  # held already: no second re-plan when it engages
         elif code == F_FREE_SWING or code == F_STUCK or code == F_ENCODER_FROZEN:
             S[SU_BRAKE, j] = 1.0
             S[SU_HOLD_AT, j] = tick + I[SI_BRAKE_TICKS]
@@ -202,9 +214,11 @@ def _on_diagnosis(clock, inp, state, params, out):
             I[SI_RESTART] = 1
         if out.hold[j] >= 0.0:
             held += 1
-    # the task is no longer feasible: stop
+    # the task is no longer feasible: stop, unless the path comes back into reach later (the
+    # reference then holds at the boundary of the reach and rejoins the path where it returns)
     if held > 0 and inp.reachable < 0.5:
-        I[SI_UNREACH] += 1
+        if inp.rejoin < 0.0:  # nothing of the path ahead comes back into reach
+            I[SI_UNREACH] += 1
     else:
         I[SI_UNREACH] = 0
     if not stopping and I[SI_UNREACH] >= I[SI_STOP_AFTER]:
@@ -231,6 +245,56 @@ def _allocate(clock, inp, state, params, out):
         out.tau_sent[j] = t
 
 
+def gravity_moves(model: Any, n: int) -> np.ndarray:
+    """Which joints gravity can move, from the nominal ``MjModel``, (n,) bool: joint j when
+    its axis can tilt — it or an axis before it is not vertical at ``qpos0`` (a vertical axis
+    stays vertical as vertical axes turn, and gravity has no moment about it) — and the links
+    it carries are not balanced on it at every pose: balanced means that each of their
+    centres of mass lies on its axis and every joint they hold turns about that same line (a
+    last wrist joint with a symmetric flange). No gravity: none.
+
+    Args:
+        model: The nominal compiled model (:attr:`Nominal.model`), whose first ``n`` joints
+            are the arm's hinges, base to tip.
+        n: Number of the arm's joints.
+    """
+    import mujoco
+
+    g = np.asarray(model.opt.gravity, dtype=float)
+    norm = float(np.linalg.norm(g))
+    if norm == 0.0:
+        return np.zeros(n, dtype=bool)
+    d = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, d)
+    tilted = np.logical_or.accumulate(np.abs(d.xaxis[:n] @ (g / norm)) < 1.0 - 1e-9)
+
+    def off_axis(j: int, points: np.ndarray) -> bool:
+        lever = np.cross(points - d.xanchor[j], d.xaxis[j])
+        return bool(np.any(np.linalg.norm(np.atleast_2d(lever), axis=1) > 1e-9))  # [m]
+
+    out = np.zeros(n, dtype=bool)
+    for j in range(n):
+        root = model.jnt_bodyid[j]
+        carried = [b for b in range(model.nbody) if _descends(model, b, root)]
+        masses = [b for b in carried if model.body_mass[b] > 0.0]
+        held = [k for k in range(model.njnt) if k != j and model.jnt_bodyid[k] in carried]
+        unbalanced = off_axis(j, d.xipos[masses]) if masses else False
+        for k in held:  # a joint it carries that turns about another line moves its links
+            same_line = np.linalg.norm(np.cross(d.xaxis[k], d.xaxis[j])) < 1e-9
+            unbalanced = unbalanced or not same_line or off_axis(j, d.xanchor[k])
+        out[j] = tilted[j] and unbalanced
+    return out
+
+
+def _descends(model: Any, body: int, root: int) -> bool:
+    """``body`` is ``root`` or one of its descendants in ``model``'s tree."""
+    while body > 0:
+        if body == root:
+            return True
+        body = model.body_parentid[body]
+    return root == 0
+
+
 class Reconfigure(Supervisor):
     """The bundled supervisor (the module docstring); its parameters are the
     ``[reconfiguration]`` table's (the reference's own keys go to the reference)."""
@@ -239,7 +303,10 @@ class Reconfigure(Supervisor):
     params: ClassVar[dict[str, Param]] = {
         "enabled": Param("bool", True, doc="reconfigure at all (false: the classic controller)"),
         "stop_after": Param(
-            "number", 0.05, positive=True, doc="out of reach this long: a safe stop [s]"
+            "number",
+            0.05,
+            positive=True,
+            doc="out of reach this long, nothing ahead back in reach: a safe stop [s]",
         ),
         "stop_time": Param("number", 0.2, positive=True, doc="shortest safe-stop halt [s]"),
         "stop_acceleration": Param(
@@ -256,6 +323,7 @@ class Reconfigure(Supervisor):
         S[SU_HANDLED] = -1.0
         S[SU_K] = 1.0
         S[SU_HOLD_AT] = -1.0
+        S[SU_GRAVITY] = gravity_moves(nominal.model, n)
         I = np.zeros(SI_ROWS, dtype=np.int64)
         I[SI_ENABLED] = int(get["enabled"])
         # the plant holds the brake brake_delay after the command, a step after it sees it
@@ -274,7 +342,7 @@ class Reconfigure(Supervisor):
     allocate = staticmethod(_allocate)
     reads: ClassVar[dict[str, tuple[str, ...]]] = {
         "on_read": ("diagnosis",),
-        "on_diagnosis": ("q", "v", "diagnosis", "reachable"),
+        "on_diagnosis": ("q", "v", "diagnosis", "reachable", "rejoin"),
         "allocate": ("tau",),
     }
     state: ClassVar[dict[str, Field]] = {
