@@ -255,6 +255,22 @@ def dead_joint_table(timings: bool) -> str:
     return dead_joint.table()
 
 
+def weak_faults_table(timings: bool) -> str:
+    """``bench/weak_faults.py::table``: losses of effectiveness on the spatial and equipped
+    arms."""
+    import weak_faults
+
+    return weak_faults.table()
+
+
+def thresholds_table(timings: bool) -> str:
+    """``bench/weak_faults.py::thresholds_table``: every nominal arm's thresholds and noise
+    floor."""
+    import weak_faults
+
+    return weak_faults.thresholds_table()
+
+
 def spatial_verify_table(timings: bool) -> str:
     """``bench/report_spatial.py::verify_table``: the serial chain's verify errors."""
     import report_spatial
@@ -493,6 +509,8 @@ TABLES: tuple[Table, ...] = (
     Table("fault_cases", "report_faults.py::fault_table", fault_cases_table),
     Table("detectability", "detectability.py::table", detectability_table),
     Table("dead_joint", "dead_joint.py::table", dead_joint_table),
+    Table("thresholds", "weak_faults.py::thresholds_table", thresholds_table),
+    Table("weak_faults", "weak_faults.py::table", weak_faults_table),
     Table("spatial_verify", "report_spatial.py::verify_table", spatial_verify_table),
     Table("spatial_runs", "report_spatial.py::scenario_table", spatial_runs_table),
     Table("lock_sweep", "ftcontrol.writers.analysis::summary_rows", lock_sweep_table),

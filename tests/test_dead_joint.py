@@ -144,10 +144,12 @@ def test_a_joint_whose_drive_dies_is_held_at_every_fault_time(name: str) -> None
     plan before it is held (the plant's true angles), and a joint held stays held."""
     sc, arm = _arm(name)
     bad = []
+    named = []
     for joint in [int(j) + 1 for j in np.flatnonzero(gravity_moves(arm.model, arm.n))]:
         for i, time in enumerate(np.linspace(0.35, sc.duration - 0.6, 6)):
             t = round(float(time), 3)
             r = _dead_joint_run(name, "free_swing", joint, t, 2e-5 * (i % 2))
+            named.append(compute_metrics(r)["faults"]["faults"][0]["diagnosed_type"])
             got = joint_hold(r, joint - 1, t)
             off = np.abs(r.q[:, joint - 1] - r.q_des[:, joint - 1])[r.t >= t]
             if got["fell"] or got["stray_rad"] > STRAY_GOAL_RAD:
@@ -157,6 +159,30 @@ def test_a_joint_whose_drive_dies_is_held_at_every_fault_time(name: str) -> None
                 assert np.ptp(r.q[k:, joint - 1]) <= HELD_TOLERANCE_RAD
                 assert off[: k - int(np.searchsorted(r.t, t - 1e-12)) + 1].max() <= STRAY_GOAL_RAD
     assert not bad, f"{name}: dead joints that fell: {bad}"
+    # named right too, mostly: a joint that died while rising and came to rest at the end of
+    # the isolation window accelerates with gravity there, and is no lock (92-94 % measured)
+    assert named.count("free_swing") >= 0.8 * len(named), (name, named)
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_a_lock_is_named_a_lock_on_every_joint_gravity_loads(name: str) -> None:
+    """A lock of every joint gravity can move, at 6 times over the path (half of them with
+    2e-5 rad of encoder noise): the joint settles onto its locked angle, and the isolation
+    names it a lock, not a drive that died, in every noise-free run and in ≥ 85 % of all
+    (measured 87.5 % on the UR5e, 94-97 % on the others: a lock's settling is an acceleration
+    too, up to 0.3 of gravity's on the UR5e, and the noise blurs the test of gravity's pull;
+    the brake holds the joint whatever it is named)."""
+    sc, arm = _arm(name)
+    named = {}
+    for joint in [int(j) + 1 for j in np.flatnonzero(gravity_moves(arm.model, arm.n))]:
+        for i, time in enumerate(np.linspace(0.35, sc.duration - 0.6, 6)):
+            t, noise = round(float(time), 3), 2e-5 * (i % 2)
+            r = _dead_joint_run(name, "lock", joint, t, noise)
+            (entry,) = compute_metrics(r)["faults"]["faults"]
+            named[(joint, t, noise)] = entry["diagnosed_type"]
+    quiet = {k: v for k, v in named.items() if k[2] == 0.0}
+    assert all(v == "lock" for v in quiet.values()), (name, quiet)
+    assert sum(v == "lock" for v in named.values()) >= 0.85 * len(named), (name, named)
 
 
 @pytest.mark.parametrize("name", ARMS)

@@ -337,8 +337,8 @@ PAIR_COLUMNS: dict[str, tuple[str, str]] = {
     "recovered_rel": ("", "recovery_rel_s was reached"),
     "stop_needed": (
         "",
-        "after a safe stop: no point of the rest of the path is within what the arm with its "
-        "held joints reaches (the truth: ftcontrol.benchmark.oracle)",
+        "after a safe stop: no stretch of 0.2 s (REJOIN_MIN_S) of the rest of the path is within "
+        "what the arm with its held joints reaches (the truth: ftcontrol.benchmark.oracle)",
     ),
     "stop_reach_gap_mm": ("mm", "after a safe stop: the farthest path point out of that reach"),
     "held_joints": ("", "after a safe stop: the joints held in truth (JSON, from 1)"),

@@ -29,7 +29,14 @@ what the sensor alone can show: four encoder counts, or six standard deviations 
 (A joint reversing its motion still moves by ½ a t² over the window, and the test looks at the
 range of the angle, not its net change.)
 
-Joint j is *detected* when either holds for ``confirm`` consecutive control ticks.
+**Detection, 3: a drive's effectiveness** (:func:`_effectiveness`). Each drive's k̂ (the torque
+it delivers per unit of command) is fitted to the residual with its own confidence, over a
+memory of ``effectiveness_time``: a loss below ``effectiveness_below`` by more than
+``effectiveness_z`` standard deviations counts as a crossing. It sees a weak loss whose residual
+never reaches θ, from evidence accumulated over time. k̂ and σ_k are kept in the state
+(``eff``, ``eff_sd``).
+
+Joint j is *detected* when any of these holds for ``confirm`` consecutive control ticks.
 
 Detection is global: it opens an isolation window of ``window`` seconds, during which no other
 detection starts (one fault at a time); after a diagnosis (or a restart of the observer: a
@@ -37,7 +44,11 @@ correction of the readings, a reconfiguration, a withdrawal) the detector stays 
 2.5/K_O while the observer settles, then it is armed again on every joint not diagnosed. It
 models a diagnosed actuator fault (a stuck, weak or lost actuator's torque), so that the other
 joints' residuals stay consistent; a joint held by a lock or a brake acts on its own dof only.
-The residual's model uses the nominal masses (``model = "nominal"``; ``"estimates"``: the
+The thresholds are θ_j = 0.1 N τ_peak,j + 6 σ̄_ρ,j (:func:`default_thresholds`), σ̄_ρ,j a
+bound on the spread of the residual the readings' noise makes (:func:`noise_bound`); the
+spread itself, derived through the speed filter and the observer (:func:`residual_noise`,
+within 3 % of the measured spread on four arms), is the effectiveness estimate's noise
+floor. The residual's model uses the nominal masses (``model = "nominal"``; ``"estimates"``: the
 controller's φ̂), and the thresholds may also widen by the residual an unmodelled payload at
 the tool would make (``payload_allowance``, off by default: the estimate does better). Every
 diagnosis is provisional (:func:`_review`): a lock that moves and an ``unknown`` are withdrawn,
@@ -57,9 +68,10 @@ a stuck torque or a lost gain is renamed, refined or withdrawn on the evidence t
 * a wrong speed with a bit-identical reading through the window is ``encoder_frozen`` (the
   supervisor then brakes the joint and stops the arm); a wrong speed with a reading that moved
   names no sensor fault, and the best torque hypothesis is classified instead;
-* a torque on a joint whose speed estimate is near zero (``stop_speed``) half-way through
-  the window and at its end is a ``lock`` (a joint that lost its drive while rising comes to
-  rest under gravity, but only for an instant: half a window earlier it was still moving);
+* a torque on a joint whose speed estimate is near zero (``stop_speed``) at the window's end
+  is a ``lock``, unless its measured angle accelerates over the window's second half the way
+  the model's gravity pulls it (:func:`_falls`: a joint that lost its drive while rising
+  comes to rest under gravity, but only for an instant);
 * otherwise :func:`classify_actuator`: the torque the joint got, τ_est = τ̂ + d (d undoing the
   observer's lag), against the torque the controller expected, τ̂: ``free_swing`` (it got almost
   none), else the better of two drive models, ``loss_of_effectiveness`` (τ_est = k τ̂) or
@@ -350,9 +362,21 @@ def _models(W, S, q, v, masses, dphi, added, links, tool):
     X_PSR,  # column 0: its sum Σλ Φ ρ/θ² [1/kg]
     C_PLAMBDA,  # column 0: forgetting factor of the payload estimate per tick (0: off)
     C_SERIAL,  # column 0: 1 for a spatial arm (the serial chain's model, gravity), 0 planar
-    D_VMID,  # the speed estimate half-way through the isolation window [rad/s]
+    E_XF,  # effectiveness: the expected torque through the observer's lag, x_f [N·m]
+    E_S0,  # its forgetting sums: Σλ, Σx_f, Σx_f², Σρ, Σx_f ρ, Σρ² (see _effectiveness)
+    E_SX,
+    E_SXX,
+    E_SR,
+    E_SXR,
+    E_SRR,
+    P_SIGMA,  # σ_ρ: the residual the readings' noise makes (residual_noise) [N·m]
+    C_ELAMBDA,  # column 0: the effectiveness estimate's forgetting factor per tick (0: off)
+    C_EINFL,  # column 0: variance inflation of its slope, (2 − K_O T_c)/(K_O T_c)
+    C_EZ,  # column 0: standard deviations of k̂ below 1 that detect a loss of effectiveness
+    C_EBELOW,  # column 0: k̂ below this detects one
+    C_EARM,  # column 0: the effectiveness estimate detects from this time on [s]
     D_HIST,  # first of H_ROWS rows: ring buffer of the measured angle [rad]
-) = range(66)
+) = range(78)
 #: Length of the ring buffers of measured and reference angles (the longest stall window).
 H_ROWS = 16
 D_HREF = D_HIST + H_ROWS  # first of H_ROWS rows: ring buffer of the reference angle [rad]
@@ -377,8 +401,9 @@ D_VK = 3
     DI_HEADER,
 ) = range(10)
 # per-joint blocks after the header: I[DI_HEADER + b * n + j]
-# DB_SINCE: tick of j's diagnosis; DB_BAD: ticks its residual has contradicted it
-DB_COUNT, DB_JUMP, DB_SINCE, DB_BAD, DB_BLOCKS = range(5)
+# DB_SINCE: tick of j's diagnosis; DB_BAD: ticks its residual has contradicted it; DB_EVID:
+# ticks in a row the effectiveness estimate has shown a loss; DB_MOVING: ticks in a row j moved
+DB_COUNT, DB_JUMP, DB_SINCE, DB_BAD, DB_EVID, DB_MOVING, DB_BLOCKS = range(7)
 
 
 @njit(cache=True)
@@ -458,6 +483,36 @@ def _stalled(W, I, n, j, tick):
 
 
 @njit(cache=True)
+def _falls(W, S, M, j, tick, window):
+    """Joint j accelerates the way gravity alone pulls it, over the last half of the
+    isolation window: a joint that lost its drive, not a lock, though its speed reads zero.
+
+    A joint that lost its drive while rising is slowed to rest by gravity, and its filtered
+    speed estimate reads near zero at the turn (the Panda's elbow, at 0.58 rad/s when its drive
+    died, came to rest exactly at the window's end); a locked joint settles onto its locked
+    angle, with an acceleration that dies out (up to 0.3 |a_g| in gravity's direction, measured
+    on the UR5e's elbow at the window's end: the constraint's give).
+
+    The model's free acceleration a_g = −G_j/M_jj (nominal masses) is set against the second
+    difference of the measured angle, a = (q_t − 2 q_{t−h} + q_{t−2h})/(h T_c)², h a quarter of
+    the window. The joint falls when a points the way a_g does and exceeds both half of |a_g|
+    and three standard deviations of what the readings' noise makes of a (σ_q ≈ δ_stop/6, so
+    σ_a = √6 σ_q/(h T_c)²). A joint that gravity does not move (a planar arm's) never falls.
+    """
+    if W[C_SERIAL, 0] < 0.5 or M[j, j] <= 0.0:
+        return False
+    a_g = -S[S_TG][T_MODEL, j] / M[j, j]
+    h = max(1, min(window // 2, H_ROWS - 1) // 2)
+    dt = h * W[C_TC, j]
+    q0 = W[D_HIST + tick % H_ROWS, j]
+    q1 = W[D_HIST + (tick - h) % H_ROWS, j]
+    q2 = W[D_HIST + (tick - 2 * h) % H_ROWS, j]
+    a = (q0 - 2.0 * q1 + q2) / (dt * dt)
+    noise = 3.0 * math.sqrt(6.0) * W[D_STOP, j] / 6.0 / (dt * dt)
+    return a * a_g > 0.0 and abs(a) > max(0.5 * abs(a_g), noise)
+
+
+@njit(cache=True)
 def _fit_payload(W, n, active):
     """One step of the payload's recursive least squares: ρ ≈ Φ_tool m over the healthy
     joints (weighted by 1/θ), forgetting with ``payload_time``. Only while nothing looks wrong:
@@ -517,7 +572,10 @@ def _detect(W, I, diag, k, tick, q, v, S):
             if active[j] < 0.5:
                 continue
             cb = DI_HEADER + DB_COUNT * n + j
-            suspect = abs(d[j]) > 1.0 or _stalled(W, I, n, j, tick)
+            # the effectiveness estimate's evidence of a loss counts as a crossing; while it
+            # builds, the baseline holds (it would absorb the residual the loss leaves)
+            ev = I[DI_HEADER + DB_EVID * n + j]
+            suspect = abs(d[j]) > 1.0 or _stalled(W, I, n, j, tick) or ev > 0
             if suspect and tick >= I[DI_QUIET]:
                 I[cb] += 1
                 if I[cb] >= I[DI_CONFIRM]:
@@ -542,12 +600,9 @@ def _detect(W, I, diag, k, tick, q, v, S):
     if W[C_SERIAL, 0] > 0.5:  # a spatial arm's M is built only while a window is open
         serial_mass_matrix(W, S, W[D_PHI], q, M)
     same = W[X_SAME]
-    mid = tick - I[DI_OPEN] == I[DI_WINDOW] // 2
     for j in range(n):
         if active[j] < 0.5:
             continue
-        if mid:
-            W[D_VMID, j] = v[j]
         _gather(W, D_NS, j, W[D_TAUHAT, j])
         if same[j] < 0.5:
             W[D_SAME, j] = 0.0
@@ -597,10 +652,7 @@ def _detect(W, I, diag, k, tick, q, v, S):
         code = F_ENCODER_FROZEN
         param = 0.0
     else:
-        # at rest half-way through the window and at its end: a joint that lost its drive
-        # while rising is slowed to rest by gravity, and passes through rest at a speed that
-        # changes by α T/2 over half a window; a locked one stays there
-        stopped = abs(v[j]) < W[C_VSTOP, j] and abs(W[D_VMID, j]) < W[C_VSTOP, j]
+        stopped = abs(v[j]) < W[C_VSTOP, j] and not _falls(W, S, M, j, tick, I[DI_WINDOW])
         code, param = classify_actuator(
             stopped,
             W[D_NS, j],
@@ -623,6 +675,92 @@ def _detect(W, I, diag, k, tick, q, v, S):
     W[D_RSXY, j] = W[D_RSYY, j] = 0.0
     I[DI_OPEN] = -1
     _settle(I, n, tick)
+
+
+@njit(cache=True)
+def _effectiveness(W, I, diag, tick, v, restart, eff, eff_sd):
+    """One tick of each drive's effectiveness estimate, and the loss it detects.
+
+    A drive that delivers k τ of its command τ leaves the residual (k − 1) τ, seen through the
+    observer's lag: ρ_j = (k − 1) x_f + b, x_f the expected torque (before the drive's limit)
+    through the observer's first-order lag K_O, b the model's own slow error. Fitted by least
+    squares with forgetting λ = exp(−T_c/``effectiveness_time``), over the ticks where the
+    joint has moved for 1/K_O (at rest static friction takes up any torque within ±F_c, which
+    reads as k = 0, and the model's friction is wrong for a while after the joint starts: with
+    10 ms instead, a fault-free run of the benchmark, seed 0, raised a loss) and its drive is
+    below its limit (there the torque it gets says nothing of k):
+
+        β̂ = Σ(x_f − x̄)(ρ − ρ̄) / Σ(x_f − x̄)²,   k̂ = 1 + β̂,
+        σ_k² = s² / Σ(x_f − x̄)² · (2 − K_O T_c)/(K_O T_c),
+
+    s² the fit's residual variance (the noise and the model's error, measured), inflated for
+    the observer's correlation of successive ticks. Only the torque's variation carries the
+    evidence: a steady torque and a steady model error look alike. Joint j shows a loss while
+    k̂ < ``effectiveness_below`` and 1 − k̂ > ``effectiveness_z`` σ_k, with the evidence spanning
+    at least half the memory and a torque that varies by more than 5 σ_ρ,j (the noise floor,
+    :func:`residual_noise`), and once the payload's estimate has had its memory
+    (``payload_time``: an unmodelled payload's inertia reads as a lost gain until it is
+    estimated); ``DB_EVID`` counts the ticks in a row. For ``confirm`` ticks it
+    detects, as a threshold crossing does (:func:`_detect`), and the isolation window names
+    the fault: right after the onset the fit mixes ticks before and after it, and the step
+    (k − 1) x̄ that its offset should take goes partly into the slope (k̂ overshoots, even below
+    0), so k̂ detects but does not name. A restart of the observer, or a diagnosis of j, starts
+    the estimate again.
+
+    Writes k̂ and σ_k into ``eff``, ``eff_sd`` (1 and 1 while there is no evidence).
+    """
+    n = eff.shape[0]
+    lam = W[C_ELAMBDA, 0]
+    if lam <= 0.0:
+        return
+    g = W[C_KO, 0] * W[C_TC, 0]
+    for j in range(n):
+        ev = DI_HEADER + DB_EVID * n + j
+        if restart or _diagnosed(diag, j):
+            for row in range(E_XF, E_SRR + 1):
+                W[row, j] = 0.0
+            eff[j] = 1.0
+            eff_sd[j] = 1.0
+            I[ev] = 0
+            continue
+        x = W[D_TAUH, j]  # the torque expected over the last tick, unclipped
+        # at rest static friction takes up any torque in [−F_c, F_c] (k would read 0), and its
+        # mismatch leaves the residual for 1/K_O after the joint starts; at the drive's limit
+        # the torque got says nothing of k
+        mv = DI_HEADER + DB_MOVING * n + j
+        I[mv] = I[mv] + 1 if abs(v[j]) > W[C_VSTOP, j] else 0
+        settled = I[mv] > round(1.0 / g)
+        if settled and abs(W[D_TAUHAT, j]) < 0.98 * W[P_LIMIT, j]:
+            xf = W[E_XF, j]
+            rho = W[D_RHO, j]
+            W[E_S0, j] = lam * W[E_S0, j] + 1.0
+            W[E_SX, j] = lam * W[E_SX, j] + xf
+            W[E_SXX, j] = lam * W[E_SXX, j] + xf * xf
+            W[E_SR, j] = lam * W[E_SR, j] + rho
+            W[E_SXR, j] = lam * W[E_SXR, j] + xf * rho
+            W[E_SRR, j] = lam * W[E_SRR, j] + rho * rho
+        W[E_XF, j] += g * (x - W[E_XF, j])  # what ρ of the next tick has seen of it
+        s0 = W[E_S0, j]
+        if s0 < 3.0:
+            continue
+        sxx = W[E_SXX, j] - W[E_SX, j] * W[E_SX, j] / s0
+        if sxx <= 1e-12:
+            eff[j] = 1.0
+            eff_sd[j] = 1.0
+            I[ev] = 0
+            continue
+        beta = (W[E_SXR, j] - W[E_SX, j] * W[E_SR, j] / s0) / sxx
+        srr = W[E_SRR, j] - W[E_SR, j] * W[E_SR, j] / s0
+        var_r = max(srr - beta * beta * sxx, 0.0) / (s0 - 2.0)
+        sd = math.sqrt(var_r / sxx * W[C_EINFL, 0])
+        kh = 1.0 + beta
+        eff[j] = kh
+        eff_sd[j] = min(sd, 1e6)
+        enough = s0 * (1.0 - lam) >= 0.5
+        varies = math.sqrt(sxx / s0) > 5.0 * W[P_SIGMA, j]
+        loss = kh < W[C_EBELOW, 0] and 1.0 - kh > W[C_EZ, 0] * sd
+        armed = tick * W[C_TC, 0] >= W[C_EARM, 0]
+        I[ev] = I[ev] + 1 if armed and enough and varies and loss else 0
 
 
 @njit(cache=True)
@@ -746,8 +884,9 @@ def _review(W, I, diag, k, tick, q, v):
 
 
 @njit(cache=True)
-def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
-    """One tick of the observer, the detection and isolation, and the expected drive torque."""
+def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, eff, eff_sd, state):
+    """One tick of the observer, the detection and isolation, the drives' effectiveness
+    estimates (``eff``, ``eff_sd``, (n,)) and the expected drive torque."""
     W, I = state[0], state[1]
     S = state[2:]
     n = q.shape[0]
@@ -826,6 +965,8 @@ def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, state):
         I[DI_QUIET] = max(I[DI_QUIET], tick + I[DI_REFRACTORY])
     if tick > 0:
         _review(W, I, diag, k, tick, q, v)
+    _effectiveness(W, I, diag, tick, v, restart, eff, eff_sd)
+    if tick > 0:
         _detect(W, I, diag, k, tick, q, v, S)
     for j in range(n):
         # what the controller expects its drive to deliver next: the L/R lag, the limit,
@@ -873,24 +1014,67 @@ def _update_hook(clock, inp, state, params, out):
     s = state
     _update(
         clock.step, clock.tick, inp.q[:], inp.v[:], inp.q_ref[:], inp.tau_sent[:],
-        inp.masses[:], inp.restart, out.diagnosis[:], out.residual[:],
+        inp.masses[:], inp.restart, out.diagnosis[:], out.residual[:], s.eff[:], s.eff_sd[:],
         (s.W[:], s.I[:], s.K[:], s.U[:], s.g[:], s.Rs[:], s.rs[:], s.P[:], s.arm[:], s.V9[:],
          s.H[:], s.Tp[:], s.Tc[:], s.Tg[:], s.on[:]),
     )  # fmt: skip
 
 
-def default_thresholds(nominal: Nominal, observer_gain: float, q_start: np.ndarray) -> np.ndarray:
-    """θ_j = 0.1 N τ_peak,j + 6 σ_ρ,j [N·m], (n,).
+def residual_noise(nominal: Nominal, observer_gain: float, q: np.ndarray) -> np.ndarray:
+    """σ_ρ,j: the standard deviation of the residual that the readings' noise alone makes, at
+    angles ``q`` (with the nominal M) [N·m], (n,).
 
-    The first term covers the model's own error: with the nominal masses and the payload
-    estimated, the largest residual of the 50 fault-free runs of the fault benchmark (seed 0)
-    was 0.47 of the thresholds with 0.15 here, i.e. 0.07 of the limit (0.15 → 0.1 raised the
-    faults isolated within 50 ms from 69 to 72 % and 67 to 72 % with seeds 0 and 1, no
-    fault-free alarm; 0.08 gave 73/74 % but more alarms after a fault). The second term is
-    the residual that encoder noise alone makes: ρ carries K_O M q̇_est, and white noise σ_q
-    on the readings gives q̇_est a standard deviation σ_v = σ_q √(2(1 − α)/(1 + α)) / T_c
-    through the difference quotient and the filter, so σ_ρ,j = K_O Σ_k |M_jk| σ_v,k, with the
-    nominal M at the reference's start.
+    Derived through the two filters it passes, not bounded: a reading y_k = q_k + e_k (e white,
+    σ_e² = σ_q² + r²/12, the noise and the encoder's rounding to its resolution r) gives the
+    speed estimate v̂ = (1 − α)/T_c · (1 − z⁻¹)/(1 − α z⁻¹) e (the difference quotient and the
+    first-order filter, α = exp(−2π f_c T_c)); the discrete observer ρ_k = K_O (p_k − p_0 −
+    Σ(… + ρ) T_c) passes the momentum's noise p = M v̂ as ρ = K_O (1 − z⁻¹)/(1 − β z⁻¹) p with
+    β = 1 − K_O T_c. Independent across joints:
+
+        σ_ρ,j² = (K_O (1 − α)/T_c)² ‖h‖² Σ_k M_jk² σ_e,k²,
+        h = impulse response of (1 − z⁻¹)² / ((1 − α z⁻¹)(1 − β z⁻¹)).
+
+    (The command's own noise reaches the plant and the observer's τ̂ alike, and cancels.)
+    ``tests/test_detector.py`` checks it against the residual's measured spread.
+    """
+    from ftcontrol.dynamics.analytic import AnalyticDynamics
+    from ftcontrol.dynamics.serial import SerialDynamics
+
+    n = nominal.n
+    tc = nominal.control_period
+    if nominal.ideal_sensors:
+        return np.zeros(n)
+    sigma_e2 = nominal.noise_std**2 + nominal.encoder_resolution**2 / 12.0
+    alpha = math.exp(-2.0 * math.pi * nominal.velocity_cutoff * tc)
+    beta = 1.0 - observer_gain * tc
+    # the impulse response, long enough for the slower pole to die out (1e-12 of its start)
+    slow = max(alpha, abs(beta))
+    steps = 8 if slow <= 0.0 else int(min(2e5, 8 + 28.0 / max(-math.log(slow), 1e-6)))
+    x = np.zeros(steps)
+    x[:3] = 1.0, -2.0, 1.0  # (1 − z⁻¹)²
+    h = np.zeros(steps)
+    u = np.zeros(steps)
+    for k in range(steps):  # u = x / (1 − α z⁻¹), h = u / (1 − β z⁻¹)
+        u[k] = x[k] + (alpha * u[k - 1] if k else 0.0)
+        h[k] = u[k] + (beta * h[k - 1] if k else 0.0)
+    gain2 = (observer_gain * (1.0 - alpha) / tc) ** 2 * float(h @ h)
+    if nominal.params is not None:
+        m0 = AnalyticDynamics(nominal.params).mass_matrix(q)
+    else:
+        assert nominal.chain is not None
+        m0 = SerialDynamics(nominal.chain).mass_matrix(q)
+    return np.sqrt(gain2 * ((m0**2) @ sigma_e2))
+
+
+def noise_bound(nominal: Nominal, observer_gain: float, q: np.ndarray) -> np.ndarray:
+    """The bound on σ_ρ,j the thresholds use: K_O Σ_k |M_jk| σ_v,k [N·m], (n,), σ_v the spread
+    of the filtered difference quotient, σ_q √(2(1 − α)/(1 + α)) / T_c (white noise σ_q).
+
+    A product of worst cases: 1.25–2.2× the spread :func:`residual_noise` derives (and
+    ``tests/test_weak_faults.py`` measures) on the bundled arms. Kept in θ because the stall
+    test's floor (0.3 θ) rests on it: with θ from the derived spread, an unmodelled 1.4 kg
+    payload at the SCARA's tool (mass estimates at 0.2×, 0.5 ms period, 2e-5 rad of noise)
+    lagged its plan at a reversal and was taken for a stall (see the closing note of issue 24).
     """
     from ftcontrol.dynamics.analytic import AnalyticDynamics
     from ftcontrol.dynamics.serial import SerialDynamics
@@ -900,12 +1084,27 @@ def default_thresholds(nominal: Nominal, observer_gain: float, q_start: np.ndarr
     alpha = math.exp(-2.0 * math.pi * nominal.velocity_cutoff * tc)
     sigma_v = sigma_q * math.sqrt(2.0 * (1.0 - alpha) / (1.0 + alpha)) / tc
     if nominal.params is not None:
-        m0 = np.abs(AnalyticDynamics(nominal.params).mass_matrix(q_start))
+        m0 = np.abs(AnalyticDynamics(nominal.params).mass_matrix(q))
     else:
         assert nominal.chain is not None
-        m0 = np.abs(SerialDynamics(nominal.chain).mass_matrix(q_start))
-    sigma_rho = observer_gain * (m0 @ sigma_v)
-    return THRESHOLD_FRACTION * nominal.torque_limit + THRESHOLD_SIGMAS * sigma_rho
+        m0 = np.abs(SerialDynamics(nominal.chain).mass_matrix(q))
+    return observer_gain * (m0 @ sigma_v)
+
+
+def default_thresholds(nominal: Nominal, observer_gain: float, q_start: np.ndarray) -> np.ndarray:
+    """θ_j = 0.1 N τ_peak,j + 6 σ̄_ρ,j [N·m], (n,).
+
+    The first term covers the model's own error: with the nominal masses and the payload
+    estimated, the largest residual of the 50 fault-free runs of the fault benchmark (seed 0)
+    was 0.47 of the thresholds with 0.15 here, i.e. 0.07 of the limit (0.15 → 0.1 raised the
+    faults isolated within 50 ms from 69 to 72 % and 67 to 72 % with seeds 0 and 1, no
+    fault-free alarm; 0.08 gave 73/74 % but more alarms after a fault). The second term covers
+    the residual that encoder noise alone makes, by :func:`noise_bound` at the reference's
+    start (the derived spread, :func:`residual_noise`, is what the effectiveness estimate's
+    noise floor uses).
+    """
+    sigma = noise_bound(nominal, observer_gain, q_start)
+    return THRESHOLD_FRACTION * nominal.torque_limit + THRESHOLD_SIGMAS * sigma
 
 
 class Momentum(Detector):
@@ -956,6 +1155,24 @@ class Momentum(Detector):
         "lock_moved": Param(
             "number", 1e-3, positive=True, doc="a locked joint moving this far is not [rad]"
         ),
+        "effectiveness_time": Param(
+            "number",
+            0.05,
+            minimum=0.0,
+            doc="memory of each drive's effectiveness estimate [s] (0: no estimate)",
+        ),
+        "effectiveness_z": Param(
+            "number",
+            4.0,
+            positive=True,
+            doc="standard deviations of k̂ below 1 that detect a loss of effectiveness",
+        ),
+        "effectiveness_below": Param(
+            "number",
+            0.8,
+            positive=True,
+            doc="k̂ below this detects a loss of effectiveness (with effectiveness_z)",
+        ),
     }
 
     @classmethod
@@ -966,6 +1183,11 @@ class Momentum(Detector):
             raise ConfigError(
                 f"{where}.window = {params['window']} s is shorter than one control period "
                 f"({ctx.control_period} s)"
+            )
+        if not 0.0 < params["effectiveness_below"] < 1.0:
+            raise ConfigError(
+                f"{where}.effectiveness_below = {params['effectiveness_below']} must lie in "
+                "(0, 1): a drive's effectiveness k̂ below it detects a loss"
             )
         frac = params["threshold_fraction"]
         if frac is not None and not np.all(np.isfinite(frac * ctx.rated_torque_limit)):
@@ -1020,6 +1242,17 @@ class Momentum(Detector):
         W[P_MASS] = nominal.masses()
         W[C_NOMINAL] = 1.0 if params["model"] == "nominal" else 0.0
         W[C_MOVED] = np.maximum(params["lock_moved"], 10.0 * W[D_STOP])
+        W[P_SIGMA] = residual_noise(nominal, params["observer_gain"], nominal.q_start)
+        te = params["effectiveness_time"]
+        W[C_ELAMBDA] = math.exp(-tc / te) if te > 0.0 else 0.0
+        g = params["observer_gain"] * tc
+        W[C_EINFL] = max(1.0, (2.0 - g) / g)
+        W[C_EZ] = params["effectiveness_z"]
+        W[C_EBELOW] = params["effectiveness_below"]
+        # an unmodelled payload's inertia reads as a lost gain too (τ = M q̈ with a larger M)
+        # until the payload's estimate has caught it: after its memory (SCARA, +1.4 kg at the
+        # tool, 0.5 ms period: a false loss at 0.65 s before this)
+        W[C_EARM] = tp if tp > 0.0 else 0.0
         I = np.zeros(DI_HEADER + DB_BLOCKS * n, dtype=np.int64)
         I[DI_DECIM] = round(tc / nominal.timestep)
         I[DI_CONFIRM] = params["confirm"]
@@ -1084,10 +1317,14 @@ class Momentum(Detector):
         "Tc": Field(("n + 3", "n"), "N·m", "Cᵀ q̇"),
         "Tg": Field(("n + 3", "n"), "N·m", "G"),
         "on": Field(("n + 3",), "–", "which rows are computed"),
+        # (state, not outputs: a bundled block's own output signals crashed a process that ran
+        # arms of different n in turn, see the closing note of issue 24)
+        "eff": Field(("n",), "–", "k̂: each drive's effectiveness, estimated", init=1.0),
+        "eff_sd": Field(("n",), "–", "its standard deviation σ_k", init=1.0),
     }
 
     def setup(self, params: Any, state: Any) -> None:
-        for name, a in zip(self.state, self._state, strict=True):
+        for name, a in zip(list(self.state)[: len(self._state)], self._state, strict=True):
             state[name] = a
 
 
