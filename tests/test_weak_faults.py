@@ -45,8 +45,9 @@ def _data(name: str, noise: float, duration: float | None = None) -> dict[str, A
 def test_the_noise_model_is_the_spread_of_the_residual_the_noise_makes(name: str) -> None:
     """σ_ρ of :func:`residual_noise` against the measured spread of the residual's noise
     share (2e-5 rad of encoder noise), averaged over the path's poses: within 10 % on every
-    joint. The bound it replaced (K_O Σ_k |M_jk| σ_v, the filtered difference quotient's
-    spread) is 1.25–2.2× the predicted spread on these arms, and fails."""
+    joint. The bound the thresholds use (K_O Σ_k |M_jk| σ_v, the filtered difference quotient's
+    spread, :func:`noise_bound`) is 1.25–2.2× the predicted spread on these arms: in its place
+    this test fails."""
     noisy = prepare(parse_scenario(_data(name, 2e-5, 1.5), f"{name} noisy"))
     r1 = run(noisy)
     r0 = simulate(parse_scenario(_data(name, 0.0, 1.5), f"{name} quiet"))
