@@ -57,6 +57,7 @@ def test_the_noise_model_is_the_spread_of_the_residual_the_noise_makes(name: str
     nominal = dataclasses.replace(noisy.nominal, encoder_resolution=np.zeros(noisy.nominal.n))
     poses = r1.q_des[skip][::50]
     predicted = np.sqrt(np.mean([residual_noise(nominal, 50.0, q) ** 2 for q in poses], axis=0))
+    # 10 %: measured within 3 % on every joint; the bound is 25 % off at best
     np.testing.assert_allclose(measured / predicted, 1.0, atol=0.1, err_msg=name)
 
 
@@ -147,6 +148,7 @@ def test_a_loss_of_effectiveness_is_seen_and_named_on_the_joints_that_carry_it(
     assert bool(strong) == beyond, (name, strong)
     missed = [s for s in strong if s[2] != "loss_of_effectiveness"]
     assert not missed, f"{name}: losses beyond θ not named: {missed}"
+    # bench/weak_faults.py at 4 times: 12/12 (Panda), 6/6 (plain) within 50 ms; 3/4 is the floor
     assert fast >= 0.75 * len(strong), (name, fast, len(strong))
     assert seen_off <= seen_on, f"{name}: seen without the estimate only: {seen_off - seen_on}"
     assert (len(seen_on) > len(seen_off)) == adds, (name, sorted(seen_on), sorted(seen_off))
