@@ -48,7 +48,7 @@ from numba import njit
 
 from ftcontrol import sim
 from ftcontrol.blocks import diagram as dg
-from ftcontrol.scenario import load_scenario
+from ftcontrol.scenario import load_scenario, parse_scenario, read_scenario_data
 from ftcontrol.sim import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,15 +106,21 @@ def _compiled_step(diagram: dg.Diagram):
     return njit(scope["step"])
 
 
-def measure(scenario: str | Path, repeats: int = 7) -> ClosedLoopTiming:
+def measure(
+    scenario: str | Path, repeats: int = 7, duration: float | None = None
+) -> ClosedLoopTiming:
     """Time one closed-loop step of ``scenario`` (a scenario file) against the bare physics.
 
     Args:
         scenario: Path of the scenario file.
         repeats: Repeats of each measurement (≥ 1); each closed-loop repeat follows a bare
             rollout, so that a drift of the machine's speed falls on both.
+        duration: Run the scenario for this long instead [s] (a smoke run: the figures of a
+            short run are not the scenario's).
     """
     sc = load_scenario(scenario)
+    if duration is not None:
+        sc = parse_scenario(read_scenario_data(scenario) | {"duration": duration}, sc.name)
 
     # closed loop (the first run also compiles or loads the kernel)
     sim.simulate(sc)
@@ -284,13 +290,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/scara_nominal.toml"))
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--duration", type=float, help="run the scenario this long [s] (a smoke run)")
     ap.add_argument("--against", metavar="REV", help="also time commit REV (before a change)")
     ap.add_argument("--rounds", type=int, default=5, help="paired rounds with --against")
     args = ap.parse_args()
     if args.against:
         against(args.against, args.scenario, args.repeats, args.rounds)
         return
-    t = measure(args.scenario, args.repeats)
+    t = measure(args.scenario, args.repeats, args.duration)
     us = 1e6
     print(
         f"scenario {t.scenario}: {t.steps} steps of {t.timestep * 1e3:g} ms, "

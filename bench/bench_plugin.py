@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 from numba import njit  # noqa: E402
 
 from ftcontrol.blocks import Controller  # noqa: E402
-from ftcontrol.scenario import load_scenario  # noqa: E402
+from ftcontrol.scenario import load_scenario, parse_scenario, read_scenario_data  # noqa: E402
 from ftcontrol.sim import prepare, run  # noqa: E402
 
 
@@ -72,13 +72,18 @@ CASES = (
 )
 
 
-def measure(repeats: int = 7) -> list[tuple[str, float, bool]]:
-    """Each case of :data:`CASES`: (name, cost per physics step [s], native callback)."""
+def measure(repeats: int = 7, duration: float | None = None) -> list[tuple[str, float, bool]]:
+    """Each case of :data:`CASES`: (name, cost per physics step [s], native callback); with
+    ``duration`` [s], each scenario run that long instead (a smoke run)."""
     out = []
     for name, path, make in CASES:
         cls = {"zero": Zero, "native0": NativeZero, "native5": NativeZeroReads5}.get(make)
         factory = None if cls is None else (lambda nom, c=cls: c(nom, {}))
-        t, native = _per_step(load_scenario(ROOT / path), factory, repeats)
+        sc = load_scenario(ROOT / path)
+        if duration is not None:
+            data = read_scenario_data(ROOT / path) | {"duration": duration}
+            sc = parse_scenario(data, sc.name)
+        t, native = _per_step(sc, factory, repeats)
         out.append((name, t, native))
     return out
 
@@ -86,8 +91,9 @@ def measure(repeats: int = 7) -> list[tuple[str, float, bool]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--duration", type=float, help="run each scenario this long [s] (a smoke run)")
     a = ap.parse_args()
-    cases = measure(a.repeats)
+    cases = measure(a.repeats, a.duration)
     ref = cases[0][1]
     for name, t, native in cases:
         path = "native" if native else "Python"

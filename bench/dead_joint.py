@@ -10,7 +10,8 @@ fault), each run to 0.5 s after its fault. Prints, per arm and type, from the pl
 (:func:`ftcontrol.metrics.joint_hold`): how far the joint strayed from its plan until it was
 held (median, largest), the longest delay until it was held, the runs in which it *fell*
 (strayed beyond 0.05 rad of its plan before it was held), those held more than 100 ms after
-leaving it (by 5 mrad), and the first diagnoses named.
+leaving it (by 5 mrad), the first diagnoses named, and the diagnosis in force 50 ms after
+the fault (a revision in time counts).
 
 Not a test (it asserts nothing): ``tests/test_dead_joint.py`` checks the goal on a coarser
 sweep. About 4 minutes on 2 idle cores with the loops compiled.
@@ -43,7 +44,7 @@ def _scenario(name: str) -> dict[str, Any]:
 
 def one_run(task: Task) -> dict[str, Any]:
     """Run ``(scenario, fault type, joint from 1, time [s], noise [rad])`` and score its joint."""
-    from ftcontrol.metrics import compute_metrics
+    from ftcontrol.metrics import ISOLATION_DEADLINE_S, compute_metrics, standing_type
     from ftcontrol.scenario import parse_scenario
     from ftcontrol.sim import simulate
 
@@ -57,17 +58,25 @@ def one_run(task: Task) -> dict[str, Any]:
     data["faults"] = [fault]
     r = simulate(parse_scenario(data, f"{name}: {kind} of joint {joint} at {time:.3f} s"))
     f = compute_metrics(r)["faults"]["faults"][0]
-    return {"arm": name, "type": kind, "joint": joint, "time": time} | {
-        k: f.get(k)
-        for k in (
-            "stray_rad",
-            "held_after_s",
-            "left_plan_after_s",
-            "fell",
-            "held_late",
-            "diagnosed_type",
-        )
-    }
+    return (
+        {"arm": name, "type": kind, "joint": joint, "time": time}
+        | {
+            k: f.get(k)
+            for k in (
+                "stray_rad",
+                "held_after_s",
+                "left_plan_after_s",
+                "fell",
+                "held_late",
+                "diagnosed_type",
+            )
+        }
+        | {
+            "named_at_deadline": standing_type(
+                r.diagnoses, joint - 1, time, time + ISOLATION_DEADLINE_S
+            )
+        }
+    )
 
 
 def _stuck_torque(name: str, joint: int, time: float) -> float:
@@ -114,8 +123,9 @@ def summary(rows: list[dict[str, Any]]) -> str:
     """The sweep as a Markdown table, per arm and fault type."""
     lines = [
         "| arm | fault | runs | stray from the plan median / max [rad] | held after: max [ms] "
-        "| fell (> 0.05 rad) | held > 100 ms after leaving the plan | first diagnoses |",
-        "|---|---|---|---|---|---|---|---|",
+        "| fell (> 0.05 rad) | held > 100 ms after leaving the plan | first diagnoses "
+        "| named 50 ms after the fault |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     groups: dict[tuple[str, str], list[dict[str, Any]]] = collections.defaultdict(list)
     for r in rows:
@@ -127,6 +137,7 @@ def summary(rows: list[dict[str, Any]]) -> str:
         late = max((h for h in held if h is not None), default=float("nan"))
         bad = [r for r in rs if r["fell"]]
         named = collections.Counter(str(r["diagnosed_type"]) for r in rs)
+        standing = collections.Counter(str(r["named_at_deadline"]) for r in rs)
         lines.append(
             f"| {arm} | {kind} | {len(rs)} | {np.median(stray):.4f} / {stray.max():.4f} | "
             f"{1e3 * late:.0f}{f' ({never} never)' if never else ''} | {len(bad)}"
@@ -134,6 +145,8 @@ def summary(rows: list[dict[str, Any]]) -> str:
             + f" | {sum(bool(r['held_late']) for r in rs)}"
             + " | "
             + ", ".join(f"{k} {v}" for k, v in named.most_common())
+            + " | "
+            + ", ".join(f"{k} {v}" for k, v in standing.most_common())
             + " |"
         )
     return "\n".join(lines)

@@ -16,6 +16,10 @@ from ftcontrol._cache import configure_numba_cache
 
 configure_numba_cache()  # before any module compiles (see ftcontrol/_cache.py)
 
+from ftcontrol._records import name_records_by_layout
+
+name_records_by_layout()  # before any module compiles (see ftcontrol/_records.py)
+
 from ftcontrol.arm import (
     Arm,
     available_models,

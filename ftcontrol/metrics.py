@@ -168,6 +168,26 @@ def joint_hold(r: SimResult, joint: int, time: float) -> dict[str, float | None]
     }
 
 
+def standing_type(diagnoses: list[dict], joint: int, since: float, at: float) -> str | None:
+    """The diagnosis of ``joint`` in force at time ``at`` [s] among those detected at or after
+    ``since`` [s] (a fault's onset): the type of the last one made by then and not yet ended
+    (withdrawn or revised), or None.
+
+    Args:
+        diagnoses: :attr:`SimResult.diagnoses`, or :func:`fault_metrics`'s ``diagnoses``.
+    """
+    standing = None
+    for dg in diagnoses:
+        if dg["joint"] != joint or dg["detected_at"] < since - 1e-12:
+            continue
+        if dg["diagnosed_at"] > at + 1e-9:
+            continue
+        ended = dg.get("ended_at")
+        if ended is None or ended > at + 1e-9:
+            standing = dg["type"]
+    return standing
+
+
 def fault_metrics(r: SimResult) -> dict[str, Any]:
     """What the faults did and what the detector and the supervisor made of them.
 
@@ -176,9 +196,14 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
 
         * ``injected`` (the truth) and ``faults``: per injected fault, the first diagnosis
           of its joint detected at or after it — its type, whether it is right, the detection
-          and diagnosis delays, and ``isolated`` (right joint and type within
-          :data:`ISOLATION_DEADLINE_S`); for a drive lost (:data:`DRIVE_LOST`) also how far
-          the joint strayed and when it was held (:func:`joint_hold`);
+          and diagnosis delays; ``isolation_delay_s``, the time to the first diagnosis of the
+          right type (a revision included), and ``isolated``: the diagnosis in force
+          :data:`ISOLATION_DEADLINE_S` after the onset names the right type
+          (:func:`standing_type`: a wrong first diagnosis revised in time counts, a right
+          one renamed or withdrawn by then does not; ``isolated_first``: the first diagnosis
+          named it in time, the definition before revisions counted); for a drive lost
+          (:data:`DRIVE_LOST`) also how far the joint strayed and when it was held
+          (:func:`joint_hold`);
         * ``diagnoses``: every diagnosis made (withdrawn ones included), each marked
           ``false_alarm`` when its joint had no fault at its detection, ``correct`` when it
           names the joint's last fault;
@@ -234,15 +259,21 @@ def fault_metrics(r: SimResult) -> dict[str, Any]:
         entry["after_safe_stop"] = bool(stop and f["time"] >= stop["started_s"])
         if first is None:
             entry |= {"diagnosed_type": None, "correct": False, "isolated": False,
-                      "detection_delay_s": None, "diagnosis_delay_s": None}  # fmt: skip
+                      "isolated_first": False, "detection_delay_s": None,
+                      "diagnosis_delay_s": None, "isolation_delay_s": None}  # fmt: skip
         else:
-            delay = first["diagnosed_at"] - f["time"]
+            right = [d for d in later if d["type"] == f["type"]]
+            at = min(f["time"] + ISOLATION_DEADLINE_S, t_last_row)
             entry |= {
                 "diagnosed_type": first["type"],
                 "correct": first["type"] == f["type"],
-                "isolated": first["type"] == f["type"] and delay <= ISOLATION_DEADLINE_S + 1e-9,
+                "isolated": standing_type(later, f["joint"], f["time"], at) == f["type"],
+                # the definition before revisions counted: the first diagnosis, in time
+                "isolated_first": first["type"] == f["type"]
+                and first["diagnosed_at"] - f["time"] <= ISOLATION_DEADLINE_S + 1e-9,
                 "detection_delay_s": first["detected_at"] - f["time"],
-                "diagnosis_delay_s": delay,
+                "diagnosis_delay_s": first["diagnosed_at"] - f["time"],
+                "isolation_delay_s": right[0]["diagnosed_at"] - f["time"] if right else None,
             }
         if f["type"] in DRIVE_LOST:
             entry |= joint_hold(r, f["joint"], f["time"])

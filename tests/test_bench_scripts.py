@@ -23,7 +23,9 @@ def _run(*args: str) -> str:
 
 @pytest.mark.parametrize("script", ["bench_closed_loop.py", "bench_plugin.py"])
 def test_the_timing_scripts_run(script: str) -> None:
-    out = _run(str(BENCH / script), "--repeats", "1")
+    """Each runs end to end (its figures are not asserted): one repeat of scenarios cut to
+    0.3 s (the whole runs took 80-90 s here, most of it the Python plug-ins' steps)."""
+    out = _run(str(BENCH / script), "--repeats", "1", "--duration", "0.3")
     assert "µs/step" in out
 
 

@@ -99,3 +99,36 @@ def test_the_writers_hold_no_compiled_code() -> None:
         if uses_numba.search(text):
             for module in modules:
                 assert module not in text, f"{f} imports {module}"
+
+
+_MANGLE = """
+import sys
+import numba
+import numpy as np
+import ftcontrol  # noqa: F401  (names records by layout)
+from numba.core.funcdesc import default_mangler
+
+if sys.argv[1] == "after_others":  # this process makes other record types first
+    for k in range(5):
+        numba.from_dtype(np.dtype([("z%d" % k, "<f8")]))
+r4 = numba.from_dtype(np.dtype([("q", "<f8", (4,)), ("t", "<f8")]))
+r6 = numba.from_dtype(np.dtype([("q", "<f8", (6,)), ("t", "<f8")]))
+print(default_mangler("hook", [r4]), default_mangler("hook", [r6]))
+"""
+
+
+def test_a_records_compiled_name_is_its_layout_in_every_process() -> None:
+    """Numba names a function of a record by a counter of the process that made the record's
+    type: cached code of two different records, compiled in two processes, could carry one
+    name, and the first loaded then ran for both (the plain arm's run after the UR5e's in one
+    process wrote a non-finite torque, then corrupted the heap). With ftcontrol imported, two
+    fresh interpreters that make record types in different orders name each record alike, and
+    a 4-joint and a 6-joint layout apart."""
+    names = [
+        subprocess.run(
+            [sys.executable, "-c", _MANGLE, order], capture_output=True, text=True, check=True
+        ).stdout.split()
+        for order in ("first", "after_others")
+    ]
+    assert names[0] == names[1], names
+    assert names[0][0] != names[0][1], names

@@ -118,21 +118,24 @@ def _heaviest_joints(arm, count: int) -> list[int]:
     return [int(j) + 1 for j in np.argsort(-np.abs(d.qfrc_bias[: arm.n]))[:count]]
 
 
-def _dead_joint_run(name: str, kind: str, joint: int, time: float, noise: float):
+def _dead_joint_run(
+    name: str, kind: str, joint: int, time: float, noise: float, share: float = 1 / 3,
+    after: float = 0.4,
+):  # fmt: skip
     sc, arm = _arm(name)
     data = copy.deepcopy(read_scenario_data(SCENARIOS / f"{name}.toml"))
-    data["duration"] = round(time + 0.4, 6)
+    data["duration"] = round(time + after, 6)
     data.setdefault("sensors", {})["noise_std"] = noise
     fault = {"joint": joint, "type": kind, "time": time}
     if kind == "stuck":
-        # a third of the drive's limit, pushing the way gravity pulls at the desired pose of
-        # that instant (the harder case)
+        # a share of the drive's limit (a third), pushing the way gravity pulls at the desired
+        # pose of that instant (the harder case)
         tr = sc.trajectory
         d = mujoco.MjData(arm.model)
         d.qpos[: arm.n] = build_trajectory(tr.kind, tr.spec, arm).evaluate(np.array([time]))[0][0]
         mujoco.mj_forward(arm.model, d)
         limit = DriveParams.from_model(arm).joint_torque_limit[joint - 1]
-        fault["torque"] = round(float(-np.sign(d.qfrc_bias[joint - 1]) * limit / 3.0), 3)
+        fault["torque"] = round(float(-np.sign(d.qfrc_bias[joint - 1]) * limit * share), 3)
     data["faults"] = [fault]
     return simulate(parse_scenario(data, f"{name} {kind} j{joint} {time}"))
 
@@ -201,3 +204,48 @@ def test_a_stuck_drive_pushing_with_gravity_is_held(name: str) -> None:
         assert got["held_after_s"] is not None and got["held_after_s"] <= 2 * HOLD_GOAL_S
         (entry,) = compute_metrics(r)["faults"]["faults"]
         assert entry["stray_rad"] == got["stray_rad"] and entry["fell"] is False
+
+
+def _named_at(r, joint: int, time: float, after: float) -> tuple[str | None, float | None]:
+    """The diagnosis of ``joint`` (from 1) in force ``after`` [s] past ``time``, and its
+    parameter at the end of its stretch (the refined stuck torque)."""
+    standing, param = None, None
+    for dg in r.diagnoses:
+        if dg["joint"] != joint - 1 or dg["detected_at"] < time:
+            continue
+        at = time + after
+        if dg["diagnosed_at"] <= at and (dg["ended_at"] is None or dg["ended_at"] > at):
+            standing, param = dg["type"], dg["final_parameter"]
+    return standing, param
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_a_small_stuck_torque_is_named_stuck_not_a_free_swing(name: str) -> None:
+    """A drive stuck at a small torque (8 % of its limit, and at least 4 F_c, beyond the
+    model's friction error that the rename allows for), pushing the way gravity pulls, on the
+    two joints carrying most weight, at 3 times over the path, without noise: the isolation
+    window may take it for a free swing (the torque got is far below the command), but before
+    the brake holds, with the command given up, the torque the joint gets is the stuck torque
+    alone. Within 50 ms of the onset it is named stuck, its torque within 35 % of the truth
+    from the scenario (1-28 % measured: over the 9 ticks before the brake holds, the speed
+    estimate lags a joint whose acceleration changes as it turns; a sign error or an unrefined
+    torque is 100 % off); a free swing of the same joints at the same times is never renamed
+    stuck (the rename needs a torque beyond the evidence's noise)."""
+    sc, arm = _arm(name)
+    limit = DriveParams.from_model(arm).joint_torque_limit
+    friction = arm.model.dof_frictionloss[: arm.n]
+    wrong = []
+    for joint in _heaviest_joints(arm, 2):
+        share = max(0.08, 4.0 * friction[joint - 1] / limit[joint - 1])
+        for time in np.linspace(0.4, sc.duration - 0.6, 3):
+            t = round(float(time), 3)
+            r = _dead_joint_run(name, "stuck", joint, t, 0.0, share, after=0.2)
+            c = r.faults[0]["value"]  # the stuck torque the scenario injected [N·m]
+            named, param = _named_at(r, joint, t, 0.05)
+            if named != "stuck" or abs(param - c) > 0.35 * abs(c):
+                wrong.append(("stuck", joint, t, c, named, param))
+            free = _dead_joint_run(name, "free_swing", joint, t, 0.0, after=0.3)
+            named, _ = _named_at(free, joint, t, 0.3)
+            if named == "stuck":
+                wrong.append(("free_swing", joint, t, named))
+    assert not wrong, (name, wrong)

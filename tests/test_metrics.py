@@ -163,6 +163,53 @@ def test_a_revised_diagnosis_is_judged_against_the_joints_fault() -> None:
     assert m["false_alarms"] == 0
 
 
+def _revised(first_type: str, second_type: str, revised_at: float, fault: str = "stuck"):
+    """A synthetic run: a fault on joint 2 (0-based 1) at 0.4 s, diagnosed at 0.42 s as
+    ``first_type``, revised to ``second_type`` at ``revised_at`` [s]."""
+    import dataclasses
+
+    from ftcontrol.result import synthetic_result
+
+    return dataclasses.replace(
+        synthetic_result(n=3),
+        faults=[{"joint": 1, "type": fault, "time": 0.4, "value": 5.0}],
+        diagnoses=[
+            {"joint": 1, "detected_at": 0.41, "diagnosed_at": 0.42, "type": first_type,
+             "parameter": 0.0, "revises": False, "ended": "revised", "ended_at": revised_at},
+            {"joint": 1, "detected_at": 0.41, "diagnosed_at": revised_at, "type": second_type,
+             "parameter": 5.0, "revises": True, "ended": None, "ended_at": None},
+        ],
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("first", "second", "at", "isolated", "first_right"),
+    [
+        ("free_swing", "stuck", 0.43, True, False),  # revised right within 50 ms: isolated
+        ("free_swing", "stuck", 0.46, False, False),  # revised right 60 ms after the onset
+        ("stuck", "free_swing", 0.43, False, True),  # right first, renamed wrong in time
+        ("stuck", "free_swing", 0.48, True, True),  # right first, renamed wrong only later
+    ],
+)
+def test_isolation_is_the_diagnosis_in_force_at_the_deadline(
+    first: str, second: str, at: float, isolated: bool, first_right: bool
+) -> None:
+    """A fault is isolated when the diagnosis of its joint in force 50 ms after its onset
+    names its type; ``isolated_first`` keeps the older rule (the first diagnosis, in time);
+    ``isolation_delay_s`` is the time to the first diagnosis of the right type."""
+    from ftcontrol.metrics import standing_type
+
+    r = _revised(first, second, at)
+    (f,) = compute_metrics(r)["faults"]["faults"]
+    assert f["isolated"] is isolated
+    assert f["isolated_first"] is first_right
+    assert f["isolation_delay_s"] == pytest.approx(0.02 if first_right else at - 0.4)
+    assert standing_type(r.diagnoses, 1, 0.4, 0.425) == first
+    assert standing_type(r.diagnoses, 1, 0.4, 0.415) is None  # detected, not yet named
+    assert standing_type(r.diagnoses, 1, 0.5, 0.6) is None  # detected before 0.5 s
+    assert standing_type(r.diagnoses, 0, 0.4, 0.6) is None  # another joint
+
+
 def test_tracking_over_a_single_row() -> None:
     from ftcontrol.metrics import tracking_metrics
     from ftcontrol.result import synthetic_result

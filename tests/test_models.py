@@ -34,6 +34,25 @@ def test_scene_steps_one_second_without_warnings(scene: Path) -> None:
     assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
 
 
+@pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.parent.name)
+def test_no_geom_pair_of_a_bundled_scene_can_make_a_contact(scene: Path) -> None:
+    """The README says the bundled arms' runs contain no contacts: MuJoCo's own rule (a pair
+    collides when contype of one and conaffinity of the other share a bit, or an explicit
+    <pair> names it) admits none, and 500 steps of random commands up to twice the limits make
+    none."""
+    m = mujoco.MjModel.from_xml_path(str(scene))
+    ct, ca = m.geom_contype, m.geom_conaffinity
+    mask = (ct[:, None] & ca[None, :]) | (ca[:, None] & ct[None, :])
+    assert not np.any(mask) and m.npair == 0, (scene, np.argwhere(mask))
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(1)
+    limit = np.where(m.actuator_forcelimited, m.actuator_forcerange[:, 1], 1.0)
+    for _ in range(500):  # every joint swept hard into its limits
+        d.ctrl[:] = rng.uniform(-2.0, 2.0, m.nu) * limit
+        mujoco.mj_step(m, d)
+        assert d.ncon == 0
+
+
 def test_drive_data_is_reflected_through_the_gear(any_arm: ftcontrol.Arm) -> None:
     """Joint armature, damping, frictionloss = N² J_m, N² b_m, N τc_m (README, drive table)."""
     arm = any_arm

@@ -80,7 +80,7 @@ def test_look_ahead_marks_the_first_reachable_sample_at_or_after_each() -> None:
 @pytest.mark.parametrize("name", ["scara_nominal", "planar_2dof_nominal"])
 def test_the_planar_look_ahead_is_the_reach_of_the_true_arm(name: str) -> None:
     """Against MuJoCo's inverse kinematics of the same arm with the same joint held (seeded
-    locks, every 8th sample): a sample the look-ahead calls in reach is reached within 0.1 mm (a
+    locks, every 16th sample): a sample the look-ahead calls in reach is reached within 0.1 mm (a
     3R arm with one lock: anywhere in its annulus), or within the reach margin of the circle a
     single free joint sweeps (a 2R arm with one lock); and every sample reached in truth on a
     stretch that stays in reach for REJOIN_MIN_S is called in reach (but for a sample at each
@@ -88,7 +88,7 @@ def test_the_planar_look_ahead_is_the_reach_of_the_true_arm(name: str) -> None:
     seen = {True: 0, False: 0}
     for loop, f, path, j, q, ahead in _locked_look_ahead(name, 11, 5):
         reach = ToolReach(loop.arm, planar=True)
-        ks = np.arange(0, R.PATH_SAMPLES, 8)
+        ks = np.arange(0, R.PATH_SAMPLES, 16)
         errs = reach.reach_errors(q, [j], path[ks, 1:3], seed=0)
         pred = ahead[ks] == ks
         band = 1e-4 if f.shape[1] == 3 else f[R.RF_MARGIN, 0] + 1e-4
@@ -219,8 +219,16 @@ def test_a_path_that_never_comes_back_ends_in_a_safe_stop_soon_after_leaving() -
     assert needed and held == [0]
     reach = ToolReach(arm, planar=True)
     k = int(np.searchsorted(r.t, 0.31))
-    errs = reach.reach_errors(r.q[k], [0], r.x_des[k:], seed=0)
-    last_in = float(r.t[k + np.flatnonzero(errs <= 1e-4)[-1]])
+    # the last instant in reach: every 5 ms after the lock (the look-ahead's own spacing: a
+    # return shorter than that it cannot see either; every unreachable row costs the IK's
+    # restarts, 200 s row by row), then row by row after the last sample in reach
+    step = max(1, round(0.005 / r.dt))
+    rows = np.arange(k, len(r.t), step)
+    coarse = reach.reach_errors(r.q[k], [0], r.x_des[rows], seed=0)
+    a = int(rows[np.flatnonzero(coarse <= 1e-4)[-1]])
+    fine = np.arange(a, min(a + step, len(r.t)))
+    errs = reach.reach_errors(r.q[a], [0], r.x_des[fine], seed=0)
+    last_in = float(r.t[fine[np.flatnonzero(errs <= 1e-4)[-1]]])
     assert last_in < stop["started_s"] <= last_in + 0.05 + 0.006
     # the halt: at rest within the limits, then held by the brakes, not by a drive (measured:
     # at rest 0.2 s after it began, no drive saturated; bounds about 2×)

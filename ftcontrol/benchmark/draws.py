@@ -50,8 +50,6 @@ DEFAULT_RUNS = 240
 FAULT_FREE = 0.2
 #: The post-fault steady RMS goal [mm] (wherever the path stays reachable).
 RMS_GOAL_MM = 2.0
-#: The isolation deadline [s].
-ISOLATION_DEADLINE_S = 0.05
 
 
 def scenarios_dir() -> Path:

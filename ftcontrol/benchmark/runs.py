@@ -227,9 +227,14 @@ def pair_columns(
             the run did not reach (it ended before them) too.
     """
     from ftcontrol.arm import load_arm
-    from ftcontrol.benchmark.draws import ISOLATION_DEADLINE_S, RMS_GOAL_MM
+    from ftcontrol.benchmark.draws import RMS_GOAL_MM
     from ftcontrol.benchmark.oracle import path_in_reach, reading_floor, stop_needed, visible_at
-    from ftcontrol.metrics import RECOVERY_BAND_MM, recovery_time
+    from ftcontrol.metrics import (
+        ISOLATION_DEADLINE_S,
+        RECOVERY_BAND_MM,
+        recovery_time,
+        standing_type,
+    )
 
     out: dict[str, Any] = dict.fromkeys(PAIR_COLUMNS)
     # every injected fault, in time order: the row lists only those the run reached
@@ -263,9 +268,11 @@ def pair_columns(
             f["detectable"] = tv is not None
             delay = f.get("diagnosis_delay_s")
             if tv is not None and delay is not None:
-                d = delay - (tv - f["time"])
-                f["diagnosis_delay_from_visible_s"] = d
-                f["isolated_from_visible"] = bool(f["correct"]) and d <= ISOLATION_DEADLINE_S + 1e-9
+                f["diagnosis_delay_from_visible_s"] = delay - (tv - f["time"])
+                # the diagnosis in force at the deadline (a revision in time counts)
+                at = min(tv + ISOLATION_DEADLINE_S, float(result.t[-1]))
+                named = standing_type(result.diagnoses, f["joint"] - 1, f["time"], at)  # from 1
+                f["isolated_from_visible"] = named == f["type"]
     twin = refs[0] if refs else None
     out["twin_status"] = None if twin is None else twin["status"]
     out["twin_cached"] = None if twin is None else bool(twin["cached"])

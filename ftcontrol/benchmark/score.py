@@ -13,9 +13,10 @@ Each run has exactly one outcome (``outcome`` of its row, :func:`ftcontrol.bench
 * **lost**: the run diverged or failed, or went on beyond 20 mm of the path without stopping.
 
 A fault is *accommodated* when its run ended tracked or stopped rightly: a fault before or
-after a needless stop is not. Its isolation (right joint and type within 50 ms) is scored
-from the instant it became visible in the plant's readings (:mod:`ftcontrol.benchmark
-.oracle`); faults that never did are counted apart. Onset-based figures stay beside them, and
+after a needless stop is not. Its isolation (the diagnosis of its joint in force 50 ms later
+names its type: a revision in time counts) is scored from the instant it became visible in
+the plant's readings (:mod:`ftcontrol.benchmark.oracle`); faults that never did are counted
+apart. Onset-based figures stay beside them, and
 :func:`score_onset` keeps the old definitions whole.
 
 Every figure is a :class:`Measure`: per run a part (a numerator and a denominator, or values),
@@ -75,7 +76,9 @@ def score_onset(rows: list[dict[str, Any]]) -> dict[str, Any]:
                     continue  # the arm was coming to rest under its brakes: not scored
                 if kind is None or f["type"] == kind:
                     faults.append(f)
-        isolated = sum(1 for f in faults if f["isolated"])
+        # the old definition: the first diagnosis in time (rows recorded before revisions
+        # counted hold "isolated" alone)
+        isolated = sum(1 for f in faults if f.get("isolated_first", f["isolated"]))
         correct = sum(1 for f in faults if f["correct"])
         delays = [
             1e3 * f["detection_delay_s"] for f in faults if f["detection_delay_s"] is not None
@@ -254,8 +257,8 @@ MEASURES: tuple[Measure, ...] = (
             lambda r, k: _share(
                 sum(bool(f.get("isolated_from_visible")) for f in faults_of(r, k)),
                 sum(bool(f.get("detectable")) for f in faults_of(r, k))),
-            "%", "detectable faults isolated (right joint and type) within 50 ms of becoming "
-            "visible"),
+            "%", "detectable faults whose joint's diagnosis in force 50 ms after they became "
+            "visible names their type (a revision in time counts)"),
     Measure("isolated_onset_pct", "share",
             lambda r, k: _share(sum(bool(f.get("isolated")) for f in faults_of(r, k)),
                                 len(faults_of(r, k))),

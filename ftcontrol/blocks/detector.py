@@ -398,12 +398,14 @@ D_VK = 3
     DI_REFRACTORY,  # ticks of that settling (2.5 / K_O)
     DI_OPEN,  # tick the isolation window opened (−1: closed)
     DI_OPEN_STEP,  # step of that detection
+    DI_BRAKE_TICKS,  # ticks after a brake command is first seen before it can hold
     DI_HEADER,
-) = range(10)
+) = range(11)
 # per-joint blocks after the header: I[DI_HEADER + b * n + j]
 # DB_SINCE: tick of j's diagnosis; DB_BAD: ticks its residual has contradicted it; DB_EVID:
-# ticks in a row the effectiveness estimate has shown a loss; DB_MOVING: ticks in a row j moved
-DB_COUNT, DB_JUMP, DB_SINCE, DB_BAD, DB_EVID, DB_MOVING, DB_BLOCKS = range(7)
+# ticks in a row the effectiveness estimate has shown a loss; DB_MOVING: ticks in a row j moved;
+# DB_BRAKED: tick j's brake command was first seen (−1: none)
+DB_COUNT, DB_JUMP, DB_SINCE, DB_BAD, DB_EVID, DB_MOVING, DB_BRAKED, DB_BLOCKS = range(8)
 
 
 @njit(cache=True)
@@ -536,9 +538,12 @@ def _fit_payload(W, n, active):
 def _gather(W, at, j, x):
     """Add one tick of joint j's actuator evidence to the sums n, Σx, Σx², Σy, Σxy, Σy² in
     rows ``at`` … ``at + 5``: x the torque given (a healthy drive's, or the one expected), y the
-    torque the joint got, τ̂ + ρ − baseline, with the observer's lag undone (ρ + ρ̇/K_O: ρ
-    follows the torque it estimates through 1/K_O)."""
-    lagless = W[D_RHO, j] + (W[D_RHO, j] - W[D_RHOPREV, j]) / (W[C_KO, j] * W[C_TC, j])
+    torque the joint got, τ̂ + ρ − baseline, with the observer's lag undone. The observer's
+    tick is ρ_t = ρ_{t−1} + g (τ_ext − ρ_{t−1}), g = K_O T_c, so that τ_ext = ρ_{t−1} +
+    (ρ_t − ρ_{t−1})/g exactly (the continuous form ρ + ρ̇/K_O is off by g (τ_ext − ρ_{t−1}):
+    a drive stuck at −5 N·m on the UR5e's elbow read −6.7 to −7.3 N·m with it as its command
+    faded after a diagnosis, −5.0 to −5.4 N·m with this)."""
+    lagless = W[D_RHOPREV, j] + (W[D_RHO, j] - W[D_RHOPREV, j]) / (W[C_KO, j] * W[C_TC, j])
     y = W[D_TAUHAT, j] + lagless - W[D_BASE, j]
     W[at, j] += 1.0
     W[at + 1, j] += x
@@ -853,16 +858,100 @@ def _revise_actuator(W, I, diag, k, tick, n, j):
 
 
 @njit(cache=True)
+def _dead_evidence(W, n, j):
+    """The mean torque joint j got since its drive was given up, and how far from a value it
+    must lie to contradict it.
+
+    Once a dead drive's joint is given up its command fades to zero, so the torque the joint
+    gets, y (summed in the review rows ``D_R*``), is the stuck torque c, or nothing for a free
+    swing. The tolerance is the larger of four standard errors of ȳ and twice the Coulomb
+    friction (what the model's friction may miss). Most of y's spread s is the readings' noise
+    in ρ differenced (y undoes the observer's lag with (ρ_t − ρ_{t−1})/g, g = K_O T_c): summed
+    over n ticks the differences telescope, so their share of the mean's error is s/n, not
+    s/√n (the Panda's shoulder, 9 ticks: s = 8 N·m about a mean of −7.7, for a drive stuck at
+    −7.0); the observer's input noise, σ_ρ √((2 − g)/g) per tick, adds its 1/√n share (σ_ρ
+    from :func:`residual_noise`).
+
+    Returns:
+        (ȳ [N·m], tolerance [N·m]); the tolerance is infinite with fewer than 3 ticks.
+    """
+    ns = W[D_RNS, j]
+    if ns < 3.0:
+        return 0.0, np.inf
+    ybar = W[D_RSY, j] / ns
+    spread = max(W[D_RSYY, j] - W[D_RSY, j] * W[D_RSY, j] / ns, 0.0) / (ns - 1.0)
+    g = W[C_KO, j] * W[C_TC, j]
+    se = math.sqrt(spread / (ns * ns) + W[P_SIGMA, j] * W[P_SIGMA, j] * (2.0 - g) / g / ns)
+    return ybar, max(4.0 * se, 2.0 * W[P_FC, j])
+
+
+@njit(cache=True)
+def _revise_dead(W, I, diag, k, tick, n, j, decide):
+    """Joint j's ``free_swing`` or ``stuck`` diagnosis (or a ``lock`` on a braked joint),
+    reviewed on the evidence before its brake holds: after that the brake takes up any
+    torque, and nothing the controller sees tells a dead drive from a stuck one.
+
+    Each tick while the brake surely does not hold yet (``DI_BRAKE_TICKS`` from its command
+    being first seen; every tick for a joint that is not braked) the torque the joint got is
+    gathered. With ``decide``, at the last such tick (every isolation window while unbraked)
+    :func:`_rename_dead` names the fault again where the evidence contradicts it: a free swing
+    renamed stuck where a torque remains, a stuck torque refined, or renamed a free swing where
+    none does."""
+    bt = I[DI_HEADER + DB_BRAKED * n + j]
+    if bt >= 0 and tick - bt >= I[DI_BRAKE_TICKS]:
+        return
+    _gather(W, D_RNS, j, W[D_TAUH, j])
+    if not decide:
+        return
+    if bt >= 0:
+        last = tick - bt == I[DI_BRAKE_TICKS] - 1
+    else:
+        last = int(W[D_RNS, j]) % I[DI_WINDOW] == 0
+    if last:
+        _rename_dead(W, I, diag, k, tick, n, j)
+
+
+@njit(cache=True)
+def _rename_dead(W, I, diag, k, tick, n, j):
+    """Joint j's dead-drive diagnosis against :func:`_dead_evidence`, changed only where the
+    evidence contradicts it: a free swing is renamed stuck at ȳ when ȳ lies beyond the
+    tolerance from zero; a stuck torque c is refined to ȳ when ȳ does, and renamed a free swing
+    when ȳ lies beyond it from c but within it of zero. Evidence that tells neither (noise, a
+    model that is off) leaves the diagnosis as it is. A rename is a new diagnosis step (the
+    supervisor's brake stays)."""
+    ybar, tol = _dead_evidence(W, n, j)
+    code = diag[j, DG_TYPE]
+    if code == F_FREE_SWING:
+        new, c = (F_STUCK, ybar) if abs(ybar) > tol else (F_FREE_SWING, 0.0)
+    elif abs(ybar) > tol:
+        new, c = F_STUCK, ybar
+    elif abs(ybar - diag[j, DG_PARAM]) > tol:
+        new, c = F_FREE_SWING, 0.0
+    else:
+        return
+    if new != code:
+        diag[j, DG_TYPE] = new
+        diag[j, DG_DIAGNOSED] = k
+        I[DI_HEADER + DB_SINCE * n + j] = tick
+    diag[j, DG_PARAM] = c
+
+
+@njit(cache=True)
 def _review(W, I, diag, k, tick, q, v):
     """Every diagnosis is provisional; the evidence since it was made may withdraw or revise it.
 
     * ``lock``: withdrawn when the joint moved further than ``C_MOVED`` from where it locked;
+      on a braked joint (it stays held) renamed instead, a free swing or stuck by the torque it
+      got before its brake held (:func:`_revise_dead`);
+    * ``free_swing``, and ``stuck`` while the observer settles: renamed one for the other, or
+      the stuck torque refined, on the torque the joint got before its brake held
+      (:func:`_revise_dead`);
     * ``unknown``: withdrawn at the end of the observer's settling (it names nothing to do);
-    * ``stuck``, ``loss_of_effectiveness``: revised (or withdrawn) when the residual, which
-      models them, contradicts them (:func:`_revise_actuator`).
+    * ``stuck`` once settled, ``loss_of_effectiveness``: revised (or withdrawn) when the
+      residual, which models them, contradicts them (:func:`_revise_actuator`).
 
-    ``free_swing``, ``encoder_bias`` and ``encoder_frozen`` stay: what is done about them (a
-    brake, a correction, a stop) leaves no evidence against them.
+    ``encoder_bias`` and ``encoder_frozen`` stay, and so does anything once its brake holds:
+    what is done about them (a correction, a brake, a stop) leaves no evidence against them.
     """
     n = q.shape[0]
     for j in range(n):
@@ -870,9 +959,25 @@ def _review(W, I, diag, k, tick, q, v):
             continue
         code = diag[j, DG_TYPE]
         since = tick - I[DI_HEADER + DB_SINCE * n + j]
+        braked = I[DI_HEADER + DB_BRAKED * n + j] >= 0
         if code == F_LOCK:
             if abs(q[j] - diag[j, DG_PARAM]) > W[C_MOVED, j]:
-                _withdraw(W, I, diag, n, j, tick)
+                if braked:
+                    # a dead drive that looked locked (its brake holds it anyway): named by
+                    # the torque it got since, a free swing where that does not tell
+                    diag[j, DG_TYPE] = F_FREE_SWING
+                    diag[j, DG_PARAM] = 0.0
+                    diag[j, DG_DIAGNOSED] = k
+                    I[DI_HEADER + DB_SINCE * n + j] = tick
+                    _rename_dead(W, I, diag, k, tick, n, j)
+                else:
+                    _withdraw(W, I, diag, n, j, tick)
+            elif braked:
+                _revise_dead(W, I, diag, k, tick, n, j, False)
+        elif code == F_FREE_SWING:
+            _revise_dead(W, I, diag, k, tick, n, j, True)
+        elif code == F_STUCK and since < I[DI_REFRACTORY]:
+            _revise_dead(W, I, diag, k, tick, n, j, True)
         elif code == F_UNKNOWN:
             if since >= I[DI_REFRACTORY]:
                 _withdraw(W, I, diag, n, j, tick)
@@ -884,15 +989,19 @@ def _review(W, I, diag, k, tick, q, v):
 
 
 @njit(cache=True)
-def _update(k, tick, q, v, q_ref, tau, masses, rebased, diag, residual, eff, eff_sd, state):
+def _update(k, tick, q, v, q_ref, tau, masses, rebased, brake, diag, residual, eff, eff_sd, state):
     """One tick of the observer, the detection and isolation, the drives' effectiveness
-    estimates (``eff``, ``eff_sd``, (n,)) and the expected drive torque."""
+    estimates (``eff``, ``eff_sd``, (n,)) and the expected drive torque. ``brake`` (n,): the
+    supervisor's brake commands as of the last tick."""
     W, I = state[0], state[1]
     S = state[2:]
     n = q.shape[0]
     for j in range(n):
         W[D_HIST + tick % H_ROWS, j] = q[j]
         W[D_HREF + tick % H_ROWS, j] = q_ref[j]
+        bb = DI_HEADER + DB_BRAKED * n + j
+        if brake[j] > 0.5 and I[bb] < 0:
+            I[bb] = tick
     fric, dphi, dp = W[X_FRIC], W[X_DPHI], W[X_DP]
     if W[C_NOMINAL, 0] > 0.5:
         masses = W[P_MASS]
@@ -1014,7 +1123,8 @@ def _update_hook(clock, inp, state, params, out):
     s = state
     _update(
         clock.step, clock.tick, inp.q[:], inp.v[:], inp.q_ref[:], inp.tau_sent[:],
-        inp.masses[:], inp.restart, out.diagnosis[:], out.residual[:], s.eff[:], s.eff_sd[:],
+        inp.masses[:], inp.restart, inp.brake[:], out.diagnosis[:], out.residual[:], s.eff[:],
+        s.eff_sd[:],
         (s.W[:], s.I[:], s.K[:], s.U[:], s.g[:], s.Rs[:], s.rs[:], s.P[:], s.arm[:], s.V9[:],
          s.H[:], s.Tp[:], s.Tc[:], s.Tg[:], s.on[:]),
     )  # fmt: skip
@@ -1261,6 +1371,10 @@ class Momentum(Detector):
         I[DI_REFRACTORY] = max(1, round(2.5 / params["observer_gain"] / tc))
         I[DI_OPEN] = -1
         I[DI_HEADER + DB_JUMP * n : DI_HEADER + (DB_JUMP + 1) * n] = -1
+        I[DI_HEADER + DB_BRAKED * n : DI_HEADER + (DB_BRAKED + 1) * n] = -1
+        # the plant holds a brake brake_delay after its command, which this block sees a tick
+        # after it was given: the ticks before are the drive's alone
+        I[DI_BRAKE_TICKS] = max(0, math.floor(nominal.brake_delay / tc + 1e-9) - 1)
         # the model's arrays (S_*): the unit masses' parameter sets are constant, set here
         P = np.zeros((n + 3, n, 10))
         arm = np.zeros((n + 3, n))
@@ -1295,7 +1409,7 @@ class Momentum(Detector):
     update = staticmethod(_update_hook)
     reads: ClassVar[dict[str, tuple[str, ...]]] = {
         "read": ("y", "v"),
-        "update": ("q", "v", "q_ref", "tau_sent", "masses", "restart"),
+        "update": ("q", "v", "q_ref", "tau_sent", "masses", "restart", "brake"),
     }
     state: ClassVar[dict[str, Field]] = {
         "W": Field(
@@ -1317,8 +1431,9 @@ class Momentum(Detector):
         "Tc": Field(("n + 3", "n"), "N·m", "Cᵀ q̇"),
         "Tg": Field(("n + 3", "n"), "N·m", "G"),
         "on": Field(("n + 3",), "–", "which rows are computed"),
-        # (state, not outputs: a bundled block's own output signals crashed a process that ran
-        # arms of different n in turn, see the closing note of issue 24)
+        # (state, not outputs: they moved here while a crash of processes that ran arms of
+        # different n in turn was blamed on outputs; its cause was Numba's naming of records,
+        # see ftcontrol/_records.py)
         "eff": Field(("n",), "–", "k̂: each drive's effectiveness, estimated", init=1.0),
         "eff_sd": Field(("n",), "–", "its standard deviation σ_k", init=1.0),
     }
