@@ -227,7 +227,7 @@ def test_a_small_stuck_torque_is_named_stuck_not_a_free_swing(name: str) -> None
     window may take it for a free swing (the torque got is far below the command), but before
     the brake holds, with the command given up, the torque the joint gets is the stuck torque
     alone. Within 50 ms of the onset it is named stuck, its torque within 35 % of the truth
-    from the scenario (1-28 % measured: over the 9 ticks before the brake holds, the speed
+    from the scenario (0.1-28 % measured: over the 9 ticks before the brake holds, the speed
     estimate lags a joint whose acceleration changes as it turns; a sign error or an unrefined
     torque is 100 % off); a free swing of the same joints at the same times is never renamed
     stuck (the rename needs a torque beyond the evidence's noise)."""

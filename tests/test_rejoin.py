@@ -227,7 +227,7 @@ def test_a_path_that_never_comes_back_ends_in_a_safe_stop_soon_after_leaving() -
     coarse = reach.reach_errors(r.q[k], [0], r.x_des[rows], seed=0)
     a = int(rows[np.flatnonzero(coarse <= 1e-4)[-1]])
     fine = np.arange(a, min(a + step, len(r.t)))
-    errs = reach.reach_errors(r.q[a], [0], r.x_des[fine], seed=0)
+    errs = reach.reach_errors(r.q[k], [0], r.x_des[fine], seed=0)  # joint 1 held as above
     last_in = float(r.t[fine[np.flatnonzero(errs <= 1e-4)[-1]]])
     assert last_in < stop["started_s"] <= last_in + 0.05 + 0.006
     # the halt: at rest within the limits, then held by the brakes, not by a drive (measured:
