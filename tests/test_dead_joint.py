@@ -22,7 +22,7 @@ from ftcontrol.blocks.protocol import DG_DETECTED, DG_DIAGNOSED, DG_PARAM, DG_TY
 from ftcontrol.blocks.reference import build_trajectory
 from ftcontrol.blocks.supervisor import gravity_moves
 from ftcontrol.drives import DriveParams
-from ftcontrol.metrics import HELD_TOLERANCE_RAD, compute_metrics, joint_hold
+from ftcontrol.metrics import HELD_TOLERANCE_RAD, compute_metrics, joint_hold, standing_type
 from ftcontrol.scenario import parse_scenario, read_scenario_data
 from ftcontrol.sim import prepare, simulate
 
@@ -207,16 +207,13 @@ def test_a_stuck_drive_pushing_with_gravity_is_held(name: str) -> None:
 
 
 def _named_at(r, joint: int, time: float, after: float) -> tuple[str | None, float | None]:
-    """The diagnosis of ``joint`` (from 1) in force ``after`` [s] past ``time``, and its
-    parameter at the end of its stretch (the refined stuck torque)."""
-    standing, param = None, None
-    for dg in r.diagnoses:
-        if dg["joint"] != joint - 1 or dg["detected_at"] < time:
-            continue
-        at = time + after
-        if dg["diagnosed_at"] <= at and (dg["ended_at"] is None or dg["ended_at"] > at):
-            standing, param = dg["type"], dg["final_parameter"]
-    return standing, param
+    """The diagnosis of ``joint`` (from 1) in force ``after`` [s] past ``time``
+    (:func:`ftcontrol.metrics.standing_type`, the benchmark's rule), and the parameter its
+    last stretch ended with (the refined stuck torque)."""
+    at = time + after
+    named = standing_type(r.diagnoses, joint - 1, time, at)
+    made = [dg for dg in r.diagnoses if dg["joint"] == joint - 1 and dg["diagnosed_at"] <= at]
+    return named, made[-1]["final_parameter"] if named else None
 
 
 @pytest.mark.parametrize("name", ARMS)
